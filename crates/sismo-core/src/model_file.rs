@@ -1,0 +1,84 @@
+//! The JSON model file shared with scipy and MATLAB users.
+//!
+//! ```json
+//! {"fs": 1000.0, "num": [...], "den": [...]}
+//! ```
+//!
+//! `num` and `den` are in **descending powers of z** (what `scipy.signal.dlti(num,
+//! den, dt=1/fs)` takes). Two optional integer keys shift the model:
+//! `"delay": d` multiplies it by `z^-d` and `"preview": p` by `z^+p` (an inverse that
+//! must be fed `p` samples ahead). Sismo writes identified models with any explicit
+//! delay already folded into `num`/`den`, so scipy reads them unchanged. Other keys
+//! (fit diagnostics, zeros and poles) are informative and ignored by readers.
+
+use crate::tf::{Domain, Tf};
+use crate::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// The fields every model file has.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelFile {
+    /// Sample rate in Hz.
+    pub fs: f64,
+    /// Numerator, descending powers of z.
+    pub num: Vec<f64>,
+    /// Denominator, descending powers of z.
+    pub den: Vec<f64>,
+    /// Extra pure delay in samples (z^-delay).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub delay: usize,
+    /// Preview in samples (z^+preview): the model is fed that far ahead.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub preview: usize,
+}
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+impl ModelFile {
+    /// A file entry for a discrete transfer function.
+    pub fn from_tf(tf: &Tf) -> Result<Self> {
+        let fs = tf.domain.fs().ok_or_else(|| {
+            Error::invalid("model", "only discrete models are written to model files")
+        })?;
+        Ok(ModelFile {
+            fs,
+            num: tf.num.clone(),
+            den: tf.den.clone(),
+            delay: 0,
+            preview: 0,
+        })
+    }
+
+    /// The transfer function `num/den`, validated (without the delay/preview shift,
+    /// which the caller applies where it knows how: see [`ModelFile::shift`]).
+    pub fn to_tf(&self) -> Result<Tf> {
+        if self.num.is_empty() {
+            return Err(Error::invalid("num", "is empty: give at least one coefficient"));
+        }
+        if self.den.is_empty() {
+            return Err(Error::invalid("den", "is empty: give at least one coefficient"));
+        }
+        Tf::new(self.num.clone(), self.den.clone(), Domain::discrete(self.fs))
+    }
+
+    /// Net shift in samples: positive = preview (advance), negative = delay.
+    pub fn shift(&self) -> isize {
+        self.preview as isize - self.delay as isize
+    }
+
+    /// The model with a pure delay folded into the denominator (error if the file
+    /// asks for preview, which no causal polynomial can represent).
+    pub fn to_causal_tf(&self) -> Result<Tf> {
+        if self.preview > self.delay {
+            return Err(Error::invalid(
+                "preview",
+                "the model needs preview (future samples); it has no causal polynomial form",
+            ));
+        }
+        let mut tf = self.to_tf()?;
+        tf.den.extend(std::iter::repeat_n(0.0, self.delay - self.preview));
+        Ok(tf)
+    }
+}

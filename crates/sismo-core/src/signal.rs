@@ -1,0 +1,110 @@
+//! Excitation and reference signals.
+//!
+//! Everything is seeded and deterministic: the generator is ChaCha8 (a named
+//! algorithm whose output does not change between versions of `rand`), and Gaussian
+//! samples come from the Box–Muller transform written here.
+
+use crate::{Error, Result};
+use rand::rngs::ChaCha8Rng;
+use rand::{Rng, SeedableRng};
+use realfft::RealFftPlanner;
+
+/// A seeded source of standard normal samples.
+#[derive(Debug)]
+pub struct Gaussian {
+    rng: ChaCha8Rng,
+    spare: Option<f64>,
+}
+
+impl Gaussian {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        Gaussian {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            spare: None,
+        }
+    }
+
+    fn uniform(&mut self) -> f64 {
+        // 53 random bits in (0, 1].
+        ((self.rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+    }
+
+    /// The next standard normal sample.
+    pub fn sample(&mut self) -> f64 {
+        if let Some(v) = self.spare.take() {
+            return v;
+        }
+        let u1 = self.uniform();
+        let u2 = self.uniform();
+        let r = (-2.0 * u1.ln()).sqrt();
+        let t = 2.0 * std::f64::consts::PI * u2;
+        self.spare = Some(r * t.sin());
+        r * t.cos()
+    }
+
+    /// `n` standard normal samples.
+    pub fn samples(&mut self, n: usize) -> Vec<f64> {
+        (0..n).map(|_| self.sample()).collect()
+    }
+}
+
+/// Band-limited Gaussian noise: white noise whose spectrum is zeroed outside
+/// `[lo, hi]` Hz (brick wall in the FFT of the whole record), scaled to unit RMS.
+///
+/// ```
+/// use sismo_core::signal::band_limited_noise;
+/// let x = band_limited_noise(4096, 1000.0, 2.0, 45.0, 7).unwrap();
+/// let rms = (x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64).sqrt();
+/// assert!((rms - 1.0).abs() < 1e-12);
+/// ```
+pub fn band_limited_noise(n: usize, fs: f64, lo: f64, hi: f64, seed: u64) -> Result<Vec<f64>> {
+    if n < 2 {
+        return Err(Error::invalid("duration", "the signal needs at least 2 samples"));
+    }
+    if !(fs.is_finite() && fs > 0.0) {
+        return Err(Error::invalid("fs", format!("must be a positive number of Hz, got {fs}")));
+    }
+    if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= fs / 2.0) {
+        return Err(Error::invalid(
+            "band",
+            format!("must satisfy 0 ≤ LO < HI ≤ {} Hz (Nyquist), got {lo},{hi}", fs / 2.0),
+        ));
+    }
+    let mut g = Gaussian::new(seed);
+    let mut x = g.samples(n);
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(n);
+    let inv = planner.plan_fft_inverse(n);
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut x, &mut spec)
+        .map_err(|e| Error::invalid("fft", e.to_string()))?;
+    let df = fs / n as f64;
+    let mut kept = 0;
+    for (k, v) in spec.iter_mut().enumerate() {
+        let f = k as f64 * df;
+        if f < lo || f > hi || k == 0 {
+            *v = num_complex::Complex64::new(0.0, 0.0);
+        } else {
+            kept += 1;
+        }
+    }
+    if kept == 0 {
+        return Err(Error::invalid(
+            "band",
+            format!("{lo}–{hi} Hz holds no frequency line of a {n}-sample record; lengthen it"),
+        ));
+    }
+    if n % 2 == 0 {
+        let last = spec.len() - 1;
+        spec[last].im = 0.0;
+    }
+    let mut y = inv.make_output_vec();
+    inv.process(&mut spec, &mut y)
+        .map_err(|e| Error::invalid("fft", e.to_string()))?;
+    let rms = (y.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+    for v in &mut y {
+        *v /= rms;
+    }
+    Ok(y)
+}

@@ -1,0 +1,2 @@
+//! Sismo command-line front end.
+fn main() {}
