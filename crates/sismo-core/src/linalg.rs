@@ -20,6 +20,26 @@ pub struct LstsqInfo {
     pub residual_norm: f64,
 }
 
+/// Dot product with four independent accumulators (the compiler may not reorder a
+/// floating-point sum, so a plain fold runs one add at a time).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// Solves `min ‖A x − b‖₂` in place.
 ///
 /// `a` (m×n, column-major) and `b` (m) are overwritten; `x` (n) receives the
@@ -62,7 +82,7 @@ pub fn lstsq(a: &mut [f64], m: usize, n: usize, b: &mut [f64], x: &mut [f64]) ->
     };
     for j in 0..n {
         let col = &mut a[j * m..(j + 1) * m];
-        let s = col.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let s = dot(col, col).sqrt();
         if !(s.is_finite() && s > 0.0) {
             return Err(Error::Underdetermined {
                 reason: format!("column {j} of the regression matrix is zero or not finite"),
@@ -78,24 +98,22 @@ pub fn lstsq(a: &mut [f64], m: usize, n: usize, b: &mut [f64], x: &mut [f64]) ->
     for j in 0..n {
         let (left, right) = a.split_at_mut((j + 1) * m);
         let col = &mut left[j * m..];
-        let norm = col[j..].iter().map(|v| v * v).sum::<f64>().sqrt();
+        let norm = dot(&col[j..], &col[j..]).sqrt();
         let alpha = if col[j] > 0.0 { -norm } else { norm };
         // v = col[j..] - alpha e1, stored in place; vtv = 2 norm (norm + |col_j|).
         col[j] -= alpha;
-        let vtv = col[j..].iter().map(|v| v * v).sum::<f64>();
+        let vtv = dot(&col[j..], &col[j..]);
         if vtv > 0.0 {
             let v = &col[j..];
             for k in 0..(n - j - 1) {
                 let ck = &mut right[k * m + j..(k + 1) * m];
-                let dot: f64 = v.iter().zip(ck.iter()).map(|(p, q)| p * q).sum();
-                let f = 2.0 * dot / vtv;
+                let f = 2.0 * dot(v, ck) / vtv;
                 for (q, p) in ck.iter_mut().zip(v) {
                     *q -= f * p;
                 }
             }
             let bb = &mut b[j..];
-            let dot: f64 = v.iter().zip(bb.iter()).map(|(p, q)| p * q).sum();
-            let f = 2.0 * dot / vtv;
+            let f = 2.0 * dot(v, bb) / vtv;
             for (q, p) in bb.iter_mut().zip(v) {
                 *q -= f * p;
             }
@@ -105,7 +123,7 @@ pub fn lstsq(a: &mut [f64], m: usize, n: usize, b: &mut [f64], x: &mut [f64]) ->
         rdiag_max = rdiag_max.max(alpha.abs());
         rdiag_min = rdiag_min.min(alpha.abs());
     }
-    if !(rdiag_min > 1e-13 * rdiag_max) {
+    if rdiag_min.is_nan() || rdiag_min <= 1e-13 * rdiag_max {
         return Err(Error::Underdetermined {
             reason: format!(
                 "the regression matrix is numerically rank deficient (|R| ratio {:.1e}); \

@@ -55,12 +55,22 @@ impl ModelFile {
     /// which the caller applies where it knows how: see [`ModelFile::shift`]).
     pub fn to_tf(&self) -> Result<Tf> {
         if self.num.is_empty() {
-            return Err(Error::invalid("num", "is empty: give at least one coefficient"));
+            return Err(Error::invalid(
+                "num",
+                "is empty: give at least one coefficient",
+            ));
         }
         if self.den.is_empty() {
-            return Err(Error::invalid("den", "is empty: give at least one coefficient"));
+            return Err(Error::invalid(
+                "den",
+                "is empty: give at least one coefficient",
+            ));
         }
-        Tf::new(self.num.clone(), self.den.clone(), Domain::discrete(self.fs))
+        Tf::new(
+            self.num.clone(),
+            self.den.clone(),
+            Domain::discrete(self.fs),
+        )
     }
 
     /// Net shift in samples: positive = preview (advance), negative = delay.
@@ -78,7 +88,8 @@ impl ModelFile {
             ));
         }
         let mut tf = self.to_tf()?;
-        tf.den.extend(std::iter::repeat_n(0.0, self.delay - self.preview));
+        tf.den
+            .extend(std::iter::repeat_n(0.0, self.delay - self.preview));
         Ok(tf)
     }
 }

@@ -1,8 +1,8 @@
 //! Published models of the founding paper (Tang, Zhu, Shen, Li 2014), for tests,
 //! demos and comparisons. Coefficients as printed; fs = 1 kHz.
 
-use crate::tf::{Domain, Tf};
 use crate::poly::polymul;
+use crate::tf::{Domain, Tf};
 
 /// Sample rate of the paper's identified models, Hz.
 pub const FS: f64 = 1000.0;

@@ -399,15 +399,15 @@ fn conjugate_pairs(z: &mut [C64]) {
                 best = Some((j, d));
             }
         }
-        if let Some((j, d)) = best {
-            if d <= tol.max(1e-3 * z[i].im.abs()) {
-                let re = 0.5 * (z[i].re + z[j].re);
-                let im = 0.5 * (z[i].im - z[j].im);
-                z[i] = C64::new(re, im);
-                z[j] = C64::new(re, -im);
-                used[i] = true;
-                used[j] = true;
-            }
+        if let Some((j, d)) = best
+            && d <= tol.max(1e-3 * z[i].im.abs())
+        {
+            let re = 0.5 * (z[i].re + z[j].re);
+            let im = 0.5 * (z[i].im - z[j].im);
+            z[i] = C64::new(re, im);
+            z[j] = C64::new(re, -im);
+            used[i] = true;
+            used[j] = true;
         }
     }
     for i in 0..n {
@@ -506,7 +506,11 @@ mod tests {
     fn reciprocal_inverts_roots() {
         let p = Poly::from_roots(&[C64::new(2.0, 0.0), C64::new(-4.0, 0.0)]);
         let r = p.reciprocal().roots();
-        assert!(close_sets(&r, &[C64::new(0.5, 0.0), C64::new(-0.25, 0.0)], 1e-14));
+        assert!(close_sets(
+            &r,
+            &[C64::new(0.5, 0.0), C64::new(-0.25, 0.0)],
+            1e-14
+        ));
         assert_eq!(p.eval(1.0), p.reciprocal().eval(1.0));
     }
 
@@ -514,7 +518,10 @@ mod tests {
     fn derivative_and_arithmetic() {
         let p = Poly::new(vec![1.0, 2.0, 3.0]);
         assert_eq!(p.derivative().coeffs(), &[2.0, 2.0]);
-        assert_eq!(p.mul(&Poly::new(vec![1.0, -1.0])).coeffs(), &[1.0, 1.0, 1.0, -3.0]);
+        assert_eq!(
+            p.mul(&Poly::new(vec![1.0, -1.0])).coeffs(),
+            &[1.0, 1.0, 1.0, -3.0]
+        );
         assert_eq!(p.add(&Poly::new(vec![-3.0])).coeffs(), &[1.0, 2.0, 0.0]);
         assert!(Poly::new(vec![0.0, 0.0]).is_zero());
     }

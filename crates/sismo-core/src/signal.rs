@@ -60,15 +60,24 @@ impl Gaussian {
 /// ```
 pub fn band_limited_noise(n: usize, fs: f64, lo: f64, hi: f64, seed: u64) -> Result<Vec<f64>> {
     if n < 2 {
-        return Err(Error::invalid("duration", "the signal needs at least 2 samples"));
+        return Err(Error::invalid(
+            "duration",
+            "the signal needs at least 2 samples",
+        ));
     }
     if !(fs.is_finite() && fs > 0.0) {
-        return Err(Error::invalid("fs", format!("must be a positive number of Hz, got {fs}")));
+        return Err(Error::invalid(
+            "fs",
+            format!("must be a positive number of Hz, got {fs}"),
+        ));
     }
     if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= fs / 2.0) {
         return Err(Error::invalid(
             "band",
-            format!("must satisfy 0 ≤ LO < HI ≤ {} Hz (Nyquist), got {lo},{hi}", fs / 2.0),
+            format!(
+                "must satisfy 0 ≤ LO < HI ≤ {} Hz (Nyquist), got {lo},{hi}",
+                fs / 2.0
+            ),
         ));
     }
     let mut g = Gaussian::new(seed);
@@ -95,7 +104,7 @@ pub fn band_limited_noise(n: usize, fs: f64, lo: f64, hi: f64, seed: u64) -> Res
             format!("{lo}–{hi} Hz holds no frequency line of a {n}-sample record; lengthen it"),
         ));
     }
-    if n % 2 == 0 {
+    if n.is_multiple_of(2) {
         let last = spec.len() - 1;
         spec[last].im = 0.0;
     }

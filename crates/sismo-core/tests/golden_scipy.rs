@@ -185,18 +185,29 @@ fn c2d_matches_cont2discrete() {
         let a = d.freq_response(&f);
         let b = want.freq_response(&f);
         for (x, y) in a.iter().zip(&b) {
-            assert!((x - y).norm() <= 1e-6 * y.norm().max(1e-12), "{label}: {x} vs {y}");
+            assert!(
+                (x - y).norm() <= 1e-6 * y.norm().max(1e-12),
+                "{label}: {x} vs {y}"
+            );
         }
         if let Some(fe) = case.get("exact_freqs") {
             let exact = vecc(&case["exact_h"]);
             let zpk = sismo_core::tf::c2d_zpk(&tf.to_zpk(), fs, method).unwrap();
             for (x, y) in zpk.freq_response(&vecf(fe)).iter().zip(&exact) {
-                assert!((x - y).norm() <= 1e-10 * y.norm(), "{label} vs mpmath: {x} vs {y}");
+                assert!(
+                    (x - y).norm() <= 1e-10 * y.norm(),
+                    "{label} vs mpmath: {x} vs {y}"
+                );
             }
         }
         let scale = want.den.iter().map(|v| v.abs()).fold(0.0, f64::max);
         for (x, y) in d.den.iter().zip(&want.den) {
-            assert!((x - y).abs() <= 1e-10 * scale, "{label}: den {:?} vs {:?}", d.den, want.den);
+            assert!(
+                (x - y).abs() <= 1e-10 * scale,
+                "{label}: den {:?} vs {:?}",
+                d.den,
+                want.den
+            );
         }
     }
 }

@@ -1,2 +1,80 @@
-//! Sismo command-line front end.
-fn main() {}
+//! `sismo`: acceleration-tracking control for electro-hydraulic shake tables.
+//!
+//! The binary is glue: every computation lives in `sismo-core` (numerics) or
+//! `sismo-rt` (time and I/O). Exit codes: 0 success, 2 bad input or a refused
+//! request (the message says what, where and what to do), 1 anything else.
+
+mod bench;
+mod cmd;
+mod frf_io;
+mod model_io;
+mod table;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Sismo: an open acceleration-tracking controller for electro-hydraulic shake
+/// tables, with a nonlinear digital twin of the table.
+///
+/// Start with `sismo demo`, which identifies the founding paper's table model
+/// (Tang et al. 2014, eq. 25) from a simulated noisy test and shows each step.
+/// Units are SI; frequencies are in Hz; models are JSON files
+/// `{"fs": ..., "num": [...], "den": [...]}` in descending powers of z, readable by
+/// `scipy.signal.dlti(num, den, dt=1/fs)`.
+#[derive(Parser, Debug)]
+#[command(name = "sismo", version, about, long_about, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Tour of the toolbox: simulate an identification test on the paper's eq. 25,
+    /// estimate H1, fit a (6,6) model and compare it with the truth.
+    Demo(cmd::demo::Args),
+    /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
+    Identify(cmd::identify::Args),
+    /// Estimate an FRF (H1, H2, coherence) from a test record and write it as CSV.
+    Frf(cmd::frf::Args),
+    /// Run the benchmarks and print their figures.
+    Bench(bench::Args),
+}
+
+/// An error caused by what the user asked for (exit code 2).
+#[derive(Debug)]
+pub struct UserError(pub String);
+
+impl std::fmt::Display for UserError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UserError {}
+
+/// Shorthand for a [`UserError`] wrapped in `anyhow`.
+pub fn user(msg: impl Into<String>) -> anyhow::Error {
+    anyhow::Error::new(UserError(msg.into()))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Identify(a) => cmd::identify::run(a),
+        Command::Frf(a) => cmd::frf::run(a),
+        Command::Bench(a) => bench::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let is_user = e.chain().any(|c| {
+                c.downcast_ref::<UserError>().is_some()
+                    || c.downcast_ref::<sismo_core::Error>().is_some()
+            });
+            ExitCode::from(if is_user { 2 } else { 1 })
+        }
+    }
+}

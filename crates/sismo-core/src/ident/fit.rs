@@ -161,8 +161,14 @@ pub struct FitReport {
 
 fn eval_model(b: &[f64], a: &[f64], nk: usize, x: C64) -> C64 {
     // x = z^-1; Horner in x over coefficient arrays in ascending powers of x.
-    let hb = b.iter().rev().fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v);
-    let ha = a.iter().rev().fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v);
+    let hb = b
+        .iter()
+        .rev()
+        .fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v);
+    let ha = a
+        .iter()
+        .rev()
+        .fold(C64::new(0.0, 0.0), |acc, &v| acc * x + v);
     x.powu(nk as u32) * hb / ha
 }
 
@@ -198,7 +204,10 @@ fn prepare(data: &FrfData<'_>, o: &FitOptions) -> Result<Problem> {
     if !(data.fs.is_finite() && data.fs > 0.0) {
         return Err(Error::invalid(
             "fs",
-            format!("the sample rate must be a positive number of Hz, got {}", data.fs),
+            format!(
+                "the sample rate must be a positive number of Hz, got {}",
+                data.fs
+            ),
         ));
     }
     if data.freqs_hz.len() != data.h.len() {
@@ -211,13 +220,13 @@ fn prepare(data: &FrfData<'_>, o: &FitOptions) -> Result<Problem> {
             ),
         ));
     }
-    if let Some(c) = data.coherence {
-        if c.len() != data.h.len() {
-            return Err(Error::invalid(
-                "coherence",
-                format!("{} values for {} frequencies", c.len(), data.h.len()),
-            ));
-        }
+    if let Some(c) = data.coherence
+        && c.len() != data.h.len()
+    {
+        return Err(Error::invalid(
+            "coherence",
+            format!("{} values for {} frequencies", c.len(), data.h.len()),
+        ));
     }
     let nyq = data.fs / 2.0;
     let (lo, hi) = match o.band_hz {
@@ -278,11 +287,11 @@ fn prepare(data: &FrfData<'_>, o: &FitOptions) -> Result<Problem> {
         if o.weighting.relative {
             wk /= mag2;
         }
-        if o.weighting.coherence {
-            if let Some(g) = g {
-                let g = g.clamp(1e-6, 0.99);
-                wk *= nd * g / (1.0 - g);
-            }
+        if o.weighting.coherence
+            && let Some(g) = g
+        {
+            let g = g.clamp(1e-6, 0.99);
+            wk *= nd * g / (1.0 - g);
         }
         h.push(hk);
         w.push(wk);
@@ -350,26 +359,33 @@ fn levy_solve(
     work.rhs.resize(m, 0.0);
     work.x.clear();
     work.x.resize(nu, 0.0);
-    for k in 0..n {
-        let mut wk = p.w[k];
-        if let Some(d) = prev_den {
-            wk /= d[k].norm_sqr();
-        }
-        let s = wk.sqrt();
+    // Rows in order of decreasing weight: Householder QR is accurate for strongly
+    // graded row weights (SK's 1/|A|² spans many decades) when the heavy rows come
+    // first (Powell & Reid).
+    let weights: Vec<f64> = (0..n)
+        .map(|k| match prev_den {
+            Some(d) => p.w[k] / d[k].norm_sqr(),
+            None => p.w[k],
+        })
+        .collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| weights[j].total_cmp(&weights[i]));
+    for (row, &k) in order.iter().enumerate() {
+        let s = weights[k].sqrt();
         let hk = p.h[k];
         for i in 0..=o.nb {
             let e = p.e(k, o.delay + i) * s;
-            work.a[i * m + k] = e.re;
-            work.a[i * m + n + k] = e.im;
+            work.a[i * m + 2 * row] = e.re;
+            work.a[i * m + 2 * row + 1] = e.im;
         }
         for l in 1..=o.na {
             let e = -hk * p.e(k, l) * s;
             let col = o.nb + l;
-            work.a[col * m + k] = e.re;
-            work.a[col * m + n + k] = e.im;
+            work.a[col * m + 2 * row] = e.re;
+            work.a[col * m + 2 * row + 1] = e.im;
         }
-        work.rhs[k] = hk.re * s;
-        work.rhs[n + k] = hk.im * s;
+        work.rhs[2 * row] = hk.re * s;
+        work.rhs[2 * row + 1] = hk.im * s;
     }
     let info = lstsq(&mut work.a, m, nu, &mut work.rhs, &mut work.x)?;
     let b = work.x[..=o.nb].to_vec();
@@ -404,7 +420,13 @@ fn oe_cost(p: &Problem, b: &[f64], a: &[f64], nk: usize) -> f64 {
 }
 
 /// Levenberg–Marquardt on the weighted output error. Returns accepted steps.
-fn refine(p: &Problem, o: &FitOptions, b: &mut Vec<f64>, a: &mut Vec<f64>, work: &mut Work) -> usize {
+fn refine(
+    p: &Problem,
+    o: &FitOptions,
+    b: &mut Vec<f64>,
+    a: &mut Vec<f64>,
+    work: &mut Work,
+) -> usize {
     let n = p.n();
     let nu = o.nb + 1 + o.na;
     let m = 2 * n + nu;
@@ -567,7 +589,13 @@ pub fn fit_frf(data: &FrfData<'_>, o: &FitOptions) -> Result<FitReport> {
         if poles.iter().any(|z| z.norm() >= 1.0) {
             let reflected: Vec<C64> = poles
                 .iter()
-                .map(|&z| if z.norm() >= 1.0 { z.conj().inv() * (1.0 - 1e-9) } else { z })
+                .map(|&z| {
+                    if z.norm() >= 1.0 {
+                        z.conj().inv() * (1.0 - 1e-9)
+                    } else {
+                        z
+                    }
+                })
                 .collect();
             // A(z^-1) = Π(1 - p z^-1): the monic descending polynomial in z.
             a = crate::poly::poly_from_roots(&reflected);

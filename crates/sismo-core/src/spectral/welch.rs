@@ -98,13 +98,19 @@ impl WelchPlan {
         if !(cfg.fs.is_finite() && cfg.fs > 0.0) {
             return Err(Error::invalid(
                 "fs",
-                format!("the sample rate must be a positive number of Hz, got {}", cfg.fs),
+                format!(
+                    "the sample rate must be a positive number of Hz, got {}",
+                    cfg.fs
+                ),
             ));
         }
         if cfg.nperseg < 2 {
             return Err(Error::invalid(
                 "nperseg",
-                format!("the segment length must be at least 2 samples, got {}", cfg.nperseg),
+                format!(
+                    "the segment length must be at least 2 samples, got {}",
+                    cfg.nperseg
+                ),
             ));
         }
         if cfg.noverlap >= cfg.nperseg {
@@ -199,8 +205,7 @@ impl WelchPlan {
                     .map(|(k, v)| (k as f64 - tm) * v)
                     .sum();
                 let slope = sty / stt;
-                for (k, ((d, s), w)) in self.seg.iter_mut().zip(src).zip(&self.window).enumerate()
-                {
+                for (k, ((d, s), w)) in self.seg.iter_mut().zip(src).zip(&self.window).enumerate() {
                     *d = (s - mean - slope * (k as f64 - tm)) * w;
                 }
             }
@@ -218,7 +223,7 @@ impl WelchPlan {
 
     fn one_sided_factor(&self, k: usize) -> f64 {
         let last = self.bins() - 1;
-        if k == 0 || (k == last && self.cfg.nperseg % 2 == 0) {
+        if k == 0 || (k == last && self.cfg.nperseg.is_multiple_of(2)) {
             1.0
         } else {
             2.0

@@ -172,7 +172,8 @@ fn zoh_parts(h: &Tf, fs: f64, poles_c: Option<&[C64]>) -> Result<(Vec<f64>, Vec<
 
     let npts = n + 1;
     let rho = 1.5;
-    let theta0 = 0.3183;
+    // Any angle that keeps the sampling points off the real axis works.
+    let theta0 = 0.3;
     let adc = ad.map(|v| C64::new(v, 0.0));
     let bdc = bd.map(|v| C64::new(v, 0.0));
     let mut samples = Vec::with_capacity(npts);

@@ -77,13 +77,13 @@ impl Domain {
     }
 
     pub(crate) fn validate(&self) -> crate::Result<()> {
-        if let Domain::Discrete { fs } = self {
-            if !(fs.is_finite() && *fs > 0.0) {
-                return Err(crate::Error::invalid(
-                    "fs",
-                    format!("the sample rate must be a positive number of Hz, got {fs}"),
-                ));
-            }
+        if let Domain::Discrete { fs } = self
+            && !(fs.is_finite() && *fs > 0.0)
+        {
+            return Err(crate::Error::invalid(
+                "fs",
+                format!("the sample rate must be a positive number of Hz, got {fs}"),
+            ));
         }
         Ok(())
     }

@@ -77,9 +77,7 @@ fn factor(g: Option<&Group>, degree: usize) -> [f64; 3] {
         1 => [1.0, -r[0].re, 0.0],
         _ => [1.0, -(r[0] + r[1]).re, (r[0] * r[1]).re],
     };
-    for i in 0..=n {
-        c[i + shift] = poly[i];
-    }
+    c[shift..=n + shift].copy_from_slice(&poly[..=n]);
     c
 }
 

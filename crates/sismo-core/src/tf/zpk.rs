@@ -83,7 +83,9 @@ impl Zpk {
 
     /// Frequency response at frequencies in Hz.
     pub fn freq_response(&self, f_hz: &[f64]) -> Vec<C64> {
-        f_hz.iter().map(|&f| self.eval(self.domain.point(f))).collect()
+        f_hz.iter()
+            .map(|&f| self.eval(self.domain.point(f)))
+            .collect()
     }
 
     /// Expanded polynomial form.
@@ -125,7 +127,7 @@ impl Zpk {
     /// DC gain, `H(0)` or `H(1)`; `None` if a pole sits exactly there.
     pub fn dc_gain(&self) -> Option<f64> {
         let x = self.domain.dc_point();
-        if self.poles.iter().any(|&p| p == x) {
+        if self.poles.contains(&x) {
             return None;
         }
         let h = self.eval(x);
@@ -273,7 +275,9 @@ impl Tf {
 
     /// Frequency response at frequencies in Hz.
     pub fn freq_response(&self, f_hz: &[f64]) -> Vec<C64> {
-        f_hz.iter().map(|&f| self.eval(self.domain.point(f))).collect()
+        f_hz.iter()
+            .map(|&f| self.eval(self.domain.point(f)))
+            .collect()
     }
 
     /// Factored form: zeros and poles from the polynomial roots.
@@ -325,7 +329,11 @@ mod tests {
             assert!((a - b).abs() < 1e-14);
         }
         let f = [0.0, 10.0, 123.0, 499.0];
-        for (a, b) in tf.freq_response(&f).iter().zip(tf.to_zpk().freq_response(&f)) {
+        for (a, b) in tf
+            .freq_response(&f)
+            .iter()
+            .zip(tf.to_zpk().freq_response(&f))
+        {
             assert!((a - b).norm() < 1e-12 * a.norm());
         }
     }

@@ -1,0 +1,200 @@
+//! `sismo bench`: benchmarks that print figures (no timed assertions anywhere).
+//!
+//! Each item times one unit of work defined by the item (one H1 estimate, one fit,
+//! one control step, ...). Work that can be prepared once (FFT plans, buffers) is
+//! prepared outside the timed region, as a real pipeline would.
+
+use crate::user;
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use sismo_core::C64;
+use sismo_core::filter::{SosCoeffs, SosFilter};
+use sismo_core::ident::{FitOptions, FrfData, fit_frf};
+use sismo_core::paper;
+use sismo_core::signal::{Gaussian, band_limited_noise};
+use sismo_core::spectral::{WelchConfig, WelchPlan};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+/// Run the benchmarks and print median, min and max time per item of work.
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// Print one JSON object per line: {"name", "median_s", "min_s", "max_s", "runs"}.
+    #[arg(long)]
+    json: bool,
+    /// Run only the named item.
+    #[arg(long, value_name = "NAME")]
+    only: Option<String>,
+    /// Approximate measuring time per item, in seconds.
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    seconds: f64,
+}
+
+struct Item {
+    name: &'static str,
+    what: &'static str,
+    setup: fn() -> Box<dyn FnMut()>,
+}
+
+fn items() -> Vec<Item> {
+    vec![
+        Item {
+            name: "h1_120s_2ch",
+            what: "H1 + coherence, 120 s x 2 channels at 1 kHz, nperseg 2048, Hann, 50 %",
+            setup: setup_h1,
+        },
+        Item {
+            name: "fit_levy_sk_6_6_200",
+            what: "Levy + 5 SK iterations, (6,6), 200 frequency points",
+            setup: setup_fit,
+        },
+    ]
+}
+
+fn setup_h1() -> Box<dyn FnMut()> {
+    let fs = 1000.0;
+    let n = 120_000;
+    let u = band_limited_noise(n, fs, 1.0, 150.0, 3).expect("valid band");
+    let sos = paper::eq25().to_zpk().to_sos().expect("proper model");
+    let c = SosCoeffs::new(&sos).expect("finite");
+    let mut f = SosFilter::new(&c);
+    let mut y = vec![0.0; n];
+    f.process(&c, &u, &mut y);
+    let mut plan = WelchPlan::new(WelchConfig::new(fs, 2048)).expect("valid plan");
+    Box::new(move || {
+        let cs = plan
+            .cross_spectra(black_box(&u), black_box(&y))
+            .expect("valid input");
+        black_box((cs.h1(), cs.coherence()));
+    })
+}
+
+fn setup_fit() -> Box<dyn FnMut()> {
+    let truth = paper::eq25();
+    let f: Vec<f64> = (0..200).map(|k| 0.5 + k as f64 * 0.5).collect();
+    let mut g = Gaussian::new(5);
+    let h: Vec<C64> = truth
+        .freq_response(&f)
+        .into_iter()
+        .map(|v| v * C64::new(1.0 + 0.01 * g.sample(), 0.01 * g.sample()))
+        .collect();
+    let mut o = FitOptions::new(6, 6);
+    o.sk_iterations = 5;
+    o.refine_iterations = 0;
+    o.enforce_stability = false;
+    Box::new(move || {
+        let data = FrfData {
+            freqs_hz: black_box(&f),
+            h: black_box(&h),
+            coherence: None,
+            segments: 1,
+            fs: 1000.0,
+        };
+        black_box(fit_frf(&data, &o).expect("fit"));
+    })
+}
+
+struct Stats {
+    median: f64,
+    min: f64,
+    max: f64,
+    runs: u64,
+}
+
+fn measure(work: &mut dyn FnMut(), budget: Duration) -> Stats {
+    work();
+    // Batch fast work so each sample lasts at least 2 ms.
+    let mut batch = 1u64;
+    loop {
+        let t = Instant::now();
+        for _ in 0..batch {
+            work();
+        }
+        if t.elapsed() >= Duration::from_millis(2) || batch >= 1 << 24 {
+            break;
+        }
+        batch *= 2;
+    }
+    let start = Instant::now();
+    let mut samples = Vec::new();
+    while samples.len() < 5 || (start.elapsed() < budget && samples.len() < 1000) {
+        let t = Instant::now();
+        for _ in 0..batch {
+            work();
+        }
+        samples.push(t.elapsed().as_secs_f64() / batch as f64);
+    }
+    samples.sort_by(f64::total_cmp);
+    Stats {
+        median: samples[samples.len() / 2],
+        min: samples[0],
+        max: samples[samples.len() - 1],
+        runs: samples.len() as u64 * batch,
+    }
+}
+
+fn human(s: f64) -> String {
+    if s < 1e-6 {
+        format!("{:.1} ns", s * 1e9)
+    } else if s < 1e-3 {
+        format!("{:.2} µs", s * 1e6)
+    } else {
+        format!("{:.3} ms", s * 1e3)
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 600.0) {
+        return Err(user(format!(
+            "--seconds must lie in (0, 600], got {}",
+            a.seconds
+        )));
+    }
+    let all = items();
+    let chosen: Vec<&Item> = match &a.only {
+        Some(name) => {
+            let it: Vec<&Item> = all.iter().filter(|i| i.name == name).collect();
+            if it.is_empty() {
+                return Err(user(format!(
+                    "--only {name}: no such benchmark; the items are {}",
+                    all.iter().map(|i| i.name).collect::<Vec<_>>().join(", ")
+                )));
+            }
+            it
+        }
+        None => all.iter().collect(),
+    };
+    if !a.json {
+        println!(
+            "{:<24} {:>12} {:>12} {:>12} {:>10}  work",
+            "item", "median", "min", "max", "runs"
+        );
+    }
+    for item in chosen {
+        let mut work = (item.setup)();
+        let s = measure(&mut *work, Duration::from_secs_f64(a.seconds));
+        if a.json {
+            println!(
+                "{}",
+                serde_json::json!({
+                    "name": item.name,
+                    "median_s": s.median,
+                    "min_s": s.min,
+                    "max_s": s.max,
+                    "runs": s.runs,
+                })
+            );
+        } else {
+            println!(
+                "{:<24} {:>12} {:>12} {:>12} {:>10}  {}",
+                item.name,
+                human(s.median),
+                human(s.min),
+                human(s.max),
+                s.runs,
+                item.what
+            );
+        }
+    }
+    Ok(())
+}

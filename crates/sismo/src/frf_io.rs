@@ -1,0 +1,161 @@
+//! Shared FRF estimation arguments and the FRF CSV file.
+
+use crate::table::{read_columns, write_csv};
+use crate::user;
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use sismo_core::C64;
+use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, WelchPlan, Window};
+use std::path::{Path, PathBuf};
+
+/// Where the test record is and how to estimate its FRF.
+#[derive(ClapArgs, Debug, Clone)]
+pub struct FrfArgs {
+    /// CSV file with a header row naming the columns.
+    #[arg(long, value_name = "FILE.csv")]
+    pub input: PathBuf,
+    /// Sample rate of the record in Hz.
+    #[arg(long, value_name = "HZ")]
+    pub fs: f64,
+    /// Column holding the excitation (use the noise-free digital command).
+    #[arg(long, value_name = "NAME")]
+    pub input_col: String,
+    /// Column holding the response.
+    #[arg(long, value_name = "NAME")]
+    pub output_col: String,
+    /// Welch segment length in samples (frequency resolution fs/N). 2048 at 1 kHz
+    /// resolves the paper's 58 Hz, ζ = 0.06 mode with about 100 averages in 120 s.
+    #[arg(long, value_name = "N", default_value_t = 2048)]
+    pub nperseg: usize,
+    /// Segment overlap as a fraction of the segment length, in [0, 1).
+    #[arg(long, value_name = "FRACTION", default_value_t = 0.5)]
+    pub overlap: f64,
+    /// Analysis window: hann, rect (for whole periods of a periodic excitation) or flattop.
+    #[arg(long, value_name = "NAME", default_value = "hann")]
+    pub window: String,
+    /// Per-segment detrending: constant (mean removed), linear or none.
+    #[arg(long, value_name = "KIND", default_value = "constant")]
+    pub detrend: String,
+}
+
+impl FrfArgs {
+    /// Validates the settings into a Welch configuration.
+    pub fn welch(&self) -> Result<WelchConfig> {
+        if !(self.fs.is_finite() && self.fs > 0.0) {
+            return Err(user(format!(
+                "--fs must be a positive sample rate in Hz, got {}",
+                self.fs
+            )));
+        }
+        if !(0.0..1.0).contains(&self.overlap) {
+            return Err(user(format!(
+                "--overlap must lie in [0, 1), got {} (0.5 is usual with a Hann window)",
+                self.overlap
+            )));
+        }
+        if self.nperseg < 16 {
+            return Err(user(format!(
+                "--nperseg {} is too short for a spectral estimate; use at least 16 (2048 at 1 kHz is typical)",
+                self.nperseg
+            )));
+        }
+        let window = Window::parse(&self.window).ok_or_else(|| {
+            user(format!(
+                "--window '{}' is unknown; use hann, rect or flattop",
+                self.window
+            ))
+        })?;
+        let detrend = match self.detrend.as_str() {
+            "constant" | "mean" => Detrend::Constant,
+            "linear" => Detrend::Linear,
+            "none" => Detrend::None,
+            other => {
+                return Err(user(format!(
+                    "--detrend '{other}' is unknown; use constant, linear or none"
+                )));
+            }
+        };
+        let mut cfg = WelchConfig::new(self.fs, self.nperseg);
+        cfg.noverlap = ((self.nperseg as f64) * self.overlap).round() as usize;
+        cfg.noverlap = cfg.noverlap.min(self.nperseg - 1);
+        cfg.window = window;
+        cfg.detrend = detrend;
+        Ok(cfg)
+    }
+
+    /// Reads the record and estimates H1, H2 and coherence.
+    pub fn estimate(&self) -> Result<FrfEstimate> {
+        let cfg = self.welch()?;
+        let cols = read_columns(&self.input, &[&self.input_col, &self.output_col])?;
+        let (u, y) = (&cols.data[0], &cols.data[1]);
+        let n = u.len();
+        if n < cfg.nperseg {
+            return Err(user(format!(
+                "{}: the record has {n} samples ({:.2} s) but one segment needs {} ({:.2} s); \
+                 lower --nperseg or record longer",
+                self.input.display(),
+                n as f64 / self.fs,
+                cfg.nperseg,
+                cfg.nperseg as f64 / self.fs
+            )));
+        }
+        let segs = cfg.segments(n);
+        if segs < 2 {
+            return Err(user(format!(
+                "{}: only {segs} segment fits in {n} samples, so coherence is meaningless; \
+                 lower --nperseg (at least 10 averages are advisable)",
+                self.input.display()
+            )));
+        }
+        if segs < 10 {
+            eprintln!(
+                "warning: only {segs} averages; H1 and coherence are noisy below about 10 \
+                 (lower --nperseg or record longer)"
+            );
+        }
+        let mut plan = WelchPlan::new(cfg)?;
+        Ok(plan.cross_spectra(u, y)?.frf(self.fs))
+    }
+}
+
+fn db(h: C64) -> f64 {
+    20.0 * h.norm().max(1e-300).log10()
+}
+
+/// Writes the FRF estimate (and, if given, a model's response at the same bins).
+pub fn write_frf_csv(path: &Path, est: &FrfEstimate, model: Option<&[C64]>) -> Result<()> {
+    let mut header = vec![
+        "freq_hz",
+        "h1_re",
+        "h1_im",
+        "h1_mag_db",
+        "h1_phase_deg",
+        "h2_re",
+        "h2_im",
+        "coherence",
+        "h1_random_error",
+    ];
+    if model.is_some() {
+        header.extend(["model_re", "model_im", "model_mag_db", "model_phase_deg"]);
+    }
+    let err = est.random_error();
+    let rows = (0..est.freqs.len()).map(|k| {
+        let h = est.h1[k];
+        let mut r = vec![
+            est.freqs[k],
+            h.re,
+            h.im,
+            db(h),
+            h.arg().to_degrees(),
+            est.h2[k].re,
+            est.h2[k].im,
+            est.coherence[k],
+            err[k],
+        ];
+        if let Some(m) = model {
+            r.extend([m[k].re, m[k].im, db(m[k]), m[k].arg().to_degrees()]);
+        }
+        r
+    });
+    write_csv(path, &header, rows)
+}

@@ -1,0 +1,103 @@
+//! Model JSON files: the identified model with its fit diagnostics.
+
+use crate::user;
+use anyhow::Result;
+use serde::Serialize;
+use sismo_core::C64;
+use sismo_core::ident::FitReport;
+use sismo_core::model_file::ModelFile;
+use std::path::Path;
+
+#[derive(Serialize)]
+struct Stage {
+    max_rel_error: f64,
+    rms_rel_error: f64,
+}
+
+#[derive(Serialize)]
+struct FitInfo {
+    nb: usize,
+    na: usize,
+    input_delay_samples: usize,
+    b_z_inverse: Vec<f64>,
+    a_z_inverse: Vec<f64>,
+    band_used_hz: [f64; 2],
+    points_used: usize,
+    averages: usize,
+    max_rel_error: f64,
+    rms_rel_error: f64,
+    levy: Stage,
+    sanathanan_koerner: Stage,
+    refined: Stage,
+    refine_steps: usize,
+    stable: bool,
+    stability_enforced: bool,
+    cond_estimate: f64,
+}
+
+#[derive(Serialize)]
+struct Out<'a> {
+    #[serde(flatten)]
+    model: &'a ModelFile,
+    gain: f64,
+    zeros: Vec<[f64; 2]>,
+    poles: Vec<[f64; 2]>,
+    nmp_zeros: Vec<[f64; 2]>,
+    dc_gain: Option<f64>,
+    fit: FitInfo,
+}
+
+fn pairs(v: &[C64]) -> Vec<[f64; 2]> {
+    v.iter().map(|c| [c.re, c.im]).collect()
+}
+
+/// Writes an identified model: `fs`, `num`, `den` (delay folded in, scipy-readable),
+/// then zeros/poles/gain and the fit diagnostics.
+pub fn write_identified(path: &Path, r: &FitReport, averages: usize) -> Result<()> {
+    let tf = r.model.to_tf();
+    let mf = ModelFile::from_tf(&tf)?;
+    let zpk = r.model.to_zpk();
+    let s = |e: &sismo_core::ident::StageErrors| Stage {
+        max_rel_error: e.max_rel,
+        rms_rel_error: e.rms_rel,
+    };
+    let out = Out {
+        model: &mf,
+        gain: zpk.gain,
+        zeros: pairs(&r.zeros),
+        poles: pairs(&r.poles),
+        nmp_zeros: pairs(&r.nmp_zeros),
+        dc_gain: zpk.dc_gain(),
+        fit: FitInfo {
+            nb: r.model.b.len() - 1,
+            na: r.model.a.len() - 1,
+            input_delay_samples: r.model.delay,
+            b_z_inverse: r.model.b.clone(),
+            a_z_inverse: r.model.a.clone(),
+            band_used_hz: [r.band_used_hz.0, r.band_used_hz.1],
+            points_used: r.points_used,
+            averages,
+            max_rel_error: r.max_rel_error,
+            rms_rel_error: r.rms_rel_error,
+            levy: s(&r.stages[0]),
+            sanathanan_koerner: s(&r.stages[1]),
+            refined: s(&r.stages[2]),
+            refine_steps: r.refine_steps,
+            stable: r.stable,
+            stability_enforced: r.stability_enforced,
+            cond_estimate: r.cond_estimate,
+        },
+    };
+    let text = serde_json::to_string_pretty(&out)?;
+    write_text(path, &text)
+}
+
+/// Writes a text file, creating parent folders; errors name the path.
+pub fn write_text(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| user(format!("cannot create folder {}: {e}", dir.display())))?;
+    }
+    std::fs::write(path, format!("{text}\n"))
+        .map_err(|e| user(format!("cannot write {}: {e}", path.display())))
+}
