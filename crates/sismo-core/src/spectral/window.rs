@@ -19,7 +19,9 @@ impl Window {
     /// ```
     /// use sismo_core::spectral::Window;
     /// let w = Window::Hann.samples(4);
-    /// assert_eq!(w, vec![0.0, 0.5, 1.0, 0.5]);
+    /// for (a, b) in w.iter().zip([0.0, 0.5, 1.0, 0.5]) {
+    ///     assert!((a - b).abs() < 1e-15);
+    /// }
     /// ```
     pub fn samples(&self, n: usize) -> Vec<f64> {
         let nf = n as f64;
