@@ -161,6 +161,24 @@ mod tests {
     }
 
     #[test]
+    fn fir_and_delay_match_direct_convolution() {
+        let taps = vec![0.3, -0.2, 0.7, 0.1];
+        let x: Vec<f64> = (0..20).map(|k| ((k * 7 % 5) as f64) - 2.0).collect();
+        let mut f = Fir::new(taps.clone()).unwrap();
+        let mut d = DelayLine::new(3);
+        for k in 0..x.len() {
+            let want: f64 = (0..taps.len())
+                .filter(|j| *j <= k)
+                .map(|j| taps[j] * x[k - j])
+                .sum();
+            assert!((f.step(x[k]) - want).abs() < 1e-15);
+            let dk = d.step(x[k]);
+            assert_eq!(dk, if k >= 3 { x[k - 3] } else { 0.0 });
+        }
+        assert!(Fir::new(vec![]).is_err());
+    }
+
+    #[test]
     fn rejects_bad_coefficients() {
         let bad = Sos {
             sections: vec![[1.0, f64::NAN, 0.0, 1.0, 0.0, 0.0]],
@@ -172,5 +190,112 @@ mod tests {
             fs: 1.0,
         };
         assert!(SosCoeffs::new(&zero).is_err());
+    }
+}
+
+/// A causal FIR filter `y[k] = Σ h_j x[k − j]` with a fixed ring buffer.
+///
+/// Taps and state live together here because an FIR's state is just its input
+/// history; the buffer is sized once in [`Fir::new`] and `step` never allocates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fir {
+    taps: Vec<f64>,
+    hist: Vec<f64>,
+    pos: usize,
+}
+
+impl Fir {
+    /// An FIR with the given taps (powers of z⁻¹); errors on an empty or non-finite set.
+    ///
+    /// ```
+    /// use sismo_core::filter::Fir;
+    /// let mut f = Fir::new(vec![0.5, 0.5]).unwrap();
+    /// assert_eq!(f.step(2.0), 1.0);
+    /// assert_eq!(f.step(0.0), 1.0);
+    /// ```
+    pub fn new(taps: Vec<f64>) -> Result<Self> {
+        if taps.is_empty() {
+            return Err(Error::invalid("fir", "needs at least one tap"));
+        }
+        crate::error::ensure_finite("FIR taps", &taps)?;
+        let n = taps.len();
+        Ok(Fir {
+            taps,
+            hist: vec![0.0; n],
+            pos: 0,
+        })
+    }
+
+    /// One sample; allocation-free, O(taps).
+    #[inline]
+    pub fn step(&mut self, x: f64) -> f64 {
+        let n = self.taps.len();
+        if n == 1 {
+            return self.taps[0] * x;
+        }
+        self.hist[self.pos] = x;
+        // hist[pos] is x[k], hist[pos-1] is x[k-1], ... (mod n).
+        let mut acc = 0.0;
+        let (newer, older) = self.hist.split_at(self.pos + 1);
+        for (h, v) in self
+            .taps
+            .iter()
+            .zip(newer.iter().rev().chain(older.iter().rev()))
+        {
+            acc += h * v;
+        }
+        self.pos = if self.pos + 1 == n { 0 } else { self.pos + 1 };
+        acc
+    }
+
+    /// Clears the history.
+    pub fn reset(&mut self) {
+        self.hist.iter_mut().for_each(|v| *v = 0.0);
+        self.pos = 0;
+    }
+}
+
+/// A pure delay of `n` samples, `y[k] = x[k − n]`, on a fixed ring buffer.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DelayLine {
+    buf: Vec<f64>,
+    pos: usize,
+}
+
+impl DelayLine {
+    /// A delay of `n` samples (0 passes the input through).
+    pub fn new(n: usize) -> Self {
+        DelayLine {
+            buf: vec![0.0; n],
+            pos: 0,
+        }
+    }
+
+    /// Pushes `x[k]` and returns `x[k − n]`. Allocation-free.
+    #[inline]
+    pub fn step(&mut self, x: f64) -> f64 {
+        if self.buf.is_empty() {
+            return x;
+        }
+        let out = self.buf[self.pos];
+        self.buf[self.pos] = x;
+        self.pos = if self.pos + 1 == self.buf.len() {
+            0
+        } else {
+            self.pos + 1
+        };
+        out
+    }
+
+    /// The value that the next `step` will return (`x[k + 1 − n]`), without pushing.
+    #[inline]
+    pub fn peek(&self) -> Option<f64> {
+        self.buf.get(self.pos).copied()
+    }
+
+    /// Clears the buffer.
+    pub fn reset(&mut self) {
+        self.buf.iter_mut().for_each(|v| *v = 0.0);
+        self.pos = 0;
     }
 }

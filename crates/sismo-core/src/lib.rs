@@ -22,13 +22,19 @@
 //! * [`spectral`]: windows, Welch PSD/CSD, H1/H2 and coherence.
 //! * [`linalg`]: the small dense least-squares solver (Householder QR).
 //! * [`ident`]: complex curve fitting of discrete models to FRF data.
+//! * [`inverse`]: stable inverses (ZMETC, ZPETC, NPZ-ignore, exact with preview).
+//! * [`control`]: feedforward inverse and disturbance observer.
+//! * [`metrics`]: the paper's RMS index and friends.
 //! * [`signal`]: reference and excitation signals.
 //! * [`model_file`]: the JSON model format shared with scipy users.
 
+pub mod control;
 pub mod error;
 pub mod filter;
 pub mod ident;
+pub mod inverse;
 pub mod linalg;
+pub mod metrics;
 pub mod model_file;
 pub mod paper;
 pub mod poly;

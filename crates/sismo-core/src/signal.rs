@@ -117,3 +117,15 @@ pub fn band_limited_noise(n: usize, fs: f64, lo: f64, hi: f64, seed: u64) -> Res
     }
     Ok(y)
 }
+
+/// Applies half-cosine ramps of `n` samples at both ends, in place: the signal then
+/// starts and ends at zero with zero slope, so filters and inverses see no step.
+pub fn cosine_taper(x: &mut [f64], n: usize) {
+    let n = n.min(x.len() / 2);
+    for k in 0..n {
+        let w = 0.5 - 0.5 * (std::f64::consts::PI * k as f64 / n as f64).cos();
+        x[k] *= w;
+        let j = x.len() - 1 - k;
+        x[j] *= w;
+    }
+}

@@ -8,8 +8,10 @@ use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
+use sismo_core::control::{DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, QFilter};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::ident::{FitOptions, FrfData, fit_frf};
+use sismo_core::inverse::{InverseMethod, design};
 use sismo_core::paper;
 use sismo_core::signal::{Gaussian, band_limited_noise};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
@@ -33,6 +35,8 @@ pub struct Args {
 struct Item {
     name: &'static str,
     what: &'static str,
+    /// Units of work one call of the closure performs (the figure is per unit).
+    per_call: u64,
     setup: fn() -> Box<dyn FnMut()>,
 }
 
@@ -41,12 +45,20 @@ fn items() -> Vec<Item> {
         Item {
             name: "h1_120s_2ch",
             what: "H1 + coherence, 120 s x 2 channels at 1 kHz, nperseg 2048, Hann, 50 %",
+            per_call: 1,
             setup: setup_h1,
         },
         Item {
             name: "fit_levy_sk_6_6_200",
             what: "Levy + 5 SK iterations, (6,6), 200 frequency points",
+            per_call: 1,
             setup: setup_fit,
+        },
+        Item {
+            name: "ctrl_step_ffinv_dob",
+            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, 6th-order inverse, q = 4)",
+            per_call: CTRL_STEPS,
+            setup: setup_ctrl,
         },
     ]
 }
@@ -94,6 +106,39 @@ fn setup_fit() -> Box<dyn FnMut()> {
     })
 }
 
+const CTRL_STEPS: u64 = 1000;
+
+fn setup_ctrl() -> Box<dyn FnMut()> {
+    let p = paper::eq25().to_zpk();
+    let inv = design(&p, InverseMethod::Zmetc).expect("eq. 25 is invertible");
+    let d = DobDesign::new(
+        &p,
+        &inv,
+        DobConfig {
+            q: QFilter::BandPass {
+                fb_hz: 30.0,
+                xi: 0.7,
+                hp_hz: 0.5,
+            },
+            io_delay: 1,
+            q_delay: None,
+        },
+    )
+    .expect("valid design");
+    let mut ff = FeedforwardInverse::new(inv, &p).expect("valid inverse");
+    let mut dob = DisturbanceObserver::new(&d).expect("valid observer");
+    let r = band_limited_noise(CTRL_STEPS as usize, 1000.0, 2.0, 45.0, 9).expect("valid band");
+    let y: Vec<f64> = r.iter().map(|v| 0.9 * v).collect();
+    Box::new(move || {
+        let mut acc = 0.0;
+        for (rk, yk) in r.iter().zip(&y) {
+            let u = dob.step(ff.step(black_box(*rk)), black_box(*yk));
+            acc += u;
+        }
+        black_box(acc);
+    })
+}
+
 struct Stats {
     median: f64,
     min: f64,
@@ -101,7 +146,7 @@ struct Stats {
     runs: u64,
 }
 
-fn measure(work: &mut dyn FnMut(), budget: Duration) -> Stats {
+fn measure(work: &mut dyn FnMut(), per_call: u64, budget: Duration) -> Stats {
     work();
     // Batch fast work so each sample lasts at least 2 ms.
     let mut batch = 1u64;
@@ -122,14 +167,14 @@ fn measure(work: &mut dyn FnMut(), budget: Duration) -> Stats {
         for _ in 0..batch {
             work();
         }
-        samples.push(t.elapsed().as_secs_f64() / batch as f64);
+        samples.push(t.elapsed().as_secs_f64() / (batch * per_call) as f64);
     }
     samples.sort_by(f64::total_cmp);
     Stats {
         median: samples[samples.len() / 2],
         min: samples[0],
         max: samples[samples.len() - 1],
-        runs: samples.len() as u64 * batch,
+        runs: samples.len() as u64 * batch * per_call,
     }
 }
 
@@ -172,7 +217,11 @@ pub fn run(a: Args) -> Result<()> {
     }
     for item in chosen {
         let mut work = (item.setup)();
-        let s = measure(&mut *work, Duration::from_secs_f64(a.seconds));
+        let s = measure(
+            &mut *work,
+            item.per_call,
+            Duration::from_secs_f64(a.seconds),
+        );
         if a.json {
             println!(
                 "{}",

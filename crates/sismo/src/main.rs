@@ -37,6 +37,10 @@ enum Command {
     Identify(cmd::identify::Args),
     /// Estimate an FRF (H1, H2, coherence) from a test record and write it as CSV.
     Frf(cmd::frf::Args),
+    /// Design a stable inverse (ZMETC, ZPETC, NPZ-ignore, exact with preview) of a model.
+    Inverse(cmd::inverse::Args),
+    /// Design the disturbance observer and test its robust stability.
+    Dob(cmd::dob::Args),
     /// Run the benchmarks and print their figures.
     Bench(bench::Args),
 }
@@ -64,6 +68,8 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),
+        Command::Inverse(a) => cmd::inverse::run(a),
+        Command::Dob(a) => cmd::dob::run(a),
         Command::Bench(a) => bench::run(a),
     };
     match result {

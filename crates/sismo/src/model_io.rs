@@ -101,3 +101,49 @@ pub fn write_text(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, format!("{text}\n"))
         .map_err(|e| user(format!("cannot write {}: {e}", path.display())))
 }
+
+/// Reads and validates a model file (fields beyond fs/num/den/delay/preview are
+/// ignored). Errors name the file and what to fix.
+pub fn read_model(path: &Path) -> Result<ModelFile> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| user(format!("cannot read {}: {e}", path.display())))?;
+    let mf: ModelFile = serde_json::from_str(&text).map_err(|e| {
+        user(format!(
+            "{}: not a model file ({e}); expected {{\"fs\": ..., \"num\": [...], \"den\": [...]}} \
+             with finite numbers (JSON has no NaN)",
+            path.display()
+        ))
+    })?;
+    mf.to_tf()
+        .map_err(|e| user(format!("{}: {e}", path.display())))?;
+    Ok(mf)
+}
+
+/// The model of a file as zeros/poles/gain with its delay folded in; refuses
+/// preview (a plant cannot respond before it is driven).
+pub fn read_plant(path: &Path) -> Result<sismo_core::tf::Zpk> {
+    let mf = read_model(path)?;
+    if mf.preview > mf.delay {
+        return Err(user(format!(
+            "{}: has \"preview\": {}; a plant model cannot need future input",
+            path.display(),
+            mf.preview
+        )));
+    }
+    let tf = mf
+        .to_causal_tf()
+        .map_err(|e| user(format!("{}: {e}", path.display())))?;
+    if tf.num.iter().all(|v| *v == 0.0) {
+        return Err(user(format!("{}: the numerator is zero", path.display())));
+    }
+    if !tf.is_proper() {
+        return Err(user(format!(
+            "{}: the model is improper (numerator degree {} above denominator degree {}); \
+             a physical plant cannot respond before it is driven",
+            path.display(),
+            tf.num.len() - 1,
+            tf.den.len() - 1
+        )));
+    }
+    Ok(tf.to_zpk())
+}

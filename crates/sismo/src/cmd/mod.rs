@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
 pub mod demo;
+pub mod dob;
 pub mod frf;
 pub mod identify;
+pub mod inverse;
