@@ -25,6 +25,7 @@
 //! * [`inverse`]: stable inverses (ZMETC, ZPETC, NPZ-ignore, exact with preview).
 //! * [`control`]: feedforward inverse and disturbance observer.
 //! * [`metrics`]: the paper's RMS index and friends.
+//! * [`plant`]: the nonlinear digital twin of the table and its linearisation.
 //! * [`signal`]: reference and excitation signals.
 //! * [`model_file`]: the JSON model format shared with scipy users.
 
@@ -37,6 +38,7 @@ pub mod linalg;
 pub mod metrics;
 pub mod model_file;
 pub mod paper;
+pub mod plant;
 pub mod poly;
 pub mod signal;
 pub mod spectral;

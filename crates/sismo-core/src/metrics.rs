@@ -49,6 +49,45 @@ pub fn peak_error(r: &[f64], y: &[f64]) -> Option<f64> {
     )
 }
 
+/// Zero-phase brick-wall low-pass by FFT (for the in-band index): every component
+/// above `fc_hz` removed.
+pub fn lowpass_fft(x: &[f64], fs: f64, fc_hz: f64) -> Vec<f64> {
+    let n = x.len();
+    if n < 2 {
+        return x.to_vec();
+    }
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(n);
+    let inv = planner.plan_fft_inverse(n);
+    let mut buf = x.to_vec();
+    let mut spec = fwd.make_output_vec();
+    if fwd.process(&mut buf, &mut spec).is_err() {
+        return x.to_vec();
+    }
+    let df = fs / n as f64;
+    for (k, v) in spec.iter_mut().enumerate() {
+        if k as f64 * df > fc_hz {
+            *v = crate::C64::new(0.0, 0.0);
+        }
+    }
+    spec[0].im = 0.0;
+    if n.is_multiple_of(2) {
+        let last = spec.len() - 1;
+        spec[last].im = 0.0;
+    }
+    let mut y = inv.make_output_vec();
+    if inv.process(&mut spec, &mut y).is_err() {
+        return x.to_vec();
+    }
+    y.iter_mut().for_each(|v| *v /= n as f64);
+    y
+}
+
+/// The RMS index of the parts of `r` and `y` below `fc_hz`.
+pub fn rms_index_in_band(r: &[f64], y: &[f64], fs: f64, fc_hz: f64) -> Option<f64> {
+    rms_index(&lowpass_fft(r, fs, fc_hz), &lowpass_fft(y, fs, fc_hz))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

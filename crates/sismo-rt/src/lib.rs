@@ -1,8 +1,10 @@
 //! # sismo-rt
 //!
-//! The real-time side of Sismo: it owns time and the outside world. This crate
-//! will hold the periodic control loop, the `Io` boundary to a rig or a twin, the
-//! safety interlocks and the recorder. For now it re-exports the core so that the
-//! application depends on one stack.
+//! The real-time side of Sismo: it owns time and the outside world. Today it holds
+//! the controller interface and offline lock-step runs against the in-process twin;
+//! the periodic loop, the UDP boundary to a rig, safety interlocks and the recorder
+//! come next.
+
+pub mod offline;
 
 pub use sismo_core as core;

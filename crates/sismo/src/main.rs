@@ -8,6 +8,8 @@ mod bench;
 mod cmd;
 mod frf_io;
 mod model_io;
+mod reference_io;
+mod rig_io;
 mod table;
 
 use clap::{Parser, Subcommand};
@@ -33,6 +35,10 @@ enum Command {
     /// Tour of the toolbox: simulate an identification test on the paper's eq. 25,
     /// estimate H1, fit a (6,6) model and compare it with the truth.
     Demo(cmd::demo::Args),
+    /// Run one acceleration-tracking test on the digital twin and record it.
+    Run(cmd::run::Args),
+    /// Print the default rig file, or check one and report ωh, ξh and Kv.
+    Rig(cmd::rig::Args),
     /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
     Identify(cmd::identify::Args),
     /// Estimate an FRF (H1, H2, coherence) from a test record and write it as CSV.
@@ -66,6 +72,8 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Run(a) => cmd::run::run(a),
+        Command::Rig(a) => cmd::rig::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),
         Command::Inverse(a) => cmd::inverse::run(a),

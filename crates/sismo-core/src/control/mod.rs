@@ -6,9 +6,12 @@
 
 mod dob;
 mod feedforward;
+mod tvc;
+pub mod tvc_tune;
 
 pub use dob::{DisturbanceObserver, DobConfig, DobDesign, LoopResponses, QFilter, RobustReport};
 pub use feedforward::{FeedforwardInverse, Shaped};
+pub use tvc::{Gsig, Tvc, TvcConfig, TvcGains, TvcOutput};
 
 use crate::Result;
 use crate::filter::{Fir, SosCoeffs, SosFilter};

@@ -5,3 +5,5 @@ pub mod dob;
 pub mod frf;
 pub mod identify;
 pub mod inverse;
+pub mod rig;
+pub mod run;

@@ -1,8 +1,20 @@
-//! Excitation and reference signals.
+//! Excitation and reference signals: random, multisine, sine and sweep references,
+//! ground-motion records (PEER AT2), resampling, time compression, baseline
+//! correction, tapers, and the limits preview through the TVC reference generator.
 //!
 //! Everything is seeded and deterministic: the generator is ChaCha8 (a named
 //! algorithm whose output does not change between versions of `rand`), and Gaussian
 //! samples come from the Box–Muller transform written here.
+
+mod at2;
+mod limits;
+mod reference;
+
+pub use at2::{Record, parse_at2};
+pub use limits::{LimitsPreview, preview_limits};
+pub use reference::{
+    Level, baseline_correct, multisine, random, resample, scale_to, sine, sweep, white,
+};
 
 use crate::{Error, Result};
 use rand::rngs::ChaCha8Rng;

@@ -1,0 +1,484 @@
+//! The nonlinear twin: valve, four-land orifices, chambers, rod, joint, platform,
+//! specimen, sensors and converters, integrated by fixed-step RK4.
+//!
+//! State (SI): rod position and velocity, platform position and velocity, chamber
+//! pressures A and B, spool position and velocity (normalised, 1 = full opening),
+//! specimen position and velocity. Positive x extends chamber A.
+//!
+//! Timing contract of [`Twin::step`]: the call integrates one control period with
+//! the command held by the DAC, samples the sensors at the end of the period, then
+//! latches the new command. With `computation_delay_samples = 1` (default) a
+//! command computed from the samples of tick k is applied from tick k+1 on; with 0
+//! it is applied during the period that follows the call.
+
+use super::rig::{AccelLocation, RigParams};
+use crate::Result;
+use crate::signal::Gaussian;
+
+const XR: usize = 0;
+const VR: usize = 1;
+const XT: usize = 2;
+const VT: usize = 3;
+const PA: usize = 4;
+const PB: usize = 5;
+const XV: usize = 6;
+const VV: usize = 7;
+const XS: usize = 8;
+const VS: usize = 9;
+/// Number of states.
+pub const NSTATE: usize = 10;
+
+/// The full internal state (for recording and linearisation).
+pub type TwinState = [f64; NSTATE];
+
+/// Coefficients derived once from the rig parameters.
+#[derive(Debug, Clone)]
+pub(crate) struct Coeffs {
+    pub ap: f64,
+    pub m_rod: f64,
+    pub m_table: f64,
+    pub m_spec: f64,
+    pub k_spec: f64,
+    pub c_spec: f64,
+    pub beta: f64,
+    pub vdead: f64,
+    pub half_stroke: f64,
+    pub ps: f64,
+    pub pt: f64,
+    pub kland: f64,
+    pub dp_lam: f64,
+    pub sqrt_dp_lam: f64,
+    pub cin: f64,
+    pub cex: f64,
+    pub pmin: f64,
+    pub pmax: f64,
+    pub wv2: f64,
+    pub two_zv_wv: f64,
+    pub u0: f64,
+    pub dead_zone: f64,
+    pub spool_stop: f64,
+    pub fc: f64,
+    pub fs_minus_fc: f64,
+    pub inv_vs: f64,
+    pub inv_veps: f64,
+    pub bv: f64,
+    pub kj: f64,
+    pub kpre: f64,
+    pub half_gap: f64,
+    pub cj: f64,
+    pub kes: f64,
+    pub ces: f64,
+}
+
+impl Coeffs {
+    pub(crate) fn new(p: &RigParams) -> Self {
+        let wv = 2.0 * std::f64::consts::PI * p.valve.natural_freq_hz;
+        let (m_spec, k_spec, c_spec) = if p.specimen.mass_kg > 0.0 {
+            let w = 2.0 * std::f64::consts::PI * p.specimen.frequency_hz;
+            let m = p.specimen.mass_kg;
+            (m, m * w * w, 2.0 * p.specimen.damping_ratio * m * w)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        Coeffs {
+            ap: p.piston_area(),
+            m_rod: p.mass.rod_kg,
+            m_table: p.table_mass(),
+            m_spec,
+            k_spec,
+            c_spec,
+            beta: p.hydraulics.bulk_modulus_pa,
+            vdead: p.cylinder.dead_volume_m3,
+            half_stroke: p.cylinder.half_stroke_m,
+            ps: p.hydraulics.supply_pa,
+            pt: p.hydraulics.tank_pa,
+            kland: p.land_coefficient(),
+            dp_lam: p.valve.laminar_drop_pa,
+            sqrt_dp_lam: p.valve.laminar_drop_pa.sqrt(),
+            cin: p.hydraulics.internal_leakage_m3_per_s_pa,
+            cex: p.hydraulics.external_leakage_m3_per_s_pa,
+            pmin: p.hydraulics.min_pa,
+            pmax: p.hydraulics.relief_pa,
+            wv2: wv * wv,
+            two_zv_wv: 2.0 * p.valve.damping * wv,
+            u0: p.valve.underlap,
+            dead_zone: p.valve.dead_zone,
+            spool_stop: p.valve.spool_stop,
+            fc: p.friction.coulomb_n,
+            fs_minus_fc: p.friction.static_n - p.friction.coulomb_n,
+            inv_vs: 1.0 / p.friction.stribeck_velocity_m_per_s,
+            inv_veps: 1.0 / p.friction.smoothing_velocity_m_per_s,
+            bv: p.friction.viscous_n_s_per_m,
+            kj: p.joint.stiffness_n_per_m,
+            kpre: p.joint.preload_stiffness_n_per_m,
+            half_gap: 0.5 * p.joint.clearance_m,
+            cj: p.joint.damping_n_s_per_m,
+            kes: p.end_stops.stiffness_n_per_m,
+            ces: p.end_stops.damping_n_s_per_m,
+        }
+    }
+
+    /// Flow through one land of opening `a ≥ 0` with drop `dp`: square-root law,
+    /// with a C¹ cubic laminar blend below `dp_lam` (no infinite slope at 0).
+    #[inline]
+    fn orifice(&self, a: f64, dp: f64) -> f64 {
+        if a <= 0.0 {
+            return 0.0;
+        }
+        let adp = dp.abs();
+        let q = if adp >= self.dp_lam {
+            adp.sqrt()
+        } else {
+            let r = adp / self.dp_lam;
+            self.sqrt_dp_lam * (1.5 * r - 0.5 * r * r * r)
+        };
+        self.kland * a * q.copysign(dp)
+    }
+
+    /// Command after the dead zone, rescaled so that ±1 still means full opening.
+    #[inline]
+    pub(crate) fn dead_zone(&self, u: f64) -> f64 {
+        let u = u.clamp(-1.0, 1.0);
+        let m = u.abs() - self.dead_zone;
+        if m <= 0.0 {
+            0.0
+        } else {
+            (m / (1.0 - self.dead_zone)).copysign(u)
+        }
+    }
+
+    /// Smoothed Stribeck + Coulomb + viscous friction force opposing `v`.
+    #[inline]
+    fn friction(&self, v: f64) -> f64 {
+        let s = v * self.inv_vs;
+        let level = self.fc + self.fs_minus_fc * (-s * s).exp();
+        level * (v * self.inv_veps).tanh() + self.bv * v
+    }
+
+    /// Spring force of the joint for a deflection e = x_rod − x_table.
+    #[inline]
+    fn joint_spring(&self, e: f64) -> f64 {
+        let ae = e.abs();
+        let f = if ae <= self.half_gap {
+            self.kpre * ae
+        } else {
+            self.kpre * self.half_gap + self.kj * (ae - self.half_gap)
+        };
+        f.copysign(e)
+    }
+
+    #[inline]
+    fn end_stop(&self, x: f64, v: f64) -> f64 {
+        let l = self.half_stroke;
+        if x > l {
+            self.kes * (x - l) + if v > 0.0 { self.ces * v } else { 0.0 }
+        } else if x < -l {
+            self.kes * (x + l) + if v < 0.0 { self.ces * v } else { 0.0 }
+        } else {
+            0.0
+        }
+    }
+
+    /// Time derivative of the state with spool command `u` (after the dead zone).
+    #[inline]
+    pub(crate) fn deriv(&self, s: &TwinState, u: f64) -> TwinState {
+        let (xr, vr, xt, vt) = (s[XR], s[VR], s[XT], s[VT]);
+        let (pa, pb, xv, vv) = (s[PA], s[PB], s[XV], s[VV]);
+        let ap = self.ap;
+        // Valve: four lands with underlap.
+        let a1 = xv + self.u0;
+        let a2 = -xv + self.u0;
+        let q_pa = self.orifice(a1, self.ps - pa);
+        let q_bt = self.orifice(a1, pb - self.pt);
+        let q_pb = self.orifice(a2, self.ps - pb);
+        let q_at = self.orifice(a2, pa - self.pt);
+        let qa = q_pa - q_at;
+        let qb = q_pb - q_bt;
+        // Chambers; the volumes never go below a tenth of the dead volume, even on
+        // an end stop.
+        let vmin = 0.1 * self.vdead;
+        let va = (self.vdead + ap * (self.half_stroke + xr)).max(vmin);
+        let vb = (self.vdead + ap * (self.half_stroke - xr)).max(vmin);
+        let qin = self.cin * (pa - pb);
+        let mut dpa = self.beta / va * (qa - ap * vr - qin - self.cex * pa);
+        let mut dpb = self.beta / vb * (qb + ap * vr + qin - self.cex * pb);
+        if (pa <= self.pmin && dpa < 0.0) || (pa >= self.pmax && dpa > 0.0) {
+            dpa = 0.0;
+        }
+        if (pb <= self.pmin && dpb < 0.0) || (pb >= self.pmax && dpb > 0.0) {
+            dpb = 0.0;
+        }
+        // Mechanics.
+        let fj = self.joint_spring(xr - xt) + self.cj * (vr - vt);
+        let fr = ap * (pa - pb) - self.end_stop(xr, vr) - fj;
+        let (fspec, dvs) = if self.m_spec > 0.0 {
+            let f = self.k_spec * (xt - s[XS]) + self.c_spec * (vt - s[VS]);
+            (f, f / self.m_spec)
+        } else {
+            (0.0, 0.0)
+        };
+        let mut dvv = self.wv2 * (u - xv) - self.two_zv_wv * vv;
+        if (xv >= self.spool_stop && dvv > 0.0) || (xv <= -self.spool_stop && dvv < 0.0) {
+            dvv = 0.0;
+        }
+        [
+            vr,
+            fr / self.m_rod,
+            vt,
+            (fj - fspec - self.friction(vt)) / self.m_table,
+            dpa,
+            dpb,
+            vv,
+            dvv,
+            s[VS],
+            dvs,
+        ]
+    }
+
+    /// Keeps pressures and spool inside their physical limits after a step.
+    #[inline]
+    fn clamp(&self, s: &mut TwinState) {
+        s[PA] = s[PA].clamp(self.pmin, self.pmax);
+        s[PB] = s[PB].clamp(self.pmin, self.pmax);
+        if s[XV] > self.spool_stop {
+            s[XV] = self.spool_stop;
+            s[VV] = s[VV].min(0.0);
+        } else if s[XV] < -self.spool_stop {
+            s[XV] = -self.spool_stop;
+            s[VV] = s[VV].max(0.0);
+        }
+    }
+}
+
+/// A discrete 2nd-order Butterworth low-pass (Tustin, prewarped) run at the sub-step
+/// rate: the analog anti-alias filter in front of an ADC.
+#[derive(Debug, Clone)]
+struct AntiAlias {
+    b: [f64; 3],
+    a: [f64; 2],
+    s: [f64; 2],
+}
+
+impl AntiAlias {
+    fn new(fc: f64, rate: f64) -> Self {
+        let k = (std::f64::consts::PI * fc / rate).tan();
+        let q = std::f64::consts::FRAC_1_SQRT_2;
+        let norm = 1.0 / (1.0 + k / q + k * k);
+        let b0 = k * k * norm;
+        AntiAlias {
+            b: [b0, 2.0 * b0, b0],
+            a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
+            s: [0.0; 2],
+        }
+    }
+
+    #[inline]
+    fn step(&mut self, x: f64) -> f64 {
+        let y = self.b[0] * x + self.s[0];
+        self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
+        self.s[1] = self.b[2] * x - self.a[1] * y;
+        y
+    }
+
+    fn settle(&mut self, x: f64) {
+        // Steady state for a constant input x (DC gain 1).
+        let y = x;
+        self.s[1] = self.b[2] * x - self.a[1] * y;
+        self.s[0] = y - self.b[0] * x;
+    }
+}
+
+/// What the controller reads at a tick, plus the truth the twin knows.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurement {
+    /// Measured acceleration (filtered, noisy, quantised), m/s².
+    pub accel: f64,
+    /// Measured displacement (latency, noise, quantised), m.
+    pub disp: f64,
+    /// True platform acceleration, m/s².
+    pub table_accel: f64,
+    /// True rod acceleration, m/s².
+    pub rod_accel: f64,
+    /// True platform displacement, m.
+    pub table_disp: f64,
+    /// True platform velocity, m/s.
+    pub table_vel: f64,
+    /// Chamber pressures, Pa.
+    pub pa: f64,
+    /// Chamber B pressure, Pa.
+    pub pb: f64,
+    /// Spool position (1 = full opening).
+    pub spool: f64,
+    /// Command being applied by the DAC during the period just simulated.
+    pub applied_command: f64,
+}
+
+/// The digital twin.
+#[derive(Debug)]
+pub struct Twin {
+    c: Coeffs,
+    params: RigParams,
+    s: TwinState,
+    h: f64,
+    substeps: usize,
+    held: f64,
+    delay: usize,
+    aa_acc: AntiAlias,
+    aa_disp: AntiAlias,
+    disp_hist: [f64; 11],
+    disp_pos: usize,
+    noise: Gaussian,
+    acc_lsb: f64,
+    disp_lsb: f64,
+    dac_lsb: f64,
+    last_accel: f64,
+    nonfinite: bool,
+}
+
+fn quantise(v: f64, lsb: f64, range: f64) -> f64 {
+    ((v / lsb).round() * lsb).clamp(-range, range)
+}
+
+impl Twin {
+    /// A twin at rest at mid-stroke with balanced chamber pressures.
+    pub fn new(params: &RigParams, seed: u64) -> Result<Self> {
+        params.validate()?;
+        let c = Coeffs::new(params);
+        let fs = params.simulation.sample_rate_hz;
+        let substeps = params.simulation.substeps;
+        let rate = fs * substeps as f64;
+        let mut s = [0.0; NSTATE];
+        // Null equilibrium: both chambers at the pressure where the underlapped
+        // lands balance (symmetric valve: half way between supply and tank).
+        let p0 = 0.5 * (c.ps + c.pt);
+        s[PA] = p0;
+        s[PB] = p0;
+        let sen = &params.sensors;
+        let mut t = Twin {
+            h: 1.0 / rate,
+            substeps,
+            held: 0.0,
+            delay: params.simulation.computation_delay_samples,
+            aa_acc: AntiAlias::new(sen.anti_alias_hz, rate),
+            aa_disp: AntiAlias::new(sen.anti_alias_hz, rate),
+            disp_hist: [0.0; 11],
+            disp_pos: 0,
+            noise: Gaussian::new(seed),
+            acc_lsb: 2.0 * sen.accel_range_m_s2 / 2f64.powi(sen.adc_bits as i32),
+            disp_lsb: 2.0 * sen.disp_range_m / 2f64.powi(sen.adc_bits as i32),
+            dac_lsb: 2.0 / 2f64.powi(sen.dac_bits as i32),
+            last_accel: 0.0,
+            nonfinite: false,
+            c,
+            params: params.clone(),
+            s,
+        };
+        t.aa_acc.settle(0.0);
+        t.aa_disp.settle(0.0);
+        Ok(t)
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &RigParams {
+        &self.params
+    }
+
+    /// The internal state.
+    pub fn state(&self) -> &TwinState {
+        &self.s
+    }
+
+    /// Control period, s.
+    pub fn period(&self) -> f64 {
+        self.h * self.substeps as f64
+    }
+
+    /// True once any state has become non-finite (the twin then holds its state).
+    pub fn diverged(&self) -> bool {
+        self.nonfinite
+    }
+
+    fn rk4(&mut self, u: f64) {
+        let h = self.h;
+        let s = self.s;
+        let k1 = self.c.deriv(&s, u);
+        // The accelerometer sees the acceleration at the start of each sub-step.
+        self.last_accel = match self.params.sensors.accelerometer {
+            AccelLocation::Rod => k1[VR],
+            AccelLocation::Table => k1[VT],
+        };
+        let mut t = [0.0; NSTATE];
+        for i in 0..NSTATE {
+            t[i] = s[i] + 0.5 * h * k1[i];
+        }
+        let k2 = self.c.deriv(&t, u);
+        for i in 0..NSTATE {
+            t[i] = s[i] + 0.5 * h * k2[i];
+        }
+        let k3 = self.c.deriv(&t, u);
+        for i in 0..NSTATE {
+            t[i] = s[i] + h * k3[i];
+        }
+        let k4 = self.c.deriv(&t, u);
+        let mut n = [0.0; NSTATE];
+        for i in 0..NSTATE {
+            n[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+        }
+        self.c.clamp(&mut n);
+        if n.iter().all(|v| v.is_finite()) {
+            self.s = n;
+        } else {
+            self.nonfinite = true;
+        }
+    }
+
+    /// Advances one control period (see the module docs for the timing) and returns
+    /// the sensors sampled at its end. Allocation-free; a non-finite command is
+    /// treated as 0.
+    pub fn step(&mut self, command: f64) -> Measurement {
+        let cmd = if command.is_finite() { command } else { 0.0 };
+        let cmd = quantise(cmd.clamp(-1.0, 1.0), self.dac_lsb, 1.0);
+        if self.delay == 0 {
+            self.held = cmd;
+        }
+        let u = self.c.dead_zone(self.held);
+        let mut acc_f = 0.0;
+        let mut disp_f = 0.0;
+        for _ in 0..self.substeps {
+            self.rk4(u);
+            acc_f = self.aa_acc.step(self.last_accel);
+            disp_f = self.aa_disp.step(self.s[XR]);
+        }
+        let applied = self.held;
+        if self.delay == 1 {
+            // Computed from the samples of this tick, applied from the next one on.
+            self.held = cmd;
+        }
+        let d = self.c.deriv(&self.s, u);
+        let sen = &self.params.sensors;
+        let accel = quantise(
+            acc_f + sen.accel_noise_rms_m_s2 * self.noise.sample(),
+            self.acc_lsb,
+            sen.accel_range_m_s2,
+        );
+        // Displacement: latency of its measuring cycle.
+        let lat = sen.disp_latency_samples;
+        let n = self.disp_hist.len();
+        self.disp_hist[self.disp_pos] = disp_f + sen.disp_noise_rms_m * self.noise.sample();
+        let idx = (self.disp_pos + n - lat) % n;
+        let disp = quantise(self.disp_hist[idx], self.disp_lsb, sen.disp_range_m);
+        self.disp_pos = (self.disp_pos + 1) % n;
+        Measurement {
+            accel,
+            disp,
+            table_accel: d[VT],
+            rod_accel: d[VR],
+            table_disp: self.s[XT],
+            table_vel: self.s[VT],
+            pa: self.s[PA],
+            pb: self.s[PB],
+            spool: self.s[XV],
+            applied_command: applied,
+        }
+    }
+}

@@ -1,0 +1,82 @@
+//! The limits preview: what a reference asks of the table, before anything moves.
+
+use crate::control::Gsig;
+use crate::{Error, Result};
+
+/// Peak displacement, velocity and acceleration a reference needs through the
+/// TVC reference generator, against the rig's limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LimitsPreview {
+    /// Peak |x_r|, m.
+    pub peak_disp_m: f64,
+    /// Peak |v_r|, m/s.
+    pub peak_vel_m_s: f64,
+    /// Peak |a_ref|, m/s².
+    pub peak_accel_m_s2: f64,
+    /// Largest factor the reference may be scaled by and still fit (≥ 1: fits).
+    pub scale_to_fit: f64,
+    /// Which limit binds: "stroke", "velocity" or "acceleration".
+    pub binding: &'static str,
+}
+
+impl LimitsPreview {
+    /// True if every peak is inside its limit.
+    pub fn fits(&self) -> bool {
+        self.scale_to_fit >= 1.0
+    }
+}
+
+/// Runs the reference through the generator `gsig` (the same discretisation as the
+/// controller) and compares the peaks with the limits.
+pub fn preview_limits(
+    a_ref: &[f64],
+    fs: f64,
+    gsig: Gsig,
+    stroke_m: f64,
+    velocity_m_s: f64,
+    accel_m_s2: f64,
+) -> Result<LimitsPreview> {
+    crate::error::ensure_finite("reference", a_ref)?;
+    use crate::control::{Tvc, TvcConfig, TvcGains};
+    let mut t = Tvc::new(TvcConfig {
+        gains: TvcGains {
+            kfd: 1.0,
+            kfv: 0.0,
+            kfa: 0.0,
+            krd: 1.0,
+            krv: 0.0,
+            kra: 0.0,
+        },
+        gsig,
+        velocity_crossover_hz: (fs / 100.0).min(5.0),
+        fs,
+    })?;
+    let (mut px, mut pv, mut pa) = (0.0f64, 0.0f64, 0.0f64);
+    for &a in a_ref {
+        let o = t.step(a, 0.0, 0.0);
+        px = px.max(o.x_ref.abs());
+        pv = pv.max(o.v_ref.abs());
+        pa = pa.max(a.abs());
+    }
+    if pa == 0.0 {
+        return Err(Error::invalid("reference", "is identically zero"));
+    }
+    let ratios = [
+        (stroke_m / px, "stroke"),
+        (velocity_m_s / pv, "velocity"),
+        (accel_m_s2 / pa, "acceleration"),
+    ];
+    let (scale_to_fit, binding) = ratios
+        .iter()
+        .copied()
+        .filter(|(r, _)| r.is_finite())
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap_or((f64::INFINITY, "none"));
+    Ok(LimitsPreview {
+        peak_disp_m: px,
+        peak_vel_m_s: pv,
+        peak_accel_m_s2: pa,
+        scale_to_fit,
+        binding,
+    })
+}

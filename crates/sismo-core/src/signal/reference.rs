@@ -1,0 +1,224 @@
+//! Test references: random, multisine, sine, sweep; resampling, time compression,
+//! baseline correction and tapers.
+
+use super::{Gaussian, band_limited_noise, cosine_taper};
+use crate::{Error, Result};
+use realfft::RealFftPlanner;
+use std::f64::consts::PI;
+
+/// How to scale a reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Level {
+    /// Peak |a| in m/s².
+    Peak(f64),
+    /// RMS in m/s².
+    Rms(f64),
+}
+
+/// Scales `x` in place to the level.
+pub fn scale_to(x: &mut [f64], level: Level) -> Result<()> {
+    let (have, want) = match level {
+        Level::Peak(p) => (x.iter().map(|v| v.abs()).fold(0.0, f64::max), p),
+        Level::Rms(r) => (
+            (x.iter().map(|v| v * v).sum::<f64>() / x.len().max(1) as f64).sqrt(),
+            r,
+        ),
+    };
+    if !(want.is_finite() && want > 0.0) {
+        return Err(Error::invalid(
+            "level",
+            format!("must be positive, got {want}"),
+        ));
+    }
+    if have == 0.0 {
+        return Err(Error::invalid(
+            "reference",
+            "is identically zero and cannot be scaled",
+        ));
+    }
+    let k = want / have;
+    x.iter_mut().for_each(|v| *v *= k);
+    Ok(())
+}
+
+/// Band-limited random reference: Gaussian noise limited to `[lo, hi]` Hz, with
+/// half-cosine tapers of `taper_s` at both ends, scaled to `level`.
+pub fn random(
+    fs: f64,
+    duration: f64,
+    lo: f64,
+    hi: f64,
+    level: Level,
+    taper_s: f64,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    let n = samples(fs, duration)?;
+    let mut x = band_limited_noise(n, fs, lo, hi, seed)?;
+    cosine_taper(&mut x, (taper_s * fs) as usize);
+    scale_to(&mut x, level)?;
+    Ok(x)
+}
+
+fn samples(fs: f64, duration: f64) -> Result<usize> {
+    if !(fs.is_finite() && fs > 0.0) {
+        return Err(Error::invalid("fs", format!("must be positive, got {fs}")));
+    }
+    if !(duration.is_finite() && duration > 0.0 && duration <= 24.0 * 3600.0) {
+        return Err(Error::invalid(
+            "duration",
+            format!("must lie in (0, 86400] s, got {duration}"),
+        ));
+    }
+    let n = (duration * fs).round() as usize;
+    if n < 2 {
+        return Err(Error::invalid("duration", "gives fewer than 2 samples"));
+    }
+    Ok(n)
+}
+
+/// Multisine with Schroeder phases `φ_k = −π k (k−1)/K` on the lines of a period of
+/// `period_s` between `lo` and `hi` Hz, repeated over `duration`; unit-amplitude
+/// lines, then scaled to `level`.
+pub fn multisine(
+    fs: f64,
+    duration: f64,
+    period_s: f64,
+    lo: f64,
+    hi: f64,
+    level: Level,
+) -> Result<Vec<f64>> {
+    let n = samples(fs, duration)?;
+    if !(period_s > 0.0 && period_s.is_finite()) {
+        return Err(Error::invalid("period", "must be positive"));
+    }
+    let df = 1.0 / period_s;
+    let k0 = (lo / df).ceil().max(1.0) as usize;
+    let k1 = (hi / df).floor() as usize;
+    if k1 < k0 || hi > fs / 2.0 {
+        return Err(Error::invalid(
+            "band",
+            format!("no line of a {period_s} s period lies in {lo}–{hi} Hz below Nyquist"),
+        ));
+    }
+    let kk = (k1 - k0 + 1) as f64;
+    let mut x = vec![0.0; n];
+    for (i, k) in (k0..=k1).enumerate() {
+        // Schroeder: φ_k = −π k (k − 1)/K for k = 1..K (here k = i + 1).
+        let phi = -PI * (i as f64 + 1.0) * (i as f64) / kk;
+        let w = 2.0 * PI * k as f64 * df;
+        for (j, v) in x.iter_mut().enumerate() {
+            *v += (w * j as f64 / fs + phi).cos();
+        }
+    }
+    scale_to(&mut x, level)?;
+    Ok(x)
+}
+
+/// Sine of `freq` Hz and peak `amplitude` m/s², with tapered start and end.
+pub fn sine(fs: f64, duration: f64, freq: f64, amplitude: f64, taper_s: f64) -> Result<Vec<f64>> {
+    let n = samples(fs, duration)?;
+    if !(freq > 0.0 && freq < fs / 2.0) {
+        return Err(Error::invalid(
+            "frequency",
+            format!("must lie in (0, {}) Hz", fs / 2.0),
+        ));
+    }
+    let mut x: Vec<f64> = (0..n)
+        .map(|j| amplitude * (2.0 * PI * freq * j as f64 / fs).sin())
+        .collect();
+    cosine_taper(&mut x, (taper_s * fs) as usize);
+    Ok(x)
+}
+
+/// Logarithmic sine sweep from `f0` to `f1` Hz at constant peak `amplitude`.
+pub fn sweep(
+    fs: f64,
+    duration: f64,
+    f0: f64,
+    f1: f64,
+    amplitude: f64,
+    taper_s: f64,
+) -> Result<Vec<f64>> {
+    let n = samples(fs, duration)?;
+    if !(f0 > 0.0 && f1 > f0 && f1 < fs / 2.0) {
+        return Err(Error::invalid(
+            "band",
+            format!("need 0 < F0 < F1 < {} Hz", fs / 2.0),
+        ));
+    }
+    let k = (f1 / f0).ln() / duration;
+    let mut x: Vec<f64> = (0..n)
+        .map(|j| {
+            let t = j as f64 / fs;
+            amplitude * (2.0 * PI * f0 * ((k * t).exp() - 1.0) / k).sin()
+        })
+        .collect();
+    cosine_taper(&mut x, (taper_s * fs) as usize);
+    Ok(x)
+}
+
+/// Band-limited (FFT) resampling of a record sampled every `dt` s to `fs` Hz.
+/// The record is treated as periodic, so taper it first.
+pub fn resample(x: &[f64], dt: f64, fs: f64) -> Result<Vec<f64>> {
+    if x.len() < 2 {
+        return Err(Error::invalid("record", "needs at least 2 samples"));
+    }
+    if !(dt > 0.0 && dt.is_finite() && fs > 0.0 && fs.is_finite()) {
+        return Err(Error::invalid("resample", "dt and fs must be positive"));
+    }
+    let n = x.len();
+    let m = ((n as f64) * dt * fs).round() as usize;
+    if m < 2 {
+        return Err(Error::invalid(
+            "resample",
+            "the result would have fewer than 2 samples",
+        ));
+    }
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(n);
+    let inv = planner.plan_fft_inverse(m);
+    let mut buf = x.to_vec();
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut buf, &mut spec)
+        .map_err(|e| Error::invalid("fft", e.to_string()))?;
+    let mut out_spec = inv.make_input_vec();
+    let keep = spec.len().min(out_spec.len());
+    out_spec[..keep].copy_from_slice(&spec[..keep]);
+    // The DC bin, and the Nyquist bin of an even output length, must be real.
+    out_spec[0].im = 0.0;
+    if m.is_multiple_of(2) {
+        let last = out_spec.len() - 1;
+        out_spec[last].im = 0.0;
+    }
+    let mut y = inv.make_output_vec();
+    inv.process(&mut out_spec, &mut y)
+        .map_err(|e| Error::invalid("fft", e.to_string()))?;
+    let k = 1.0 / n as f64;
+    y.iter_mut().for_each(|v| *v *= k);
+    Ok(y)
+}
+
+/// Removes the mean and the least-squares straight line from an acceleration
+/// record (the simplest baseline correction; the TVC generator's high-pass then
+/// keeps the table centred).
+pub fn baseline_correct(x: &mut [f64]) {
+    let n = x.len();
+    if n < 2 {
+        return;
+    }
+    let nf = n as f64;
+    let tm = 0.5 * (nf - 1.0);
+    let mean = x.iter().sum::<f64>() / nf;
+    let stt = nf * (nf * nf - 1.0) / 12.0;
+    let sty: f64 = x.iter().enumerate().map(|(k, v)| (k as f64 - tm) * v).sum();
+    let slope = sty / stt;
+    for (k, v) in x.iter_mut().enumerate() {
+        *v -= mean + slope * (k as f64 - tm);
+    }
+}
+
+/// Gaussian white noise (for tests of robustness), seeded.
+pub fn white(n: usize, rms: f64, seed: u64) -> Vec<f64> {
+    let mut g = Gaussian::new(seed);
+    (0..n).map(|_| rms * g.sample()).collect()
+}
