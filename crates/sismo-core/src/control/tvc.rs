@@ -361,15 +361,20 @@ mod tests {
         };
         let mut t = Tvc::new(cfg).unwrap();
         let w = 2.0 * std::f64::consts::PI * 10.0;
-        let mut peak: f64 = 0.0;
+        // The 10 Hz Fourier component over the last 5 s (the generator's lightly
+        // damped 0.5 Hz transient is orthogonal to it over whole periods).
+        let (mut c, mut s) = (0.0, 0.0);
         for k in 0..20_000 {
-            let o = t.step((w * k as f64 / 1000.0).sin(), 0.0, 0.0);
-            if k > 15_000 {
-                peak = peak.max(o.x_ref.abs());
+            let tt = k as f64 / 1000.0;
+            let o = t.step((w * tt).sin(), 0.0, 0.0);
+            if k >= 15_000 {
+                c += o.x_ref * (w * tt).cos();
+                s += o.x_ref * (w * tt).sin();
             }
         }
+        let amp = 2.0 * c.hypot(s) / 5000.0;
         let want = 1.0 / (w * w - Gsig::PAPER.dg).hypot(w * Gsig::PAPER.vg);
-        assert!((peak - want).abs() < 2e-3 * want, "{peak} vs {want}");
+        assert!((amp - want).abs() < 2e-3 * want, "{amp} vs {want}");
     }
 
     #[test]
