@@ -1,0 +1,254 @@
+//! The digital twin of the paper's table and its three-variable control.
+
+use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
+use sismo_core::control::{Gsig, Tvc, TvcConfig, TvcGains};
+use sismo_core::plant::{RigParams, Twin, linearise, merritt};
+use sismo_core::signal::{Level, band_limited_noise, preview_limits, random, sine};
+use sismo_core::spectral::{WelchConfig, WelchPlan};
+
+const G: f64 = 9.80665;
+
+fn hz(w: f64) -> f64 {
+    w / (2.0 * std::f64::consts::PI)
+}
+
+#[test]
+fn oil_column_resonance_is_32_hz_from_the_linearisation() {
+    let p = RigParams::default();
+    let m = merritt(&p, 0.0).unwrap();
+    let l = linearise(&p, 0.0, 0.0, false).unwrap();
+    println!("Merritt {:.2} Hz, Jacobian {:.2} Hz, ξh {:.3}", hz(m.omega_h), hz(l.omega_h), l.xi_h);
+    assert!((hz(m.omega_h) - 32.0).abs() <= 1.5);
+    assert!((hz(l.omega_h) - 32.0).abs() <= 1.5);
+    assert!(l.xi_h > 0.02 && l.xi_h < 0.2);
+    // Moving at 0.1 m/s with friction in the model gives the same mode.
+    let moving = linearise(&p, 0.0, 0.1, true).unwrap();
+    assert!((hz(moving.omega_h) - hz(l.omega_h)).abs() < 0.5);
+    // Stiffer towards the ends (smaller chamber on one side).
+    let off = linearise(&p, 0.05, 0.0, false).unwrap();
+    assert!(off.omega_h > l.omega_h);
+}
+
+#[test]
+fn oil_column_resonance_is_32_hz_in_an_open_loop_frf_of_the_twin() {
+    // A weak displacement loop (crossover about 0.3 Hz) keeps the table centred;
+    // above a few Hz the twin is in open loop. H1 from command to table velocity.
+    let p = RigParams::default();
+    let mut twin = Twin::new(&p, 3).unwrap();
+    let n = 60_000;
+    let exc = band_limited_noise(n, 1000.0, 5.0, 80.0, 5).unwrap();
+    let mut u = vec![0.0; n];
+    let mut v = vec![0.0; n];
+    let mut m = twin.step(0.0);
+    for k in 0..n {
+        u[k] = 0.1 * exc[k] - 3.0 * m.disp;
+        m = twin.step(u[k]);
+        v[k] = m.table_vel;
+    }
+    let mut plan = WelchPlan::new(WelchConfig::new(1000.0, 2048)).unwrap();
+    let est = plan.cross_spectra(&u, &v).unwrap().frf(1000.0);
+    let (f, mag) = est
+        .freqs
+        .iter()
+        .zip(&est.h1)
+        .filter(|(f, _)| **f >= 15.0 && **f <= 50.0)
+        .map(|(f, h)| (*f, h.norm()))
+        .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    println!("open-loop velocity FRF peak at {f:.2} Hz (|H| {mag:.3})");
+    assert!((f - 32.0).abs() <= 1.5, "peak at {f} Hz");
+}
+
+#[test]
+fn valve_delivers_the_spec_velocity_at_two_thirds_of_supply() {
+    // Q = K·x·sqrt((Ps − PL)/2) per land at full opening, PL = 2/3 Ps.
+    let p = RigParams::default();
+    let ps = p.hydraulics.supply_pa;
+    let pl = 2.0 / 3.0 * ps;
+    let q = p.land_coefficient() * (1.0 + p.valve.underlap) * ((ps - pl) / 2.0).sqrt();
+    let v = q / p.piston_area();
+    println!("velocity at full opening, PL = 2/3 Ps: {v:.4} m/s");
+    assert!((v - 0.34).abs() < 0.34 * 0.03);
+    // Force for 2 g on the moving mass needs far less than the stall force.
+    assert!(2.0 * G * p.moving_mass() < 0.5 * p.piston_area() * ps);
+}
+
+fn tuned(p: &RigParams) -> TvcConfig {
+    tune_rig(p, Gsig::DAMPED, TuneMode::Auto).unwrap().0
+}
+
+/// Runs TVC on the twin with a reference; returns (table accel, table vel, table disp,
+/// max pressure, min pressure, saturated ticks).
+fn run(p: &RigParams, cfg: TvcConfig, r: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64, usize) {
+    let mut twin = Twin::new(p, 11).unwrap();
+    let mut tvc = Tvc::new(cfg).unwrap();
+    let mut m = twin.step(0.0);
+    let (mut a, mut v, mut x) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut pmax, mut pmin, mut sat) = (0.0f64, f64::INFINITY, 0);
+    for &rk in r {
+        let o = tvc.step(rk, m.disp, m.accel);
+        if o.saturated {
+            sat += 1;
+        }
+        m = twin.step(o.command);
+        a.push(m.table_accel);
+        v.push(m.table_vel);
+        x.push(m.table_disp);
+        pmax = pmax.max(m.pa).max(m.pb);
+        pmin = pmin.min(m.pa).min(m.pb);
+    }
+    assert!(!twin.diverged());
+    (a, v, x, pmax, pmin, sat)
+}
+
+fn peak(x: &[f64]) -> f64 {
+    x.iter().map(|v| v.abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn sine_envelope_meets_stroke_velocity_and_acceleration() {
+    let p = RigParams::default();
+    let cfg = tuned(&p);
+    let lim = &p.limits;
+    // Corners: 0.35 Hz stroke-limited, 1 Hz velocity-limited, 10 Hz at 2 g.
+    for (f, what) in [(0.35, "stroke"), (1.0, "velocity"), (10.0, "acceleration")] {
+        let unit = sine(1000.0, 12.0, f, 1.0, 2.0).unwrap();
+        let pv = preview_limits(&unit, 1000.0, Gsig::DAMPED, lim.stroke_m, lim.velocity_m_per_s, lim.accel_m_s2).unwrap();
+        // Scale to 95 % of the binding limit.
+        let k = 0.95 * pv.scale_to_fit;
+        let r: Vec<f64> = unit.iter().map(|v| v * k).collect();
+        let (a, v, x, pmax, pmin, sat) = run(&p, cfg, &r);
+        let (px, pvel, pa) = (peak(&x), peak(&v), peak(&a));
+        println!(
+            "{f} Hz ({what}): binding {}, table peaks {:.1} mm, {:.3} m/s, {:.2} g; pressures {:.1}–{:.1} MPa; saturated {sat}",
+            pv.binding,
+            px * 1e3,
+            pvel,
+            pa / G,
+            pmin / 1e6,
+            pmax / 1e6
+        );
+        assert_eq!(pv.binding, what);
+        let (got, want) = match what {
+            "stroke" => (px, 0.95 * lim.stroke_m),
+            "velocity" => (pvel, 0.95 * lim.velocity_m_per_s),
+            _ => (pa, 0.95 * lim.accel_m_s2),
+        };
+        // Capability: the twin reaches the corner (TVC gain errors may overshoot it).
+        assert!(got >= 0.9 * want && got <= 1.5 * want, "{what}: {got} vs {want}");
+        assert!(pmax <= p.hydraulics.relief_pa && pmin >= p.hydraulics.min_pa);
+        assert!(sat < r.len() / 100, "{sat} saturated ticks");
+    }
+}
+
+#[test]
+fn bang_bang_drive_keeps_pressures_in_limits_and_the_end_stops_hold() {
+    let p = RigParams::default();
+    let mut twin = Twin::new(&p, 1).unwrap();
+    let (mut pmax, mut pmin, mut xmax) = (0.0f64, f64::INFINITY, 0.0f64);
+    for k in 0..10_000 {
+        let u = if (k / 700) % 2 == 0 { 1.0 } else { -1.0 };
+        let m = twin.step(u);
+        for v in [m.pa, m.pb, m.table_disp, m.accel, m.disp] {
+            assert!(v.is_finite());
+        }
+        pmax = pmax.max(m.pa).max(m.pb);
+        pmin = pmin.min(m.pa).min(m.pb);
+        xmax = xmax.max(twin.state()[0].abs());
+    }
+    println!("bang-bang: pressures {pmin:.3e}–{pmax:.3e} Pa, rod travel {xmax:.4} m");
+    assert!(pmax <= p.hydraulics.relief_pa && pmin >= p.hydraulics.min_pa);
+    assert!(xmax > p.cylinder.half_stroke_m, "the drive should reach the end stops");
+    assert!(xmax < p.cylinder.half_stroke_m + 0.002, "end stops must hold ({xmax})");
+    assert!(!twin.diverged());
+}
+
+#[test]
+fn tvc_reaches_50_hz_without_hand_set_gains_and_suppresses_the_32_hz_peak() {
+    let p = RigParams::default();
+    let (cfg, rep) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
+    assert!(rep.stable && rep.modulus_margin >= 0.5);
+    // FRF of the twin from the acceleration reference to the table acceleration,
+    // 0.5 g RMS random 2–100 Hz, 60 s.
+    let r = random(1000.0, 60.0, 1.0, 100.0, Level::Rms(0.5 * G), 0.5, 2).unwrap();
+    let mut rr = r.clone();
+    rr.extend(std::iter::repeat_n(0.0, 3000));
+    let (a, _, x, _, _, _) = run(&p, cfg, &rr);
+    let mut plan = WelchPlan::new(WelchConfig::new(1000.0, 2048)).unwrap();
+    let n = r.len();
+    let est = plan.cross_spectra(&r, &a[..n]).unwrap().frf(1000.0);
+    let level: f64 = {
+        let v: Vec<f64> = est
+            .freqs
+            .iter()
+            .zip(&est.h1)
+            .filter(|(f, _)| **f >= 5.0 && **f <= 10.0)
+            .map(|(_, h)| h.norm())
+            .collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let bw = est
+        .freqs
+        .iter()
+        .zip(&est.h1)
+        .find(|(f, h)| **f > 10.0 && h.norm() < level / std::f64::consts::SQRT_2)
+        .map(|(f, _)| *f)
+        .unwrap_or(500.0);
+    let peak_db = est
+        .freqs
+        .iter()
+        .zip(&est.h1)
+        .filter(|(f, _)| **f >= 20.0 && **f <= 45.0)
+        .map(|(_, h)| 20.0 * (h.norm() / level).log10())
+        .fold(f64::NEG_INFINITY, f64::max);
+    println!(
+        "auto TVC: Kfd {:.1}, Kfa {:.5}, Krv {:.5}, Kra {:.3e}; twin bandwidth {bw:.1} Hz, 20–45 Hz peak {peak_db:+.2} dB (model {:.1} Hz)",
+        cfg.gains.kfd, cfg.gains.kfa, cfg.gains.krv, cfg.gains.kra, rep.accel_bandwidth_hz
+    );
+    assert!(bw >= 50.0, "bandwidth {bw} Hz");
+    assert!(peak_db <= 3.0, "32 Hz region peaks at {peak_db} dB");
+    // Displacement loop stable: the table comes back to rest after the reference.
+    let tail = &a[n + 1500..];
+    let rms = (tail.iter().map(|v| v * v).sum::<f64>() / tail.len() as f64).sqrt();
+    assert!(rms < 0.01 * G, "residual motion {rms} m/s²");
+    assert!(x[n + 2999].abs() < 0.005);
+}
+
+#[test]
+fn analytic_gains_that_ignore_the_valve_are_refused() {
+    // Eq. 6 with ωr = 2π·60 Hz ignores the 120 Hz valve and the 2 ms of delays: the
+    // Nyquist test of the loop model rejects it with a message naming the gains.
+    let p = RigParams::default();
+    let err = tune_rig(&p, Gsig::DAMPED, TuneMode::Analytic).unwrap_err();
+    assert!(err.to_string().contains("unstable"), "{err}");
+    // And hand-set gains from the automatic tuning pass.
+    let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
+    let g: TvcGains = cfg.gains;
+    assert!(tune_rig(&p, Gsig::DAMPED, TuneMode::Manual(g)).is_ok());
+}
+
+#[test]
+fn twin_is_deterministic_for_a_seed() {
+    let p = RigParams::default();
+    let cfg = tuned(&p);
+    let r = random(1000.0, 2.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.2, 4).unwrap();
+    let a1 = run(&p, cfg, &r).0;
+    let a2 = run(&p, cfg, &r).0;
+    assert_eq!(a1, a2);
+}
+
+#[test]
+fn bad_rig_values_are_refused_naming_the_key() {
+    let mut p = RigParams::default();
+    p.mass.platform_kg = -1.0;
+    assert!(p.validate().unwrap_err().to_string().contains("mass.platform_kg"));
+    let mut p = RigParams::default();
+    p.cylinder.dead_volume_m3 = 0.0;
+    assert!(p.validate().unwrap_err().to_string().contains("cylinder.dead_volume_m3"));
+    let mut p = RigParams::default();
+    p.friction.smoothing_velocity_m_per_s = 1e-7;
+    assert!(p.validate().unwrap_err().to_string().contains("too stiff"));
+    let mut p = RigParams::default();
+    p.limits.stroke_m = 0.2;
+    assert!(p.validate().unwrap_err().to_string().contains("limits.stroke_m"));
+    assert!(Twin::new(&p, 0).is_err());
+}
