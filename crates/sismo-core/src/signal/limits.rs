@@ -22,7 +22,7 @@ pub struct LimitsPreview {
 impl LimitsPreview {
     /// True if every peak is inside its limit.
     pub fn fits(&self) -> bool {
-        self.scale_to_fit >= 1.0
+        self.scale_to_fit >= 1.0 - 1e-9
     }
 }
 
