@@ -2,10 +2,15 @@
 //! synthetic references, resampling, and the limits preview.
 
 use sismo_core::control::Gsig;
-use sismo_core::signal::{Level, multisine, parse_at2, preview_limits, random, resample, sine, sweep};
+use sismo_core::signal::{
+    Level, multisine, parse_at2, preview_limits, random, resample, sine, sweep,
+};
 
 fn asset(name: &str) -> String {
-    let p = format!("{}/../../assets/ground-motions/{name}", env!("CARGO_MANIFEST_DIR"));
+    let p = format!(
+        "{}/../../assets/ground-motions/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     std::fs::read_to_string(p).unwrap()
 }
 
@@ -37,17 +42,27 @@ fn line_endings_and_the_old_fourth_line_are_accepted() {
 #[test]
 fn malformed_records_are_refused_with_the_line() {
     let head = "PEER\nEvent\nACCELERATION TIME SERIES IN UNITS OF G\nNPTS=   3, DT=   .0100 SEC\n";
-    let e = parse_at2(&format!("{head} .1E-01 .2E-01\n")).unwrap_err().to_string();
+    let e = parse_at2(&format!("{head} .1E-01 .2E-01\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("NPTS = 3") && e.contains("2 values"), "{e}");
-    let e = parse_at2(&format!("{head} .1E-01 abc .2E-01\n")).unwrap_err().to_string();
+    let e = parse_at2(&format!("{head} .1E-01 abc .2E-01\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("line 5") && e.contains("'abc'"), "{e}");
     let e = parse_at2("PEER\nEvent\n").unwrap_err().to_string();
     assert!(e.contains("4 lines"), "{e}");
-    let e = parse_at2("PEER\nEvent\nUNITS OF G\nsomething else\n1\n").unwrap_err().to_string();
+    let e = parse_at2("PEER\nEvent\nUNITS OF G\nsomething else\n1\n")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("line 4"), "{e}");
-    let e = parse_at2("PEER\nEvent\nUNITS OF G\nNPTS= 1, DT= -0.01 SEC\n1\n").unwrap_err().to_string();
+    let e = parse_at2("PEER\nEvent\nUNITS OF G\nNPTS= 1, DT= -0.01 SEC\n1\n")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("DT"), "{e}");
-    let e = parse_at2("PEER\nEvent\nVELOCITY IN CM/S\nNPTS= 1, DT= 0.01 SEC\n1\n").unwrap_err().to_string();
+    let e = parse_at2("PEER\nEvent\nVELOCITY IN CM/S\nNPTS= 1, DT= 0.01 SEC\n1\n")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("units of g"), "{e}");
 }
 

@@ -17,7 +17,12 @@ fn oil_column_resonance_is_32_hz_from_the_linearisation() {
     let p = RigParams::default();
     let m = merritt(&p, 0.0).unwrap();
     let l = linearise(&p, 0.0, 0.0, false).unwrap();
-    println!("Merritt {:.2} Hz, Jacobian {:.2} Hz, ξh {:.3}", hz(m.omega_h), hz(l.omega_h), l.xi_h);
+    println!(
+        "Merritt {:.2} Hz, Jacobian {:.2} Hz, ξh {:.3}",
+        hz(m.omega_h),
+        hz(l.omega_h),
+        l.xi_h
+    );
     assert!((hz(m.omega_h) - 32.0).abs() <= 1.5);
     assert!((hz(l.omega_h) - 32.0).abs() <= 1.5);
     assert!(l.xi_h > 0.02 && l.xi_h < 0.2);
@@ -78,7 +83,11 @@ fn tuned(p: &RigParams) -> TvcConfig {
 
 /// Runs TVC on the twin with a reference; returns (table accel, table vel, table disp,
 /// max pressure, min pressure, saturated ticks).
-fn run(p: &RigParams, cfg: TvcConfig, r: &[f64]) -> (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64, usize) {
+fn run(
+    p: &RigParams,
+    cfg: TvcConfig,
+    r: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>, f64, f64, usize) {
     let mut twin = Twin::new(p, 11).unwrap();
     let mut tvc = Tvc::new(cfg).unwrap();
     let mut m = twin.step(0.0);
@@ -112,7 +121,15 @@ fn sine_envelope_meets_stroke_velocity_and_acceleration() {
     // Corners: 0.35 Hz stroke-limited, 1 Hz velocity-limited, 10 Hz at 2 g.
     for (f, what) in [(0.35, "stroke"), (1.0, "velocity"), (10.0, "acceleration")] {
         let unit = sine(1000.0, 12.0, f, 1.0, 2.0).unwrap();
-        let pv = preview_limits(&unit, 1000.0, Gsig::DAMPED, lim.stroke_m, lim.velocity_m_per_s, lim.accel_m_s2).unwrap();
+        let pv = preview_limits(
+            &unit,
+            1000.0,
+            Gsig::DAMPED,
+            lim.stroke_m,
+            lim.velocity_m_per_s,
+            lim.accel_m_s2,
+        )
+        .unwrap();
         // Scale to 95 % of the binding limit.
         let k = 0.95 * pv.scale_to_fit;
         let r: Vec<f64> = unit.iter().map(|v| v * k).collect();
@@ -134,7 +151,10 @@ fn sine_envelope_meets_stroke_velocity_and_acceleration() {
             _ => (pa, 0.95 * lim.accel_m_s2),
         };
         // Capability: the twin reaches the corner (TVC gain errors may overshoot it).
-        assert!(got >= 0.9 * want && got <= 1.5 * want, "{what}: {got} vs {want}");
+        assert!(
+            got >= 0.9 * want && got <= 1.5 * want,
+            "{what}: {got} vs {want}"
+        );
         assert!(pmax <= p.hydraulics.relief_pa && pmin >= p.hydraulics.min_pa);
         assert!(sat < r.len() / 100, "{sat} saturated ticks");
     }
@@ -157,8 +177,14 @@ fn bang_bang_drive_keeps_pressures_in_limits_and_the_end_stops_hold() {
     }
     println!("bang-bang: pressures {pmin:.3e}–{pmax:.3e} Pa, rod travel {xmax:.4} m");
     assert!(pmax <= p.hydraulics.relief_pa && pmin >= p.hydraulics.min_pa);
-    assert!(xmax > p.cylinder.half_stroke_m, "the drive should reach the end stops");
-    assert!(xmax < p.cylinder.half_stroke_m + 0.002, "end stops must hold ({xmax})");
+    assert!(
+        xmax > p.cylinder.half_stroke_m,
+        "the drive should reach the end stops"
+    );
+    assert!(
+        xmax < p.cylinder.half_stroke_m + 0.002,
+        "end stops must hold ({xmax})"
+    );
     assert!(!twin.diverged());
 }
 
@@ -240,15 +266,77 @@ fn twin_is_deterministic_for_a_seed() {
 fn bad_rig_values_are_refused_naming_the_key() {
     let mut p = RigParams::default();
     p.mass.platform_kg = -1.0;
-    assert!(p.validate().unwrap_err().to_string().contains("mass.platform_kg"));
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("mass.platform_kg")
+    );
     let mut p = RigParams::default();
     p.cylinder.dead_volume_m3 = 0.0;
-    assert!(p.validate().unwrap_err().to_string().contains("cylinder.dead_volume_m3"));
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("cylinder.dead_volume_m3")
+    );
     let mut p = RigParams::default();
     p.friction.smoothing_velocity_m_per_s = 1e-7;
     assert!(p.validate().unwrap_err().to_string().contains("too stiff"));
     let mut p = RigParams::default();
     p.limits.stroke_m = 0.2;
-    assert!(p.validate().unwrap_err().to_string().contains("limits.stroke_m"));
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("limits.stroke_m")
+    );
     assert!(Twin::new(&p, 0).is_err());
+}
+
+/// Evidence for the default reference generator (DESIGN trap: eq. 5 as printed has
+/// ζ = 0.096). El Centro time-compressed by half at 0.3 g, TVC on the twin, each
+/// generator: stroke used, what is left ringing after the record, tracking.
+#[test]
+fn damped_generator_uses_less_stroke_and_rings_less_for_the_same_tracking() {
+    let p = RigParams::default();
+    let text = std::fs::read_to_string(format!(
+        "{}/../../assets/ground-motions/RSN6_IMPVALL.I_I-ELC180-hor1.AT2",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let rec = sismo_core::signal::parse_at2(&text).unwrap();
+    let mut v: Vec<f64> = rec.values_g.iter().map(|g| g * G).collect();
+    sismo_core::signal::baseline_correct(&mut v);
+    sismo_core::signal::cosine_taper(&mut v, 100);
+    let mut r = sismo_core::signal::resample(&v, rec.dt * 0.5, 1000.0).unwrap();
+    sismo_core::signal::scale_to(&mut r, Level::Peak(0.3 * G)).unwrap();
+    let n = r.len();
+    let mut rr = r.clone();
+    rr.extend(std::iter::repeat_n(0.0, 8000));
+    let mut out = Vec::new();
+    for (name, gsig) in [("damped", Gsig::DAMPED), ("paper", Gsig::PAPER)] {
+        let (cfg, _) = tune_rig(&p, gsig, TuneMode::Auto).unwrap();
+        let (a, _, x, _, _, _) = run(&p, cfg, &rr);
+        let stroke = peak(&x[..n]);
+        let ringing = peak(&x[n + 1000..]);
+        let e: f64 = (0..n).map(|k| (a[k] - r[k]).powi(2)).sum::<f64>();
+        let idx = (e / r.iter().map(|v| v * v).sum::<f64>()).sqrt();
+        println!(
+            "{name:>6}: ζ {:.3}, stroke used {:.1} mm, left ringing {:.2} mm after the record, RMS index {idx:.3}",
+            gsig.damping(),
+            stroke * 1e3,
+            ringing * 1e3
+        );
+        out.push((stroke, ringing, idx));
+    }
+    let (d, pp) = (out[0], out[1]);
+    assert!(d.0 < 0.7 * pp.0, "stroke: damped {} vs paper {}", d.0, pp.0);
+    assert!(d.1 < pp.1, "ringing: damped {} vs paper {}", d.1, pp.1);
+    assert!(
+        d.2 <= pp.2 * 1.05,
+        "tracking: damped {} vs paper {}",
+        d.2,
+        pp.2
+    );
 }

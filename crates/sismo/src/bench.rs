@@ -8,12 +8,16 @@ use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
-use sismo_core::control::{DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, QFilter};
+use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
+use sismo_core::control::{
+    DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, Gsig, QFilter, Tvc,
+};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::ident::{FitOptions, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, design};
 use sismo_core::paper;
-use sismo_core::signal::{Gaussian, band_limited_noise};
+use sismo_core::plant::{RigParams, Twin};
+use sismo_core::signal::{Gaussian, Level, band_limited_noise, random};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -53,6 +57,12 @@ fn items() -> Vec<Item> {
             what: "Levy + 5 SK iterations, (6,6), 200 frequency points",
             per_call: 1,
             setup: setup_fit,
+        },
+        Item {
+            name: "twin_tvc_10s",
+            what: "10 s of simulated time: twin (RK4, 10 sub-steps) + TVC at 1 kHz, no file output",
+            per_call: 1,
+            setup: setup_twin,
         },
         Item {
             name: "ctrl_step_ffinv_dob",
@@ -103,6 +113,22 @@ fn setup_fit() -> Box<dyn FnMut()> {
             fs: 1000.0,
         };
         black_box(fit_frf(&data, &o).expect("fit"));
+    })
+}
+
+fn setup_twin() -> Box<dyn FnMut()> {
+    let p = RigParams::default();
+    let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).expect("the default rig tunes");
+    let r = random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).expect("valid");
+    Box::new(move || {
+        let mut twin = Twin::new(&p, 1).expect("valid rig");
+        let mut tvc = Tvc::new(cfg).expect("valid TVC");
+        let mut m = twin.step(0.0);
+        for &rk in &r {
+            let o = tvc.step(black_box(rk), m.disp, m.accel);
+            m = twin.step(o.command);
+        }
+        black_box(m);
     })
 }
 

@@ -18,7 +18,11 @@ fn err(o: &Output) -> String {
 fn refused(dir: &Path, args: &[&str], needle: &str) {
     let o = sismo(args, dir);
     assert_eq!(o.status.code(), Some(2), "{args:?}: {}", err(&o));
-    assert!(err(&o).contains(needle), "{args:?}: expected '{needle}' in {}", err(&o));
+    assert!(
+        err(&o).contains(needle),
+        "{args:?}: expected '{needle}' in {}",
+        err(&o)
+    );
     assert!(!err(&o).contains("panicked"));
 }
 
@@ -27,19 +31,46 @@ fn run_tvc_on_a_random_reference_writes_csv_and_summary() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let o = sismo(
-        &["run", "--controller", "tvc", "--reference", "random", "--band", "2,45", "--peak", "0.5", "--duration", "3", "--out", "r"],
+        &[
+            "run",
+            "--controller",
+            "tvc",
+            "--reference",
+            "random",
+            "--band",
+            "2,45",
+            "--peak",
+            "0.5",
+            "--duration",
+            "3",
+            "--out",
+            "r",
+        ],
         d,
     );
     assert!(o.status.success(), "{}", err(&o));
     let csv = std::fs::read_to_string(d.join("r/run.csv")).unwrap();
     let header = csv.lines().next().unwrap();
-    for col in ["time_s", "reference_m_s2", "shaped_reference_m_s2", "accel_measured_m_s2", "disp_measured_m", "valve_command"] {
+    for col in [
+        "time_s",
+        "reference_m_s2",
+        "shaped_reference_m_s2",
+        "accel_measured_m_s2",
+        "disp_measured_m",
+        "valve_command",
+    ] {
         assert!(header.contains(col), "{col} missing in {header}");
     }
     assert_eq!(csv.lines().count(), 1 + 3000);
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("r/summary.json")).unwrap()).unwrap();
-    for k in ["rms_index", "peak_error", "delay_samples", "rms_index_true_accel", "rms_index_in_band_60hz"] {
+    for k in [
+        "rms_index",
+        "peak_error",
+        "delay_samples",
+        "rms_index_true_accel",
+        "rms_index_in_band_60hz",
+    ] {
         assert!(!s[k].is_null(), "{k} missing");
     }
     let idx = s["rms_index"].as_f64().unwrap();
@@ -53,7 +84,20 @@ fn run_tvc_on_a_random_reference_writes_csv_and_summary() {
 fn run_an_earthquake_time_compressed_and_a_record_from_files() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let o = sismo(&["run", "--reference", "northridge", "--time-scale", "0.5", "--peak", "0.3", "--out", "n"], d);
+    let o = sismo(
+        &[
+            "run",
+            "--reference",
+            "northridge",
+            "--time-scale",
+            "0.5",
+            "--peak",
+            "0.3",
+            "--out",
+            "n",
+        ],
+        d,
+    );
     assert!(o.status.success(), "{}", err(&o));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("n/summary.json")).unwrap()).unwrap();
@@ -63,7 +107,10 @@ fn run_an_earthquake_time_compressed_and_a_record_from_files() {
     let mut text = String::from("time_s,accel_g\n");
     for k in 0..400 {
         let t = k as f64 * 0.005;
-        text.push_str(&format!("{t},{}\n", 0.2 * (2.0 * std::f64::consts::PI * 4.0 * t).sin()));
+        text.push_str(&format!(
+            "{t},{}\n",
+            0.2 * (2.0 * std::f64::consts::PI * 4.0 * t).sin()
+        ));
     }
     std::fs::write(d.join("rec.csv"), text).unwrap();
     let o = sismo(&["run", "--reference", "rec.csv", "--out", "c"], d);
@@ -78,12 +125,27 @@ fn rig_prints_its_default_and_reports_the_linearisation() {
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(text.contains("platform_kg") && text.contains("payload_kg"));
-    std::fs::write(d.join("rig.toml"), text.replace("payload_kg = 150.0", "payload_kg = 300.0")).unwrap();
+    std::fs::write(
+        d.join("rig.toml"),
+        text.replace("payload_kg = 150.0", "payload_kg = 300.0"),
+    )
+    .unwrap();
     let o = sismo(&["rig", "--rig", "rig.toml"], d);
     assert!(o.status.success(), "{}", err(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("moving mass 690 kg"), "{out}");
-    let o = sismo(&["run", "--rig", "rig.toml", "--duration", "2", "--out", "heavy"], d);
+    let o = sismo(
+        &[
+            "run",
+            "--rig",
+            "rig.toml",
+            "--duration",
+            "2",
+            "--out",
+            "heavy",
+        ],
+        d,
+    );
     assert!(o.status.success(), "{}", err(&o));
 }
 
@@ -91,29 +153,114 @@ fn rig_prints_its_default_and_reports_the_linearisation() {
 fn bad_input_is_refused_before_anything_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let default = String::from_utf8_lossy(&sismo(&["rig", "--print-default"], d).stdout).into_owned();
-    std::fs::write(d.join("unknown.toml"), default.replace("[mass]", "[mass]\nplatfrom_kg = 1.0")).unwrap();
-    refused(d, &["run", "--rig", "unknown.toml", "--out", "x"], "platfrom_kg");
-    std::fs::write(d.join("neg.toml"), default.replace("platform_kg = 380.0", "platform_kg = -380.0")).unwrap();
-    refused(d, &["run", "--rig", "neg.toml", "--out", "x"], "mass.platform_kg");
-    std::fs::write(d.join("vol.toml"), default.replace("dead_volume_m3 = 4.37e-5", "dead_volume_m3 = 0.0")).unwrap();
+    let default =
+        String::from_utf8_lossy(&sismo(&["rig", "--print-default"], d).stdout).into_owned();
+    std::fs::write(
+        d.join("unknown.toml"),
+        default.replace("[mass]", "[mass]\nplatfrom_kg = 1.0"),
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--rig", "unknown.toml", "--out", "x"],
+        "platfrom_kg",
+    );
+    std::fs::write(
+        d.join("neg.toml"),
+        default.replace("platform_kg = 380.0", "platform_kg = -380.0"),
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--rig", "neg.toml", "--out", "x"],
+        "mass.platform_kg",
+    );
+    std::fs::write(
+        d.join("vol.toml"),
+        default.replace("dead_volume_m3 = 4.37e-5", "dead_volume_m3 = 0.0"),
+    )
+    .unwrap();
     refused(d, &["rig", "--rig", "vol.toml"], "cylinder.dead_volume_m3");
     // A reference beyond the rig's limits: refused with the scale that fits.
-    refused(d, &["run", "--reference", "sine", "--frequency", "0.5", "--peak", "1.0", "--out", "x"], "scale it by");
-    refused(d, &["run", "--reference", "random", "--peak", "3", "--out", "x"], "velocity limit");
-    refused(d, &["run", "--reference", "sine", "--frequency", "40", "--peak", "2.5", "--out", "x"], "acceleration limit");
+    refused(
+        d,
+        &[
+            "run",
+            "--reference",
+            "sine",
+            "--frequency",
+            "0.5",
+            "--peak",
+            "1.0",
+            "--out",
+            "x",
+        ],
+        "scale it by",
+    );
+    refused(
+        d,
+        &["run", "--reference", "random", "--peak", "3", "--out", "x"],
+        "velocity limit",
+    );
+    refused(
+        d,
+        &[
+            "run",
+            "--reference",
+            "sine",
+            "--frequency",
+            "40",
+            "--peak",
+            "2.5",
+            "--out",
+            "x",
+        ],
+        "acceleration limit",
+    );
     // Records: one-column CSV, empty CSV, malformed AT2, missing file.
     std::fs::write(d.join("one.csv"), "accel\n0.1\n0.2\n").unwrap();
-    refused(d, &["run", "--reference", "one.csv", "--out", "x"], "two columns");
+    refused(
+        d,
+        &["run", "--reference", "one.csv", "--out", "x"],
+        "two columns",
+    );
     std::fs::write(d.join("empty.csv"), "").unwrap();
-    refused(d, &["run", "--reference", "empty.csv", "--out", "x"], "two columns");
-    std::fs::write(d.join("bad.AT2"), "PEER\nEv\nUNITS OF G\nNPTS=  4, DT= .01 SEC\n .1 .2 .3\n").unwrap();
-    refused(d, &["run", "--reference", "bad.AT2", "--out", "x"], "NPTS = 4");
-    refused(d, &["run", "--reference", "nothing-here.at2", "--out", "x"], "no such file");
-    refused(d, &["run", "--controller", "magic", "--out", "x"], "--controller 'magic'");
-    refused(d, &["run", "--gsig", "wobbly", "--out", "x"], "--gsig 'wobbly'");
+    refused(
+        d,
+        &["run", "--reference", "empty.csv", "--out", "x"],
+        "two columns",
+    );
+    std::fs::write(
+        d.join("bad.AT2"),
+        "PEER\nEv\nUNITS OF G\nNPTS=  4, DT= .01 SEC\n .1 .2 .3\n",
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--reference", "bad.AT2", "--out", "x"],
+        "NPTS = 4",
+    );
+    refused(
+        d,
+        &["run", "--reference", "nothing-here.at2", "--out", "x"],
+        "no such file",
+    );
+    refused(
+        d,
+        &["run", "--controller", "magic", "--out", "x"],
+        "--controller 'magic'",
+    );
+    refused(
+        d,
+        &["run", "--gsig", "wobbly", "--out", "x"],
+        "--gsig 'wobbly'",
+    );
     // An output folder that cannot be written.
     std::fs::write(d.join("file"), "").unwrap();
-    refused(d, &["run", "--out", "file/sub"], "cannot create output folder");
+    refused(
+        d,
+        &["run", "--out", "file/sub"],
+        "cannot create output folder",
+    );
     assert!(!d.join("x/run.csv").exists());
 }

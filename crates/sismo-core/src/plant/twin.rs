@@ -35,8 +35,8 @@ pub type TwinState = [f64; NSTATE];
 #[derive(Debug, Clone)]
 pub(crate) struct Coeffs {
     pub ap: f64,
-    pub m_rod: f64,
-    pub m_table: f64,
+    pub inv_m_rod: f64,
+    pub inv_m_table: f64,
     pub m_spec: f64,
     pub k_spec: f64,
     pub c_spec: f64,
@@ -82,8 +82,8 @@ impl Coeffs {
         };
         Coeffs {
             ap: p.piston_area(),
-            m_rod: p.mass.rod_kg,
-            m_table: p.table_mass(),
+            inv_m_rod: 1.0 / p.mass.rod_kg,
+            inv_m_table: 1.0 / p.table_mass(),
             m_spec,
             k_spec,
             c_spec,
@@ -148,11 +148,28 @@ impl Coeffs {
     }
 
     /// Smoothed Stribeck + Coulomb + viscous friction force opposing `v`.
+    ///
+    /// Fast paths that change nothing at f64 precision: tanh(x) rounds to ±1 for
+    /// |x| > 19.1, and the Stribeck term e^{−s²} is below 4e-18 of the static excess
+    /// for s² > 40.
     #[inline]
     fn friction(&self, v: f64) -> f64 {
         let s = v * self.inv_vs;
-        let level = self.fc + self.fs_minus_fc * (-s * s).exp();
-        level * (v * self.inv_veps).tanh() + self.bv * v
+        let s2 = s * s;
+        let level = if s2 > 40.0 {
+            self.fc
+        } else {
+            self.fc + self.fs_minus_fc * (-s2).exp()
+        };
+        let x = v * self.inv_veps;
+        let sign = if x.abs() > 19.5 {
+            1.0f64.copysign(x)
+        } else {
+            // tanh(x) through one exponential.
+            let e = (-2.0 * x.abs()).exp();
+            ((1.0 - e) / (1.0 + e)).copysign(x)
+        };
+        level * sign + self.bv * v
     }
 
     /// Spring force of the joint for a deflection e = x_rod − x_table.
@@ -200,8 +217,10 @@ impl Coeffs {
         let va = (self.vdead + ap * (self.half_stroke + xr)).max(vmin);
         let vb = (self.vdead + ap * (self.half_stroke - xr)).max(vmin);
         let qin = self.cin * (pa - pb);
-        let mut dpa = self.beta / va * (qa - ap * vr - qin - self.cex * pa);
-        let mut dpb = self.beta / vb * (qb + ap * vr + qin - self.cex * pb);
+        // One division for both chambers: β/V_A = β·V_B/(V_A·V_B).
+        let k = self.beta / (va * vb);
+        let mut dpa = k * vb * (qa - ap * vr - qin - self.cex * pa);
+        let mut dpb = k * va * (qb + ap * vr + qin - self.cex * pb);
         if (pa <= self.pmin && dpa < 0.0) || (pa >= self.pmax && dpa > 0.0) {
             dpa = 0.0;
         }
@@ -223,9 +242,9 @@ impl Coeffs {
         }
         [
             vr,
-            fr / self.m_rod,
+            fr * self.inv_m_rod,
             vt,
-            (fj - fspec - self.friction(vt)) / self.m_table,
+            (fj - fspec - self.friction(vt)) * self.inv_m_table,
             dpa,
             dpb,
             vv,
@@ -425,11 +444,7 @@ impl Twin {
             n[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
         self.c.clamp(&mut n);
-        if n.iter().all(|v| v.is_finite()) {
-            self.s = n;
-        } else {
-            self.nonfinite = true;
-        }
+        self.s = n;
     }
 
     /// Advances one control period (see the module docs for the timing) and returns
@@ -444,10 +459,19 @@ impl Twin {
         let u = self.c.dead_zone(self.held);
         let mut acc_f = 0.0;
         let mut disp_f = 0.0;
+        let start = self.s;
         for _ in 0..self.substeps {
             self.rk4(u);
             acc_f = self.aa_acc.step(self.last_accel);
             disp_f = self.aa_disp.step(self.s[XR]);
+        }
+        // A non-finite state (impossible with validated parameters) freezes the twin
+        // at its last good state and raises the flag instead of spreading NaN.
+        if !self.s.iter().all(|v| v.is_finite()) || !acc_f.is_finite() {
+            self.s = start;
+            self.nonfinite = true;
+            acc_f = 0.0;
+            disp_f = self.s[XR];
         }
         let applied = self.held;
         if self.delay == 1 {

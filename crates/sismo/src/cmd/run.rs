@@ -40,8 +40,10 @@ pub struct Args {
     /// Rig file [default: the embedded twin of the paper's table].
     #[arg(long, value_name = "FILE.toml")]
     pub rig: Option<PathBuf>,
-    /// TVC reference generator: damped (ω0 = 3.14 rad/s, ζ0 = 0.6) or paper
-    /// (eq. 5 as printed: vg = 0.6, dg = 9.86, ζ ≈ 0.1).
+    /// TVC reference generator Kg/(s² + vg·s + dg): damped (ω0 = 3.14 rad/s, ζ0 = 0.6,
+    /// the default), paper (eq. 5 as printed: vg = 0.6, dg = 9.86, ζ ≈ 0.1) or VG,DG.
+    /// On El Centro ×0.5 at 0.3 g the printed one uses twice the stroke (42 vs 21 mm)
+    /// and leaves 4 mm ringing at 0.5 Hz for the same tracking.
     #[arg(long, value_name = "KIND", default_value = "damped")]
     pub gsig: String,
     /// TVC gains: auto (the paper's procedure on the linearised twin) or analytic (eq. 6–7).
@@ -55,14 +57,33 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-/// Parses --gsig.
+/// Parses --gsig: damped, paper, or VG,DG (Kg = 1).
 pub fn parse_gsig(s: &str) -> Result<Gsig> {
     match s {
         "damped" => Ok(Gsig::DAMPED),
         "paper" => Ok(Gsig::PAPER),
-        other => Err(user(format!(
-            "--gsig '{other}' is unknown; use damped or paper"
-        ))),
+        other => {
+            let bad = || {
+                user(format!(
+                    "--gsig '{other}' is unknown; use damped, paper or VG,DG (two positive numbers)"
+                ))
+            };
+            let p: Vec<f64> = other
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| bad())?;
+            match p.as_slice() {
+                [vg, dg] if vg.is_finite() && dg.is_finite() && *vg > 0.0 && *dg > 0.0 => {
+                    Ok(Gsig {
+                        kg: 1.0,
+                        vg: *vg,
+                        dg: *dg,
+                    })
+                }
+                _ => Err(bad()),
+            }
+        }
     }
 }
 
