@@ -229,7 +229,7 @@ fn measured_loop_responses_match_the_analytic_ones() {
         d.q_delay, 4,
         "ZMETC's 3 samples plus 1 of computation delay"
     );
-    assert!(d.nominally_stable(), "poles {:?}", d.max_pole_radius());
+    assert!(d.nominally_stable(), "nominal loop {:?}", d.nominal_loop());
     let n = 1 << 15;
     let mut imp = vec![0.0; n];
     imp[0] = 1.0;
@@ -373,21 +373,12 @@ fn band_pass_q_removes_the_drift_pole_of_a_dc_free_plant() {
         xi: 0.7,
         hp_hz: 0.5,
     });
-    // With a low-pass Q the loop has a pole at z = 1 (the table drifts).
-    let worst_lp = lp
-        .loop_poles
-        .iter()
-        .map(|z| (z - 1.0).norm())
-        .fold(f64::INFINITY, f64::min);
-    assert!(
-        worst_lp < 1e-4,
-        "low-pass: nearest pole to z = 1 at distance {worst_lp}"
-    );
-    assert!(
-        bp.nominally_stable(),
-        "band-pass: max |pole| {}",
-        bp.max_pole_radius()
-    );
+    // With a low-pass Q the loop has a pole at z = 1 (the table drifts): the
+    // return difference vanishes there.
+    let at_dc = lp.return_difference(C64::new(1.0, 0.0)).norm();
+    assert!(at_dc < 1e-9, "low-pass: |1 + Q·M| at z = 1 is {at_dc}");
+    assert!(!lp.nominally_stable());
+    assert!(bp.nominally_stable(), "band-pass: {:?}", bp.nominal_loop());
     assert!(bp.q.eval(C64::new(1.0, 0.0)).norm() < 1e-12);
 }
 

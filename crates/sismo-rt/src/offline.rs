@@ -1,7 +1,7 @@
 //! Offline runs: a controller and the in-process twin in lock-step, as fast as the
 //! machine goes (no clock). The same controller objects run in the real-time loop.
 
-use sismo_core::control::{Tvc, TvcOutput};
+use sismo_core::control::{DisturbanceObserver, Tvc, TvcOutput};
 use sismo_core::plant::{Measurement, Twin};
 
 /// What a controller returns each tick.
@@ -13,6 +13,8 @@ pub struct Tick {
     pub shaped: f64,
     /// The TVC generator's displacement reference, m.
     pub x_ref: f64,
+    /// The TVC generator's acceleration a_g = s²·x_r, m/s² (known exactly).
+    pub a_gen: f64,
     /// True if the command was clamped.
     pub saturated: bool,
 }
@@ -41,6 +43,36 @@ impl Controller for TvcController<'_> {
             command: o.command,
             shaped: r,
             x_ref: o.x_ref,
+            a_gen: o.a_gen,
+            saturated: o.saturated,
+        }
+    }
+}
+
+/// TVC behind the disturbance observer: `u = u_ff − Q·(F·y − z^{-q}·u)` becomes the
+/// TVC's acceleration reference each tick, with y the measured acceleration. The
+/// feedforward `u_ff` is precomputed (the feedforward inverse of the reference).
+#[derive(Debug)]
+pub struct DobTvcController<'a> {
+    /// The TVC.
+    pub tvc: Tvc,
+    /// The observer.
+    pub dob: DisturbanceObserver,
+    /// Feedforward per tick, m/s².
+    pub feedforward: &'a [f64],
+}
+
+impl Controller for DobTvcController<'_> {
+    #[inline]
+    fn step(&mut self, k: usize, m: &Measurement) -> Tick {
+        let uff = self.feedforward.get(k).copied().unwrap_or(0.0);
+        let u = self.dob.step(uff, m.accel);
+        let o = self.tvc.step(u, m.disp, m.accel);
+        Tick {
+            command: o.command,
+            shaped: u,
+            x_ref: o.x_ref,
+            a_gen: o.a_gen,
             saturated: o.saturated,
         }
     }
@@ -69,6 +101,8 @@ pub struct RunRecord {
     pub command: Vec<f64>,
     /// TVC displacement reference, m.
     pub x_ref: Vec<f64>,
+    /// TVC generator acceleration, m/s².
+    pub a_gen: Vec<f64>,
     /// Chamber A pressure, Pa.
     pub pa: Vec<f64>,
     /// Chamber B pressure, Pa.
@@ -101,6 +135,7 @@ pub fn run_twin(
         &mut rec.table_vel,
         &mut rec.command,
         &mut rec.x_ref,
+        &mut rec.a_gen,
         &mut rec.pa,
         &mut rec.pb,
         &mut rec.spool,
@@ -120,6 +155,7 @@ pub fn run_twin(
         rec.table_vel.push(m.table_vel);
         rec.command.push(tick.command);
         rec.x_ref.push(tick.x_ref);
+        rec.a_gen.push(tick.a_gen);
         rec.pa.push(m.pa);
         rec.pb.push(m.pb);
         rec.spool.push(m.spool);

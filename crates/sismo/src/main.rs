@@ -8,6 +8,7 @@ mod bench;
 mod cmd;
 mod frf_io;
 mod model_io;
+mod plots;
 mod reference_io;
 mod rig_io;
 mod table;
@@ -32,6 +33,9 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The founding paper's experiment on the twin: tune TVC, identify, design the
+    /// ZMETC inverse and the observer, compare the controllers, write a report.
+    Experiment(cmd::experiment::Args),
     /// Tour of the toolbox: simulate an identification test on the paper's eq. 25,
     /// estimate H1, fit a (6,6) model and compare it with the truth.
     Demo(cmd::demo::Args),
@@ -71,6 +75,7 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Experiment(a) => cmd::experiment::run(a),
         Command::Demo(a) => cmd::demo::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Rig(a) => cmd::rig::run(a),

@@ -195,7 +195,7 @@ fn dob_reports_margins_and_refuses_a_failing_design() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("dob.json")).unwrap()).unwrap();
     assert_eq!(v["robust"]["passes"], true);
-    assert!(v["max_loop_pole"].as_f64().unwrap() < 1.0);
+    assert_eq!(v["nominally_stable"], true);
     let o = sismo(
         &[
             "dob",

@@ -27,7 +27,6 @@
 use super::CausalInverse;
 use crate::filter::{DelayLine, SosCoeffs, SosFilter};
 use crate::inverse::StableInverse;
-use crate::poly::{poly_from_roots, polymul, roots};
 use crate::tf::{Discretisation, Domain, Zpk, c2d_zpk};
 use crate::{C64, Error, Result};
 use std::f64::consts::PI;
@@ -150,8 +149,6 @@ pub struct DobDesign {
     pub q_delay: usize,
     /// The configuration used.
     pub config: DobConfig,
-    /// Roots of the nominal loop's characteristic polynomial.
-    pub loop_poles: Vec<C64>,
 }
 
 /// Closed-loop responses at one frequency.
@@ -214,17 +211,14 @@ impl DobDesign {
                  straight back); use q ≥ 1 — the inverse's delay plus the computation delay",
             ));
         }
-        let mut d = DobDesign {
+        Ok(DobDesign {
             q,
             inverse: inverse.clone(),
             model: model.clone(),
             io_delay: config.io_delay,
             q_delay,
             config,
-            loop_poles: Vec::new(),
-        };
-        d.loop_poles = d.characteristic_roots();
-        Ok(d)
+        })
     }
 
     /// Sample rate, Hz.
@@ -269,37 +263,44 @@ impl DobDesign {
         self.responses_at(z, self.model.eval(z))
     }
 
-    /// Largest modulus among the nominal loop poles.
-    pub fn max_pole_radius(&self) -> f64 {
-        self.loop_poles.iter().map(|p| p.norm()).fold(0.0, f64::max)
+    /// The return difference `1 + Q·M_n` of the nominal loop at `z`.
+    pub fn return_difference(&self, z: C64) -> C64 {
+        1.0 + self.q.eval(z) * self.nominal_mismatch(z)
     }
 
-    /// True if every nominal loop pole is strictly inside the unit circle.
+    /// Nominal stability by the argument principle: Q, F and P' are stable, so the
+    /// loop `1 + Q·M_n` is stable exactly when its plot over the unit circle winds
+    /// zero times round the origin (and never touches it). Evaluated on the factored
+    /// forms — expanded characteristic polynomials of this degree lose the roots
+    /// near z = 1. Returns the winding number and min |1 + Q·M_n| with its frequency.
+    pub fn nominal_loop(&self) -> (i64, f64, f64) {
+        let fs = self.fs();
+        let n = 20_000;
+        let mut total = 0.0;
+        let mut prev = self.return_difference(C64::new(1.0, 0.0));
+        let mut min = (prev.norm(), 0.0);
+        for k in 1..=n {
+            let f = 0.5 * fs * k as f64 / n as f64;
+            let v = self.return_difference(self.z_at(f));
+            if v.norm() < min.0 {
+                min = (v.norm(), f);
+            }
+            let mut d = (v / prev).arg();
+            if !d.is_finite() {
+                d = 0.0;
+            }
+            total += d;
+            prev = v;
+        }
+        // Conjugate symmetry: the lower half adds the same phase change.
+        let winding = (2.0 * total / (2.0 * PI)).round() as i64;
+        (winding, min.0, min.1)
+    }
+
+    /// True if the nominal loop is stable with some margin from the origin.
     pub fn nominally_stable(&self) -> bool {
-        self.max_pole_radius() < 1.0
-    }
-
-    /// Roots of `Dq·Df·Dp·z^q + Nq·(Nf·Np·z^q − Df·Dp)` (descending powers of z).
-    fn characteristic_roots(&self) -> Vec<C64> {
-        let nq: Vec<f64> = scaled(poly_from_roots(&self.q.zeros), self.q.gain);
-        let dq = poly_from_roots(&self.q.poles);
-        // F = fir(z^-1)·filter(z): fir = (h0 z^L + ... + hL)/z^L.
-        let fl = &self.inverse.filter;
-        let l = self.inverse.fir.len() - 1;
-        let nf = polymul(
-            &scaled(poly_from_roots(&fl.zeros), fl.gain),
-            &self.inverse.fir,
-        );
-        let df = shift(&poly_from_roots(&fl.poles), l);
-        let np = scaled(poly_from_roots(&self.model.zeros), self.model.gain);
-        let dp = shift(&poly_from_roots(&self.model.poles), self.io_delay);
-        let qd = self.q_delay;
-        let a = shift(&polymul(&polymul(&dq, &df), &dp), qd);
-        let b1 = shift(&polymul(&nf, &np), qd);
-        let b2 = polymul(&df, &dp);
-        let inner = crate::poly::polyadd(&b1, &b2.iter().map(|v| -v).collect::<Vec<_>>());
-        let ch = crate::poly::polyadd(&a, &polymul(&nq, &inner));
-        roots(&ch)
+        let (w, m, _) = self.nominal_loop();
+        w == 0 && m > 1e-6
     }
 
     /// Robust stability against a measured FRF of the actual plant (same definition
@@ -385,7 +386,7 @@ impl DobDesign {
             return Ok(None);
         }
         // Log grid from lo to hi, then bisection between the last pass and the next fail.
-        let n = 60;
+        let n = 24;
         let mut last_pass: Option<f64> = None;
         let mut first_fail_after: Option<f64> = None;
         for k in 0..=n {
@@ -400,7 +401,7 @@ impl DobDesign {
         let (Some(mut a), Some(mut b)) = (last_pass, first_fail_after) else {
             return Ok(last_pass);
         };
-        for _ in 0..30 {
+        for _ in 0..16 {
             let m = 0.5 * (a + b);
             if passes(m)? {
                 a = m;
@@ -410,18 +411,6 @@ impl DobDesign {
         }
         Ok(Some(a))
     }
-}
-
-fn scaled(mut v: Vec<f64>, k: f64) -> Vec<f64> {
-    v.iter_mut().for_each(|x| *x *= k);
-    v
-}
-
-/// Multiplies a descending polynomial by z^n.
-fn shift(p: &[f64], n: usize) -> Vec<f64> {
-    let mut v = p.to_vec();
-    v.extend(std::iter::repeat_n(0.0, n));
-    v
 }
 
 /// The observer's per-tick state.

@@ -53,6 +53,28 @@ impl Gsig {
         self.dg.sqrt() / (2.0 * std::f64::consts::PI)
     }
 
+    /// The generator's acceleration response `a_g/a_ref = Kg·s²/(s² + vg·s + dg)` as
+    /// the TVC runs it (the trapezoidal rule is the bilinear transform), at `fs`.
+    /// It has a double zero at z = 1: the loop seen from a_ref has no DC gain.
+    pub fn acceleration_tf(&self, fs: f64) -> Result<crate::tf::Zpk> {
+        use crate::tf::{Discretisation, Domain, Zpk, c2d_zpk};
+        let w = self.dg.sqrt();
+        let z = self.damping();
+        let poles = if z < 1.0 {
+            let wd = w * (1.0 - z * z).sqrt();
+            vec![crate::C64::new(-z * w, wd), crate::C64::new(-z * w, -wd)]
+        } else {
+            let s = (z * z - 1.0).sqrt();
+            vec![
+                crate::C64::new(-w * (z - s), 0.0),
+                crate::C64::new(-w * (z + s), 0.0),
+            ]
+        };
+        let zeros = vec![crate::C64::new(0.0, 0.0); 2];
+        let c = Zpk::new(zeros, poles, self.kg, Domain::Continuous)?;
+        c2d_zpk(&c, fs, Discretisation::Tustin { prewarp_hz: None })
+    }
+
     fn validate(&self) -> Result<()> {
         for (n, v) in [
             ("gsig.kg", self.kg),

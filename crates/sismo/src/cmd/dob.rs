@@ -137,9 +137,9 @@ pub fn run(a: Args) -> Result<()> {
         d.q_delay,
         a.io_delay
     );
+    let (winding, min_rd, min_at) = d.nominal_loop();
     println!(
-        "  nominal loop: largest pole |z| = {:.4} ({})",
-        d.max_pole_radius(),
+        "  nominal loop: min |1 + Q·M| = {min_rd:.3} at {min_at:.1} Hz, winding {winding} ({})",
         if d.nominally_stable() {
             "stable"
         } else {
@@ -174,7 +174,10 @@ pub fn run(a: Args) -> Result<()> {
         "inverse": inv.method.name(),
         "q_delay": d.q_delay,
         "io_delay": a.io_delay,
-        "max_loop_pole": d.max_pole_radius(),
+        "nominal_return_difference_min": min_rd,
+        "nominal_return_difference_at_hz": min_at,
+        "nominal_winding": winding,
+        "nominally_stable": d.nominally_stable(),
     });
     if let Some((f, h)) = &measured {
         let rep = d.robust_stability(f, h)?;

@@ -2,6 +2,7 @@
 
 pub mod demo;
 pub mod dob;
+pub mod experiment;
 pub mod frf;
 pub mod identify;
 pub mod inverse;

@@ -1,0 +1,123 @@
+//! End-to-end test of `sismo experiment --quick` through the real binary.
+
+use std::path::Path;
+use std::process::Command;
+
+fn is_png(p: &Path) -> bool {
+    let b = std::fs::read(p).unwrap();
+    b.len() > 1000 && b.starts_with(&[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a])
+}
+
+fn is_svg(p: &Path) -> bool {
+    let t = std::fs::read_to_string(p).unwrap();
+    t.contains("<svg") && t.trim_end().ends_with("</svg>") && t.contains("<path")
+        || t.contains("<polyline")
+}
+
+#[test]
+fn quick_experiment_writes_a_complete_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["experiment", "--quick", "--out", "exp"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("RMS index (eq. 27)"), "{stdout}");
+    let exp = d.join("exp");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("report.json")).unwrap()).unwrap();
+    // Structure.
+    let runs = r["runs"].as_array().unwrap();
+    for reference in ["random", "earthquake"] {
+        for controller in ["tvc", "ffinv"] {
+            assert!(
+                runs.iter()
+                    .any(|x| x["reference"] == reference && x["controller"] == controller),
+                "missing {reference}/{controller}"
+            );
+        }
+    }
+    for x in runs {
+        let idx = x["rms_index"].as_f64().unwrap();
+        assert!(idx.is_finite() && idx > 0.0);
+        assert!(exp.join(x["csv"].as_str().unwrap()).exists());
+    }
+    let id = &r["identified"];
+    assert_eq!(id["num"].as_array().unwrap().len(), 7);
+    assert_eq!(id["den"].as_array().unwrap().len(), 7);
+    assert!(id["nmp_zeros"].is_array());
+    assert!(r["tvc"]["kfd"].as_f64().unwrap() > 0.0);
+    assert!(r["dob"]["zmetc"]["small_gain"].is_number());
+    assert!(r["paper"]["rms_index"]["random"]["proposed"].is_number());
+    // TVC + feedforward inverse beats TVC alone on both references.
+    let index = |reference: &str, controller: &str| {
+        runs.iter()
+            .find(|x| x["reference"] == reference && x["controller"] == controller)
+            .and_then(|x| x["rms_index"].as_f64())
+            .unwrap()
+    };
+    for reference in ["random", "earthquake"] {
+        assert!(
+            index(reference, "ffinv") < index(reference, "tvc"),
+            "{reference}: ffinv {} vs tvc {}",
+            index(reference, "ffinv"),
+            index(reference, "tvc")
+        );
+    }
+    assert_eq!(r["checks"]["ffinv_beats_tvc_on_both"], true);
+    // Every figure exists as a valid PNG and SVG.
+    let figs = r["figures"].as_array().unwrap();
+    assert!(figs.len() >= 8);
+    for f in figs {
+        let png = exp.join(f["png"].as_str().unwrap());
+        let svg = exp.join(f["svg"].as_str().unwrap());
+        assert!(is_png(&png), "{}", png.display());
+        assert!(is_svg(&svg), "{}", svg.display());
+    }
+    let html = std::fs::read_to_string(exp.join("report.html")).unwrap();
+    assert!(
+        html.contains("<table")
+            && html.contains("144.92")
+            && html.contains("fig8_identification.png")
+    );
+    assert!(!html.contains("NaN"));
+}
+
+#[test]
+fn an_unwritable_output_folder_is_refused_before_any_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    std::fs::write(tmp.path().join("file"), "").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["experiment", "--quick", "--out", "file/exp"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("cannot create output folder"), "{err}");
+    assert!(!err.contains("[1 tune TVC]"), "work started: {err}");
+}
+
+#[test]
+fn gains_that_make_tvc_unstable_stop_the_experiment_at_the_tuning_step() {
+    // The paper's analytic gains (eq. 6-7 with 60 Hz) ignore the 120 Hz valve and the
+    // 2 ms of sampling delays of the default twin: the Nyquist test refuses them.
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["experiment", "--quick", "--tvc", "analytic", "--out", "exp"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("tuning step") && err.contains("Kfd") && err.contains("modulus margin"),
+        "{err}"
+    );
+    assert!(!d.join("exp/report.json").exists());
+    assert!(!err.contains("[2 identify]"));
+}
