@@ -340,3 +340,34 @@ fn damped_generator_uses_less_stroke_and_rings_less_for_the_same_tracking() {
         pp.2
     );
 }
+
+/// A specimen on the table (research memo §7): 150 kg at 5 Hz on the bare 380 kg
+/// platform moves the oil-column mode from 32 Hz towards 38 Hz (above f_s the
+/// specimen decouples) and adds a mode near its own frequency.
+#[test]
+fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
+    let mut p = RigParams::default();
+    p.mass.payload_kg = 0.0;
+    p.specimen.mass_kg = 150.0;
+    p.specimen.frequency_hz = 5.0;
+    p.specimen.damping_ratio = 0.02;
+    let l = linearise(&p, 0.0, 0.0, false).unwrap();
+    assert_eq!(l.n, 10);
+    let freqs: Vec<f64> = l
+        .eigenvalues
+        .iter()
+        .filter(|e| e.im > 0.0)
+        .map(|e| hz(e.norm()))
+        .collect();
+    println!("modes with the specimen: {freqs:.2?} Hz");
+    assert!(freqs.iter().any(|f| (f - 5.0).abs() < 0.5), "specimen mode");
+    assert!(
+        freqs.iter().any(|f| (36.0..=40.0).contains(f)),
+        "oil column near 38 Hz"
+    );
+    // The twin runs with it, deterministic and bounded.
+    let cfg = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap().0;
+    let r = random(1000.0, 3.0, 2.0, 45.0, Level::Peak(0.3 * G), 0.2, 9).unwrap();
+    let (a, _, _, _, _, _) = run(&p, cfg, &r);
+    assert!(a.iter().all(|v| v.is_finite() && v.abs() < 5.0 * G));
+}

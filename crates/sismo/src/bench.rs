@@ -66,7 +66,7 @@ fn items() -> Vec<Item> {
         },
         Item {
             name: "ctrl_step_ffinv_dob",
-            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, 6th-order inverse, q = 4)",
+            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, 6th-order inverse, q = 4) + TVC law",
             per_call: CTRL_STEPS,
             setup: setup_ctrl,
         },
@@ -153,13 +153,17 @@ fn setup_ctrl() -> Box<dyn FnMut()> {
     .expect("valid design");
     let mut ff = FeedforwardInverse::new(inv, &p).expect("valid inverse");
     let mut dob = DisturbanceObserver::new(&d).expect("valid observer");
+    let (cfg, _) = tune_rig(&RigParams::default(), Gsig::DAMPED, TuneMode::Auto).expect("tunes");
+    let mut tvc = Tvc::new(cfg).expect("valid TVC");
     let r = band_limited_noise(CTRL_STEPS as usize, 1000.0, 2.0, 45.0, 9).expect("valid band");
     let y: Vec<f64> = r.iter().map(|v| 0.9 * v).collect();
+    let x: Vec<f64> = r.iter().map(|v| -1e-3 * v).collect();
     Box::new(move || {
         let mut acc = 0.0;
-        for (rk, yk) in r.iter().zip(&y) {
+        for ((rk, yk), xk) in r.iter().zip(&y).zip(&x) {
             let u = dob.step(ff.step(black_box(*rk)), black_box(*yk));
-            acc += u;
+            let o = tvc.step(u, black_box(*xk), *yk);
+            acc += o.command;
         }
         black_box(acc);
     })
