@@ -57,6 +57,9 @@ pub struct TuneReport {
     pub accel_bandwidth_hz: f64,
     /// Largest gain of a/a_ref above 2 Hz relative to the 5–10 Hz level, dB.
     pub accel_peak_db: f64,
+    /// RMS of |a/a_ref − 1| over 2–60 Hz (magnitude and phase: what is left for the
+    /// outer loop to correct).
+    pub tracking_error_2_60hz: f64,
 }
 
 fn tustin(z: C64, h: f64) -> C64 {
@@ -287,17 +290,27 @@ pub fn flat_feedforward(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64) ->
     })
 }
 
-/// RMS of ln|a/a_ref| over the grid points in `[lo, hi]` Hz (0 for a flat response).
-pub fn log_magnitude_error(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64) -> f64 {
+/// RMS over the grid points in `[lo, hi]` Hz of `err(a/a_ref)`.
+fn band_rms(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64, err: impl Fn(C64) -> f64) -> f64 {
     let acc = model.accel_response(g);
     let v: Vec<f64> = model
         .freqs
         .iter()
         .zip(&acc)
         .filter(|(f, _)| **f >= lo && **f <= hi)
-        .map(|(_, a)| a.norm().max(1e-12).ln().powi(2))
+        .map(|(_, a)| err(*a).powi(2))
         .collect();
     (v.iter().sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+/// RMS of ln|a/a_ref| over the grid points in `[lo, hi]` Hz (0 for a flat response).
+pub fn log_magnitude_error(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64) -> f64 {
+    band_rms(model, g, lo, hi, |a| a.norm().max(1e-12).ln())
+}
+
+/// RMS of |a/a_ref − 1| over the grid points in `[lo, hi]` Hz (magnitude and phase).
+pub fn tracking_error(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64) -> f64 {
+    band_rms(model, g, lo, hi, |a| (a - 1.0).norm())
 }
 
 /// Krv, Kra for the flattest |a/a_ref| over the band (the paper: "a flat
@@ -359,19 +372,6 @@ pub fn flat_magnitude_feedforward(
         kra,
         ..*g
     })
-}
-
-/// RMS of |a/a_ref − 1| over the grid points in `[lo, hi]` Hz.
-pub fn tracking_error(model: &TvcLoopModel, g: &TvcGains, lo: f64, hi: f64) -> f64 {
-    let acc = model.accel_response(g);
-    let v: Vec<f64> = model
-        .freqs
-        .iter()
-        .zip(&acc)
-        .filter(|(f, _)| **f >= lo && **f <= hi)
-        .map(|(_, a)| (a - 1.0).norm_sqr())
-        .collect();
-    (v.iter().sum::<f64>() / v.len().max(1) as f64).sqrt()
 }
 
 /// Evaluates a gain set: (modulus margin, at Hz, displacement bandwidth, peak of x/x_c).
@@ -457,6 +457,7 @@ pub fn report(model: &TvcLoopModel, gains: TvcGains, analytic: TvcGains) -> Resu
         displacement_bandwidth_hz: dbw,
         accel_bandwidth_hz: abw,
         accel_peak_db: 20.0 * peak.log10(),
+        tracking_error_2_60hz: tracking_error(model, &gains, 2.0, 60.0),
     })
 }
 

@@ -220,6 +220,7 @@ pub fn tune_json(cfg: &TvcConfig, rep: &TuneReport) -> serde_json::Value {
         "displacement_bandwidth_hz": rep.displacement_bandwidth_hz,
         "accel_bandwidth_hz_model": rep.accel_bandwidth_hz,
         "accel_peak_db_model": rep.accel_peak_db,
+        "tracking_error_2_60hz_model": rep.tracking_error_2_60hz,
         "gsig": {"kg": cfg.gsig.kg, "vg": cfg.gsig.vg, "dg": cfg.gsig.dg,
                  "damping": cfg.gsig.damping(), "natural_hz": cfg.gsig.natural_hz()},
         "velocity_crossover_hz": cfg.velocity_crossover_hz,
