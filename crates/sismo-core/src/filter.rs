@@ -179,6 +179,28 @@ mod tests {
     }
 
     #[test]
+    fn pair_lanes_equal_single_filters_bit_for_bit() {
+        let c = SosCoeffs::new(&Sos {
+            sections: vec![
+                [0.3, -0.1, 0.05, 1.0, -1.6, 0.7],
+                [1.0, 0.5, 0.25, 1.0, -0.9, 0.2],
+            ],
+            fs: 1.0,
+        })
+        .unwrap();
+        let (mut a, mut b, mut p) = (
+            SosFilter::new(&c),
+            SosFilter::new(&c),
+            SosFilterPair::new(&c),
+        );
+        for k in 0..200 {
+            let (x, y) = ((0.37 * k as f64).sin(), (0.11 * k as f64).cos());
+            let out = p.step(&c, [x, y]);
+            assert_eq!(out, [a.step(&c, x), b.step(&c, y)]);
+        }
+    }
+
+    #[test]
     fn rejects_bad_coefficients() {
         let bad = Sos {
             sections: vec![[1.0, f64::NAN, 0.0, 1.0, 0.0, 0.0]],
@@ -297,5 +319,46 @@ impl DelayLine {
     pub fn reset(&mut self) {
         self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
+    }
+}
+
+/// Two channels through one SOS cascade (the same coefficients), computed side by
+/// side so that the two lanes share each instruction (SSE2 packs two f64): the
+/// feedforward inverse on the reference and the observer's inverse on the
+/// measurement are such a pair. Each lane gives exactly what a [`SosFilter`] gives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SosFilterPair {
+    state: Vec<[[f64; 2]; 2]>,
+}
+
+impl SosFilterPair {
+    /// Zero state for `coeffs`.
+    pub fn new(coeffs: &SosCoeffs) -> Self {
+        SosFilterPair {
+            state: vec![[[0.0; 2]; 2]; coeffs.len()],
+        }
+    }
+
+    /// One sample of each lane. Allocation-free.
+    #[inline]
+    pub fn step(&mut self, coeffs: &SosCoeffs, x: [f64; 2]) -> [f64; 2] {
+        let mut v = x;
+        for (c, s) in coeffs.sections.iter().zip(self.state.iter_mut()) {
+            let y = [c[0] * v[0] + s[0][0], c[0] * v[1] + s[0][1]];
+            s[0] = [
+                c[1] * v[0] - c[3] * y[0] + s[1][0],
+                c[1] * v[1] - c[3] * y[1] + s[1][1],
+            ];
+            s[1] = [c[2] * v[0] - c[4] * y[0], c[2] * v[1] - c[4] * y[1]];
+            v = y;
+        }
+        v
+    }
+
+    /// Clears both lanes.
+    pub fn reset(&mut self) {
+        for s in &mut self.state {
+            *s = [[0.0; 2]; 2];
+        }
     }
 }

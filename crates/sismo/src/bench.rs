@@ -9,9 +9,7 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
-use sismo_core::control::{
-    DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, Gsig, QFilter, Tvc,
-};
+use sismo_core::control::{DobConfig, DobDesign, FeedforwardDob, Gsig, QFilter, Tvc};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::ident::{FitOptions, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, design};
@@ -66,7 +64,7 @@ fn items() -> Vec<Item> {
         },
         Item {
             name: "ctrl_step_ffinv_dob",
-            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, 6th-order inverse, q = 4) + TVC law",
+            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, the same inverse, q = 4) + TVC law",
             per_call: CTRL_STEPS,
             setup: setup_ctrl,
         },
@@ -151,8 +149,7 @@ fn setup_ctrl() -> Box<dyn FnMut()> {
         },
     )
     .expect("valid design");
-    let mut ff = FeedforwardInverse::new(inv, &p).expect("valid inverse");
-    let mut dob = DisturbanceObserver::new(&d).expect("valid observer");
+    let mut step = FeedforwardDob::new(&d).expect("valid observer");
     let (cfg, _) = tune_rig(&RigParams::default(), Gsig::DAMPED, TuneMode::Auto).expect("tunes");
     let mut tvc = Tvc::new(cfg).expect("valid TVC");
     let r = band_limited_noise(CTRL_STEPS as usize, 1000.0, 2.0, 45.0, 9).expect("valid band");
@@ -161,7 +158,7 @@ fn setup_ctrl() -> Box<dyn FnMut()> {
     Box::new(move || {
         let mut acc = 0.0;
         for ((rk, yk), xk) in r.iter().zip(&y).zip(&x) {
-            let u = dob.step(ff.step(black_box(*rk)), black_box(*yk));
+            let u = step.step(black_box(*rk), black_box(*yk));
             let o = tvc.step(u, black_box(*xk), *yk);
             acc += o.command;
         }

@@ -6,11 +6,13 @@
 
 mod dob;
 mod feedforward;
+mod proposed;
 mod tvc;
 pub mod tvc_tune;
 
 pub use dob::{DisturbanceObserver, DobConfig, DobDesign, LoopResponses, QFilter, RobustReport};
 pub use feedforward::{FeedforwardInverse, Shaped};
+pub use proposed::FeedforwardDob;
 pub use tvc::{Gsig, Tvc, TvcConfig, TvcGains, TvcOutput};
 
 use crate::Result;

@@ -205,6 +205,8 @@ pub struct Tvc {
     c1: f64,
     c2: f64,
     c3: f64,
+    // d u / d a_ref: Kfd·(Krd·n0 + Krv·n1 + Kra·(Kg − vg·n1 − dg·n0)).
+    c_a: f64,
     xi: f64,
     x_prev: f64,
     am_prev: f64,
@@ -252,7 +254,11 @@ impl Tvc {
         let n = [inv[0][1] * bb, inv[1][1] * bb];
         let wc = 2.0 * std::f64::consts::PI * cfg.velocity_crossover_hz;
         let d = 1.0 + h * wc / 2.0;
+        let k = cfg.gains;
+        let c_a =
+            k.kfd * (k.krd * n[0] + k.krv * n[1] + k.kra * (g.kg - g.vg * n[1] - g.dg * n[0]));
         Ok(Tvc {
+            c_a,
             cfg,
             m,
             n,
@@ -277,6 +283,11 @@ impl Tvc {
     /// Replaces the gains bumplessly (the filters keep their state).
     pub fn set_gains(&mut self, gains: TvcGains) {
         self.cfg.gains = gains;
+        let g = self.cfg.gsig;
+        self.c_a = gains.kfd
+            * (gains.krd * self.n[0]
+                + gains.krv * self.n[1]
+                + gains.kra * (g.kg - g.vg * self.n[1] - g.dg * self.n[0]));
     }
 
     /// One tick from the acceleration reference and the two measurements.
@@ -299,20 +310,26 @@ impl Tvc {
             self.am_prev = a_meas;
         }
         let g = self.cfg.gsig;
-        let s = a_ref + self.a_prev;
-        let z0 = self.m[0][0] * self.z[0] + self.m[0][1] * self.z[1] + self.n[0] * s;
-        let z1 = self.m[1][0] * self.z[0] + self.m[1][1] * self.z[1] + self.n[1] * s;
-        self.z = [z0, z1];
-        self.a_prev = a_ref;
-        let a_gen = g.kg * a_ref - g.vg * z1 - g.dg * z0;
+        let k = self.cfg.gains;
+        // Everything that does not depend on a_ref first (a_ref is the last input to
+        // arrive when an observer computes it in the same tick): the generator's new
+        // state without this sample's term, the synthesised velocity, the feedback.
+        let zp0 = self.m[0][0] * self.z[0] + self.m[0][1] * self.z[1] + self.n[0] * self.a_prev;
+        let zp1 = self.m[1][0] * self.z[0] + self.m[1][1] * self.z[1] + self.n[1] * self.a_prev;
         self.xi = self.c1 * self.xi + self.c2 * (a_meas + self.am_prev)
             - self.c3 * (x_meas + self.x_prev);
         self.x_prev = x_meas;
         self.am_prev = a_meas;
         let v_hat = self.xi + self.wc * x_meas;
-        let k = self.cfg.gains;
-        let u = k.kfd * (k.krd * z0 + k.krv * z1 + k.kra * a_gen)
+        let rest = k.kfd * ((k.krd - k.kra * g.dg) * zp0 + (k.krv - k.kra * g.vg) * zp1)
             - (k.kfd * x_meas + k.kfv * v_hat + k.kfa * a_meas);
+        // Then a_ref enters linearly: u = rest + c_a·a_ref.
+        let u = rest + self.c_a * a_ref;
+        let z0 = zp0 + self.n[0] * a_ref;
+        let z1 = zp1 + self.n[1] * a_ref;
+        self.z = [z0, z1];
+        self.a_prev = a_ref;
+        let a_gen = g.kg * a_ref - g.vg * z1 - g.dg * z0;
         let command = u.clamp(-1.0, 1.0);
         TvcOutput {
             command,
@@ -397,6 +414,44 @@ mod tests {
         let amp = 2.0 * c.hypot(s) / 5000.0;
         let want = 1.0 / (w * w - Gsig::PAPER.dg).hypot(w * Gsig::PAPER.vg);
         assert!((amp - want).abs() < 2e-3 * want, "{amp} vs {want}");
+    }
+
+    #[test]
+    fn regrouped_law_equals_the_textbook_form() {
+        // u = Kfd(Krd x_r + Krv v_r + Kra a_g) − (Kfd x + Kfv v̂ + Kfa a), recomputed
+        // from the outputs, against the command of the regrouped step.
+        let gains = TvcGains {
+            kfd: 120.0,
+            kfv: 0.3,
+            kfa: 0.007,
+            krd: 1.0,
+            krv: 0.006,
+            kra: 4e-5,
+        };
+        let mut t = Tvc::new(TvcConfig {
+            gains,
+            gsig: Gsig::DAMPED,
+            velocity_crossover_hz: 5.0,
+            fs: 1000.0,
+        })
+        .unwrap();
+        for k in 0..3000 {
+            let tt = k as f64 / 1000.0;
+            let (r, x, a) = (
+                3.0 * (7.0 * tt).sin(),
+                1e-3 * (5.0 * tt).cos(),
+                0.5 * (9.0 * tt).sin(),
+            );
+            let o = t.step(r, x, a);
+            let want = gains.kfd
+                * (gains.krd * o.x_ref + gains.krv * o.v_ref + gains.kra * o.a_gen)
+                - (gains.kfd * x + gains.kfv * o.v_hat + gains.kfa * a);
+            assert!(
+                (o.command - want.clamp(-1.0, 1.0)).abs() < 1e-12,
+                "{} vs {want}",
+                o.command
+            );
+        }
     }
 
     #[test]

@@ -1,0 +1,88 @@
+//! The paper's proposed controller as one online step: feedforward inverse and
+//! disturbance observer sharing one stable inverse (Fig. 3 with C = F).
+
+use super::DobDesign;
+use crate::filter::{DelayLine, Fir, SosCoeffs, SosFilter, SosFilterPair};
+use crate::{Error, Result};
+
+/// `u = C·r − Q·(C·y − z^{-q}·u)`, with the inverse C run on the reference and on
+/// the measurement as the two lanes of one [`SosFilterPair`] (the same arithmetic as
+/// a [`super::FeedforwardInverse`] followed by a [`super::DisturbanceObserver`], in
+/// about two thirds of the time). Online, the feedforward is causal: the output lags
+/// the reference by the inverse's preview.
+#[derive(Debug, Clone)]
+pub struct FeedforwardDob {
+    inv: SosCoeffs,
+    pair: SosFilterPair,
+    fir_r: Fir,
+    fir_y: Fir,
+    q: SosCoeffs,
+    q_state: SosFilter,
+    u_delay: DelayLine,
+    d_hat: f64,
+    bad_inputs: u64,
+}
+
+impl FeedforwardDob {
+    /// Prepares the step from an observer design (its inverse is also the feedforward).
+    pub fn new(design: &DobDesign) -> Result<Self> {
+        if design.q_delay == 0 {
+            return Err(Error::invalid("q", "must be at least 1 sample"));
+        }
+        let inv = SosCoeffs::new(&design.inverse.filter.to_sos()?)?;
+        let q = SosCoeffs::new(&design.q.to_sos()?)?;
+        Ok(FeedforwardDob {
+            pair: SosFilterPair::new(&inv),
+            inv,
+            fir_r: Fir::new(design.inverse.fir.clone())?,
+            fir_y: Fir::new(design.inverse.fir.clone())?,
+            q_state: SosFilter::new(&q),
+            q,
+            u_delay: DelayLine::new(design.q_delay),
+            d_hat: 0.0,
+            bad_inputs: 0,
+        })
+    }
+
+    /// One tick from the reference and this tick's measured acceleration; returns the
+    /// acceleration reference for the TVC. Allocation-free, never panics: a
+    /// non-finite input freezes the estimate for the tick and is counted.
+    #[inline]
+    pub fn step(&mut self, r: f64, y: f64) -> f64 {
+        if !(r.is_finite() && y.is_finite()) {
+            self.bad_inputs += 1;
+            let u = if r.is_finite() { r - self.d_hat } else { 0.0 };
+            self.u_delay.step(u);
+            return u;
+        }
+        let [uff, fy] = self
+            .pair
+            .step(&self.inv, [self.fir_r.step(r), self.fir_y.step(y)]);
+        let u_old = self.u_delay.peek().unwrap_or(0.0);
+        self.d_hat = self.q_state.step(&self.q, fy - u_old);
+        let u = uff - self.d_hat;
+        self.u_delay.step(u);
+        u
+    }
+
+    /// The latest disturbance estimate.
+    pub fn estimate(&self) -> f64 {
+        self.d_hat
+    }
+
+    /// Ticks whose input was not finite.
+    pub fn bad_inputs(&self) -> u64 {
+        self.bad_inputs
+    }
+
+    /// Clears every state.
+    pub fn reset(&mut self) {
+        self.pair.reset();
+        self.fir_r.reset();
+        self.fir_y.reset();
+        self.q_state.reset();
+        self.u_delay.reset();
+        self.d_hat = 0.0;
+        self.bad_inputs = 0;
+    }
+}
