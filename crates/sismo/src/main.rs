@@ -41,6 +41,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Run one acceleration-tracking test on the digital twin and record it.
     Run(cmd::run::Args),
+    /// Run the controller in real time against a rig behind the I/O boundary.
+    Rt(cmd::rt::Args),
     /// Print the default rig file, or check one and report ωh, ξh and Kv.
     Rig(cmd::rig::Args),
     /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
@@ -79,6 +81,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Rig(a) => cmd::rig::run(a),
+        Command::Rt(a) => cmd::rt::run_cmd(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),
         Command::Inverse(a) => cmd::inverse::run(a),

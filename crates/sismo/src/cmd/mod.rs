@@ -7,4 +7,5 @@ pub mod frf;
 pub mod identify;
 pub mod inverse;
 pub mod rig;
+pub mod rt;
 pub mod run;

@@ -1,0 +1,166 @@
+//! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
+
+use super::run::{parse_gsig, prepare_out_dir, tune_json};
+use crate::model_io::write_text;
+use crate::reference_io::{G, RefArgs};
+use crate::rig_io::load_rig;
+use crate::user;
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use serde_json::json;
+use sismo_core::control::Tvc;
+use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
+use sismo_core::plant::Twin;
+use sismo_core::signal::preview_limits;
+use sismo_rt::offline::TvcController;
+use sismo_rt::recorder::Recorder;
+use sismo_rt::rt::{CHANNELS, RtConfig, TwinIo, run};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Run the controller in real time, paced by the clock, against a rig behind the I/O
+/// boundary, recording every tick crash-safely (run.csv is flushed at least every
+/// 100 ms; after a crash everything up to the last flush is readable).
+///
+/// --io twin runs the digital twin in-process, in lock-step with the loop. The UDP
+/// boundary to an external rig is not implemented yet.
+///
+/// Example: sismo rt --io twin --reference random --duration 10 --out runs/rt1
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// I/O backend: twin (in-process digital twin).
+    #[arg(long, value_name = "SCHEME", default_value = "twin")]
+    io: String,
+    /// Controller: tvc.
+    #[arg(long, value_name = "NAME", default_value = "tvc")]
+    controller: String,
+    #[command(flatten)]
+    reference: RefArgs,
+    /// Rig file [default: the embedded twin of the paper's table].
+    #[arg(long, value_name = "FILE.toml")]
+    rig: Option<PathBuf>,
+    /// TVC reference generator (see `sismo run --help`).
+    #[arg(long, value_name = "KIND", default_value = "damped")]
+    gsig: String,
+    /// Ask for SCHED_FIFO, locked memory and a pinned CPU (falls back with a warning).
+    #[arg(long)]
+    realtime: bool,
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+pub fn run_cmd(a: Args) -> Result<()> {
+    if a.io != "twin" {
+        return Err(user(format!(
+            "--io '{}' is not available: the only I/O backend so far is 'twin' (the in-process digital twin)",
+            a.io
+        )));
+    }
+    if a.controller != "tvc" {
+        return Err(user(format!(
+            "--controller '{}' is not available in `sismo rt`; use tvc",
+            a.controller
+        )));
+    }
+    let gsig = parse_gsig(&a.gsig)?;
+    prepare_out_dir(&a.out)?;
+    let params = load_rig(a.rig.as_deref())?;
+    let fs = params.simulation.sample_rate_hz;
+    let reference = a.reference.build(fs)?;
+    let lim = &params.limits;
+    let pv = preview_limits(
+        &reference.values,
+        fs,
+        gsig,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )?;
+    if !pv.fits() {
+        return Err(user(format!(
+            "refused: the reference exceeds the rig's {} limit; scale it by {:.3} or less",
+            pv.binding, pv.scale_to_fit
+        )));
+    }
+    let (cfg, rep) = tune_rig(&params, gsig, TuneMode::Auto)?;
+    let start = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0);
+    let meta = json!({
+        "sismo_version": env!("CARGO_PKG_VERSION"),
+        "start_unix_s": start,
+        "io": a.io,
+        "controller": a.controller,
+        "reference": reference.description,
+        "rig": a.rig.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "embedded default".into()),
+        "rig_params": format!("{params:?}"),
+        "tvc": tune_json(&cfg, &rep),
+        "fs": fs,
+        "channels": CHANNELS,
+    });
+    write_text(
+        &a.out.join("meta.json"),
+        &serde_json::to_string_pretty(&meta)?,
+    )?;
+    let mut rec = Recorder::start(
+        &a.out.join("run.csv"),
+        &CHANNELS,
+        1 << 16,
+        Duration::from_millis(100),
+    )
+    .map_err(|e| user(e.to_string()))?;
+    let mut io = TwinIo {
+        twin: Twin::new(&params, 7)?,
+    };
+    let mut ctrl = TvcController {
+        tvc: Tvc::new(cfg)?,
+        reference: &reference.values,
+    };
+    println!(
+        "recording {} ticks at {fs} Hz to {}",
+        reference.values.len(),
+        a.out.join("run.csv").display()
+    );
+    let report = run(
+        &mut io,
+        &mut ctrl,
+        &reference.values,
+        RtConfig {
+            period: Duration::from_secs_f64(1.0 / fs),
+            ticks: reference.values.len(),
+            realtime: a.realtime,
+            priority: 80,
+        },
+        &mut rec,
+    );
+    let stats = rec.finish().map_err(|e| user(e.to_string()))?;
+    for w in &report.setup.warnings {
+        eprintln!("warning: {w}");
+    }
+    let j = report.jitter;
+    let w = report.work;
+    let summary = json!({
+        "ticks": report.ticks,
+        "aborted": report.aborted,
+        "jitter_us": {"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns},
+        "work_us": {"p50": w.p50_us, "p99": w.p99_us, "p99_9": w.p999_us, "max": w.max_us},
+        "realtime": {"fifo": report.setup.fifo, "memory_locked": report.setup.memory_locked,
+                      "pinned_cpu": report.setup.pinned_cpu, "warnings": report.setup.warnings},
+        "recorder": {"written": stats.written, "dropped": stats.dropped + report.dropped, "flushes": stats.flushes},
+        "peak_reference_g": reference.values.iter().map(|v| v.abs()).fold(0.0, f64::max) / G,
+    });
+    write_text(
+        &a.out.join("summary.json"),
+        &serde_json::to_string_pretty(&summary)?,
+    )?;
+    println!(
+        "{} ticks; wake-up lateness p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns; work p99 {:.1} µs",
+        report.ticks, j.p50_us, j.p99_us, j.p999_us, j.max_us, j.overruns, w.p99_us
+    );
+    if let Some(why) = report.aborted {
+        return Err(user(format!("the run stopped early: {why}")));
+    }
+    Ok(())
+}

@@ -1,0 +1,111 @@
+//! The real-time loop through the real binary: a normal run, a SIGKILL in the middle
+//! (the recorder loses at most its flush interval), and refused configuration.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[test]
+fn rt_run_records_every_tick_with_timing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args([
+            "rt",
+            "--io",
+            "twin",
+            "--reference",
+            "random",
+            "--duration",
+            "1",
+            "--out",
+            "rt",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(tmp.path().join("rt/run.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 1000);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["ticks"], 1000);
+    assert!(s["jitter_us"]["p99"].as_f64().unwrap() >= s["jitter_us"]["p50"].as_f64().unwrap());
+    assert_eq!(s["recorder"]["dropped"], 0);
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/meta.json")).unwrap())
+            .unwrap();
+    assert!(meta["tvc"]["kfd"].as_f64().unwrap() > 0.0);
+    assert!(meta["sismo_version"].is_string());
+}
+
+#[test]
+fn recording_survives_sigkill_up_to_the_last_flush() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args([
+            "rt",
+            "--io",
+            "twin",
+            "--reference",
+            "random",
+            "--duration",
+            "20",
+            "--out",
+            "rt",
+        ])
+        .current_dir(tmp.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(line.starts_with("recording"), "{line}");
+    let t0 = Instant::now();
+    std::thread::sleep(Duration::from_millis(1500));
+    child.kill().unwrap(); // SIGKILL on Unix
+    let waited = t0.elapsed().as_secs_f64();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(tmp.path().join("rt/run.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let mut rows = 0usize;
+    let mut last_t = -1.0f64;
+    for l in lines {
+        let cells: Vec<f64> = l.split(',').map(|c| c.parse::<f64>().unwrap()).collect();
+        assert_eq!(cells.len(), header.len(), "incomplete line {l:?}");
+        assert!(cells[0] > last_t);
+        last_t = cells[0];
+        rows += 1;
+    }
+    // Everything up to the last flush is there: the loop ran for about `waited`
+    // seconds; the flush interval is 0.1 s (allow another 0.25 s for start-up and
+    // scheduling on a loaded machine).
+    println!("killed after {waited:.2} s; {rows} complete rows, last at {last_t:.3} s");
+    assert!(text.ends_with('\n'));
+    assert!(
+        last_t >= waited - 0.45,
+        "only {last_t} s of data after {waited} s"
+    );
+    assert!(!tmp.path().join("rt/summary.json").exists());
+}
+
+#[test]
+fn unknown_io_scheme_is_refused_before_start() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (io, needle) in [
+        ("udp://10.0.0.5:9000", "not available"),
+        ("serial", "not available"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+            .args(["rt", "--io", io, "--out", "rt"])
+            .current_dir(tmp.path())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains(needle));
+        assert!(!tmp.path().join("rt/run.csv").exists());
+    }
+}
