@@ -9,6 +9,8 @@
 pub mod offline;
 pub mod recorder;
 pub mod rt;
+pub mod safety;
 pub mod timing;
+pub mod udp;
 
 pub use sismo_core as core;

@@ -23,6 +23,8 @@ pub struct Tick {
 pub trait Controller {
     /// One tick. Must not allocate.
     fn step(&mut self, k: usize, m: &Measurement) -> Tick;
+    /// Scales the reference from now on (soft start, controlled abort). Default: ignored.
+    fn set_reference_scale(&mut self, _scale: f64) {}
 }
 
 /// TVC driven by a precomputed acceleration reference (zero after its end).
@@ -32,12 +34,25 @@ pub struct TvcController<'a> {
     pub tvc: Tvc,
     /// Acceleration reference per tick, m/s².
     pub reference: &'a [f64],
+    /// Scale applied to the reference (1 unless safety ramps it).
+    pub scale: f64,
+}
+
+impl<'a> TvcController<'a> {
+    /// TVC on `reference` at full scale.
+    pub fn new(tvc: Tvc, reference: &'a [f64]) -> Self {
+        TvcController {
+            tvc,
+            reference,
+            scale: 1.0,
+        }
+    }
 }
 
 impl Controller for TvcController<'_> {
     #[inline]
     fn step(&mut self, k: usize, m: &Measurement) -> Tick {
-        let r = self.reference.get(k).copied().unwrap_or(0.0);
+        let r = self.scale * self.reference.get(k).copied().unwrap_or(0.0);
         let o: TvcOutput = self.tvc.step(r, m.disp, m.accel);
         Tick {
             command: o.command,
@@ -46,6 +61,9 @@ impl Controller for TvcController<'_> {
             a_gen: o.a_gen,
             saturated: o.saturated,
         }
+    }
+    fn set_reference_scale(&mut self, scale: f64) {
+        self.scale = scale;
     }
 }
 

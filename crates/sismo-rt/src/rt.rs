@@ -3,19 +3,24 @@
 
 use crate::offline::Controller;
 use crate::recorder::Recorder;
+use crate::safety::{Abort, Phase, SafetyLimits, Supervisor};
 use crate::timing::{JitterStats, JitterSummary, Periodic, RtSetup, Wake, try_realtime};
 use sismo_core::plant::{Measurement, Twin};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// Why an exchange with the rig failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum IoFault {
-    /// No answer within the timeout.
-    #[error("I/O timeout")]
+    /// Answers lost beyond the link budget (consecutive or overall).
+    #[error("I/O timeout: more answers lost than the link budget allows")]
     Timeout,
     /// The rig side is gone.
     #[error("the rig disconnected")]
     Disconnected,
+    /// Duplicate, late, malformed or foreign datagrams beyond the link budget.
+    #[error("link quality: more duplicate, late or malformed datagrams than the budget allows")]
+    LinkQuality,
 }
 
 /// The boundary to a rig: one exchange per tick (command out, sensors in).
@@ -69,8 +74,10 @@ pub struct RtReport {
     pub ticks: usize,
     /// Samples the recorder had to drop.
     pub dropped: u64,
-    /// Why the run stopped early, if it did.
+    /// Why the run stopped early, if it did, and at which tick.
     pub aborted: Option<String>,
+    /// Tick of the abort.
+    pub abort_tick: Option<usize>,
 }
 
 /// Channels the loop records, in this order.
@@ -85,20 +92,24 @@ pub const CHANNELS: [&str; 8] = [
     "work_us",
 ];
 
-/// Runs the loop; `reference` is recorded beside each tick. Runs on the calling
-/// thread (which it tries to make real-time).
+/// Runs the loop under the safety supervisor; `reference` is recorded beside each
+/// tick. Runs on the calling thread (which it tries to make real-time). `stop` is the
+/// operator's stop request (set by a signal handler). The run ends after the last
+/// tick, or after a controlled abort (ramp-down and hold), or at once on an I/O fault.
 pub fn run(
     io: &mut dyn Io,
     ctrl: &mut dyn Controller,
     reference: &[f64],
     cfg: RtConfig,
     rec: &mut Recorder,
+    limits: SafetyLimits,
+    stop: &AtomicBool,
 ) -> RtReport {
     let setup = try_realtime(cfg.priority, cfg.realtime);
     let mut jitter = JitterStats::new();
     let mut work = JitterStats::new();
+    let mut sup = Supervisor::new(limits);
     let dt = cfg.period.as_secs_f64();
-    let mut aborted = None;
     let mut done = 0;
     let mut dropped = 0u64;
     let mut m = match io.exchange(0.0) {
@@ -111,17 +122,30 @@ pub fn run(
                 ticks: 0,
                 dropped: 0,
                 aborted: Some(format!("{} before the first tick: {e}", io.name())),
+                abort_tick: Some(0),
             };
         }
     };
     let mut timer = Periodic::new(cfg.period);
-    for k in 0..cfg.ticks {
+    let mut k = 0usize;
+    // After an abort the loop runs on past the reference for the ramp-down and hold.
+    while k < cfg.ticks || sup.phase() != Phase::Running {
+        if sup.phase() == Phase::Stopped {
+            break;
+        }
         let w = timer.wait();
         jitter.record(w);
         let t0 = Instant::now();
-        let tick = ctrl.step(k, &m);
-        let next = io.exchange(tick.command);
         let r = reference.get(k).copied().unwrap_or(0.0);
+        ctrl.set_reference_scale(sup.reference_scale(k));
+        let tick = ctrl.step(k, &m);
+        let phase = sup.check(k, &m, r, tick.saturated, w, stop.load(Ordering::Relaxed));
+        let command = if phase == Phase::Stopped {
+            0.0
+        } else {
+            tick.command
+        };
+        let next = io.exchange(command);
         let work_ns = t0.elapsed().as_nanos() as i64;
         work.record(Wake {
             late_ns: work_ns,
@@ -133,21 +157,29 @@ pub fn run(
             tick.shaped,
             m.accel,
             m.disp,
-            tick.command,
+            command,
             w.late_ns as f64 / 1000.0,
             work_ns as f64 / 1000.0,
         ]) {
             dropped += 1;
         }
-        done = k + 1;
+        k += 1;
+        done = k;
         match next {
             Ok(n) => m = n,
             Err(e) => {
-                aborted = Some(format!("{} at tick {k}: {e}", io.name()));
+                sup.trip(Abort::Io(e), k);
                 break;
             }
         }
     }
+    let (aborted, abort_tick) = match sup.abort() {
+        Some((a, t)) => (
+            Some(format!("{a} (tick {t}, {:.3} s)", t as f64 * dt)),
+            Some(t),
+        ),
+        None => (None, None),
+    };
     RtReport {
         jitter: jitter.summary(),
         work: work.summary(),
@@ -155,5 +187,6 @@ pub fn run(
         ticks: done,
         dropped,
         aborted,
+        abort_tick,
     }
 }

@@ -43,6 +43,8 @@ enum Command {
     Run(cmd::run::Args),
     /// Run the controller in real time against a rig behind the I/O boundary.
     Rt(cmd::rt::Args),
+    /// Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation).
+    Twin(cmd::twin::Args),
     /// Print the default rig file, or check one and report ωh, ξh and Kv.
     Rig(cmd::rig::Args),
     /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd::run::run(a),
         Command::Rig(a) => cmd::rig::run(a),
         Command::Rt(a) => cmd::rt::run_cmd(a),
+        Command::Twin(a) => cmd::twin::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),
         Command::Inverse(a) => cmd::inverse::run(a),

@@ -95,9 +95,10 @@ fn recording_survives_sigkill_up_to_the_last_flush() {
 #[test]
 fn unknown_io_scheme_is_refused_before_start() {
     let tmp = tempfile::tempdir().unwrap();
+    // Only loopback addresses ever appear in tests.
     for (io, needle) in [
-        ("udp://10.0.0.5:9000", "not available"),
         ("serial", "not available"),
+        ("udp://localhost", "not an address"),
     ] {
         let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
             .args(["rt", "--io", io, "--out", "rt"])

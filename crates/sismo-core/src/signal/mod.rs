@@ -37,7 +37,8 @@ impl Gaussian {
         }
     }
 
-    fn uniform(&mut self) -> f64 {
+    /// A uniform sample in (0, 1].
+    pub fn uniform(&mut self) -> f64 {
         // 53 random bits in (0, 1].
         ((self.rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
     }

@@ -200,10 +200,7 @@ fn run_padded(
     drive: &[f64],
     _lead: usize,
 ) -> RunRecord {
-    let mut ctrl = TvcController {
-        tvc,
-        reference: drive,
-    };
+    let mut ctrl = TvcController::new(tvc, drive);
     let n = reference.len();
     let mut rec = run_twin(twin, &mut ctrl, reference, n);
     // The controller saw the drive; the record keeps the original reference beside it.

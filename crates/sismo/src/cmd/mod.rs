@@ -9,3 +9,4 @@ pub mod inverse;
 pub mod rig;
 pub mod rt;
 pub mod run;
+pub mod twin;

@@ -279,10 +279,7 @@ pub fn run(a: Args) -> Result<()> {
         rep.modulus_margin
     );
     let mut twin = Twin::new(&params, a.noise_seed)?;
-    let mut ctrl = TvcController {
-        tvc: Tvc::new(cfg)?,
-        reference: &reference.values,
-    };
+    let mut ctrl = TvcController::new(Tvc::new(cfg)?, &reference.values);
     let n = reference.values.len();
     let rec = run_twin(&mut twin, &mut ctrl, &reference.values, n);
     if twin.diverged() {

@@ -1,0 +1,352 @@
+//! Safety: soft start, supervision of every tick, and a controlled abort.
+//!
+//! The supervisor watches the measurements, the command and the timing each tick.
+//! On a fault it records the cause and the loop ramps the reference down to zero
+//! (the TVC then holds the table near its position) and keeps the loop closed for a
+//! hold time before it stops with the valve command at zero. A fault of the I/O
+//! itself (the rig is gone) stops at once: the rig side must close its valve on a
+//! lost link (see docs/udp-protocol.md).
+
+use crate::rt::IoFault;
+use crate::timing::Wake;
+use sismo_core::plant::{Measurement, RigParams};
+
+/// Thresholds of the supervisor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyLimits {
+    /// Measured displacement beyond which the run aborts, m.
+    pub stroke_m: f64,
+    /// Measured acceleration beyond which the run aborts, m/s².
+    pub accel_m_s2: f64,
+    /// Full scale of the accelerometer channel (a reading there is out of range), m/s².
+    pub accel_full_scale: f64,
+    /// Full scale of the displacement channel, m.
+    pub disp_full_scale: f64,
+    /// Consecutive saturated valve commands that abort.
+    pub max_saturated_ticks: u32,
+    /// Consecutive identical accelerometer readings (while the reference moves) that
+    /// mean a stuck sensor.
+    pub stuck_ticks: u32,
+    /// Loop overruns that abort.
+    pub max_overruns: u32,
+    /// Soft-start ramp of the reference, ticks.
+    pub ramp_in_ticks: usize,
+    /// Ramp-down of the reference after an abort, ticks.
+    pub ramp_out_ticks: usize,
+    /// Closed-loop hold at zero reference after the ramp-down, ticks.
+    pub hold_ticks: usize,
+}
+
+impl SafetyLimits {
+    /// Limits from a rig: the software stroke limit plus 5 %, 1.5 × the acceleration
+    /// limit, the sensors' full scales, 0.5 s soft start, 0.2 s ramp-down, 0.5 s hold.
+    pub fn for_rig(p: &RigParams) -> Self {
+        let fs = p.simulation.sample_rate_hz;
+        SafetyLimits {
+            stroke_m: 1.05 * p.limits.stroke_m,
+            accel_m_s2: 1.5 * p.limits.accel_m_s2,
+            accel_full_scale: p.sensors.accel_range_m_s2,
+            disp_full_scale: p.sensors.disp_range_m,
+            max_saturated_ticks: (0.2 * fs) as u32,
+            stuck_ticks: (0.5 * fs) as u32,
+            max_overruns: (0.01 * fs).max(5.0) as u32,
+            ramp_in_ticks: (0.5 * fs) as usize,
+            ramp_out_ticks: (0.2 * fs) as usize,
+            hold_ticks: (0.5 * fs) as usize,
+        }
+    }
+}
+
+/// Why a run was aborted.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum Abort {
+    /// Displacement beyond the stroke limit.
+    #[error("stroke limit: measured displacement {0:.4} m")]
+    Stroke(f64),
+    /// Acceleration beyond its limit.
+    #[error("acceleration limit: measured {0:.2} m/s²")]
+    Acceleration(f64),
+    /// A sensor read NaN or infinity.
+    #[error("sensor fault: {0} is not a number")]
+    SensorNonFinite(&'static str),
+    /// A sensor reads its full scale.
+    #[error("sensor fault: {0} out of range ({1})")]
+    SensorRange(&'static str, f64),
+    /// A sensor repeats one value.
+    #[error("sensor fault: {0} stuck at {1} for {2} ticks")]
+    SensorStuck(&'static str, f64, u32),
+    /// The valve command stayed saturated.
+    #[error("drive limit: valve command saturated for {0} ticks")]
+    Saturation(u32),
+    /// The loop missed its deadlines.
+    #[error("loop overruns: {0} ticks missed their period")]
+    Overruns(u32),
+    /// The I/O failed.
+    #[error("I/O fault: {0}")]
+    Io(IoFault),
+    /// The operator asked to stop.
+    #[error("operator stop")]
+    Operator,
+}
+
+/// Where the run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Running the test.
+    Running,
+    /// Ramping the reference down after an abort (ticks left).
+    RampDown(usize),
+    /// Holding at zero reference (ticks left).
+    Hold(usize),
+    /// Done: command zero, stop.
+    Stopped,
+}
+
+/// Per-tick supervision state. Allocation-free.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    limits: SafetyLimits,
+    phase: Phase,
+    abort: Option<(Abort, usize)>,
+    scale_at_abort: f64,
+    saturated: u32,
+    stuck: u32,
+    last_accel: f64,
+    overruns: u32,
+}
+
+impl Supervisor {
+    /// A supervisor with these limits.
+    pub fn new(limits: SafetyLimits) -> Self {
+        Supervisor {
+            limits,
+            phase: Phase::Running,
+            abort: None,
+            scale_at_abort: 1.0,
+            saturated: 0,
+            stuck: 0,
+            last_accel: f64::NAN,
+            overruns: 0,
+        }
+    }
+
+    /// The first abort and the tick it happened at.
+    pub fn abort(&self) -> Option<(Abort, usize)> {
+        self.abort
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// Reference scale for tick `k`: the soft-start ramp while running, then the
+    /// ramp-down and hold after an abort.
+    pub fn reference_scale(&self, k: usize) -> f64 {
+        match self.phase {
+            Phase::Running => {
+                if self.limits.ramp_in_ticks == 0 {
+                    1.0
+                } else {
+                    (k as f64 / self.limits.ramp_in_ticks as f64).min(1.0)
+                }
+            }
+            Phase::RampDown(left) => {
+                self.scale_at_abort * left as f64 / self.limits.ramp_out_ticks.max(1) as f64
+            }
+            Phase::Hold(_) | Phase::Stopped => 0.0,
+        }
+    }
+
+    /// Starts the controlled abort (first cause wins). An I/O fault stops at once.
+    pub fn trip(&mut self, why: Abort, k: usize) {
+        if self.abort.is_some() {
+            return;
+        }
+        self.scale_at_abort = self.reference_scale(k);
+        self.abort = Some((why, k));
+        self.phase = if matches!(why, Abort::Io(_)) {
+            Phase::Stopped
+        } else {
+            Phase::RampDown(self.limits.ramp_out_ticks)
+        };
+    }
+
+    /// Checks one tick; returns the phase to run in.
+    pub fn check(
+        &mut self,
+        k: usize,
+        m: &Measurement,
+        reference: f64,
+        saturated: bool,
+        wake: Wake,
+        stop: bool,
+    ) -> Phase {
+        let l = self.limits;
+        if stop {
+            self.trip(Abort::Operator, k);
+        }
+        if !m.accel.is_finite() {
+            self.trip(Abort::SensorNonFinite("accelerometer"), k);
+        } else if !m.disp.is_finite() {
+            self.trip(Abort::SensorNonFinite("displacement sensor"), k);
+        } else {
+            if m.accel.abs() >= l.accel_full_scale {
+                self.trip(Abort::SensorRange("accelerometer", m.accel), k);
+            }
+            if m.disp.abs() >= l.disp_full_scale {
+                self.trip(Abort::SensorRange("displacement sensor", m.disp), k);
+            }
+            if m.disp.abs() > l.stroke_m {
+                self.trip(Abort::Stroke(m.disp), k);
+            }
+            if m.accel.abs() > l.accel_m_s2 {
+                self.trip(Abort::Acceleration(m.accel), k);
+            }
+            if m.accel == self.last_accel && reference.abs() > 1e-3 {
+                self.stuck += 1;
+                if self.stuck >= l.stuck_ticks {
+                    self.trip(Abort::SensorStuck("accelerometer", m.accel, self.stuck), k);
+                }
+            } else {
+                self.stuck = 0;
+            }
+            self.last_accel = m.accel;
+        }
+        self.saturated = if saturated { self.saturated + 1 } else { 0 };
+        if self.saturated >= l.max_saturated_ticks {
+            self.trip(Abort::Saturation(self.saturated), k);
+        }
+        if wake.overrun {
+            self.overruns += 1;
+            if self.overruns >= l.max_overruns {
+                self.trip(Abort::Overruns(self.overruns), k);
+            }
+        }
+        self.phase = match self.phase {
+            Phase::RampDown(0) => Phase::Hold(l.hold_ticks),
+            Phase::RampDown(n) => Phase::RampDown(n - 1),
+            Phase::Hold(0) => Phase::Stopped,
+            Phase::Hold(n) => Phase::Hold(n - 1),
+            p => p,
+        };
+        self.phase
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits() -> SafetyLimits {
+        SafetyLimits::for_rig(&RigParams::default())
+    }
+
+    fn ok() -> Wake {
+        Wake {
+            late_ns: 0,
+            overrun: false,
+        }
+    }
+
+    fn meas(a: f64, x: f64) -> Measurement {
+        Measurement {
+            accel: a,
+            disp: x,
+            ..Measurement::default()
+        }
+    }
+
+    #[test]
+    fn every_fault_trips_with_its_cause() {
+        let cases: Vec<(Measurement, bool, Wake, bool, &str)> = vec![
+            (meas(f64::NAN, 0.0), false, ok(), false, "not a number"),
+            (
+                meas(0.0, 0.2),
+                false,
+                ok(),
+                false,
+                "displacement sensor out of range",
+            ),
+            (meas(0.0, 0.099), false, ok(), false, ""),
+            (meas(40.0, 0.0), false, ok(), false, "acceleration limit"),
+            (
+                meas(49.1, 0.0),
+                false,
+                ok(),
+                false,
+                "accelerometer out of range",
+            ),
+            (meas(0.0, 0.0), false, ok(), true, "operator stop"),
+        ];
+        for (m, sat, w, stop, want) in cases {
+            let mut s = Supervisor::new(limits());
+            s.check(10, &m, 1.0, sat, w, stop);
+            match s.abort() {
+                Some((a, k)) => {
+                    assert!(
+                        !want.is_empty() && a.to_string().contains(want),
+                        "{a} vs {want}"
+                    );
+                    assert_eq!(k, 10);
+                }
+                None => assert!(want.is_empty(), "expected {want}"),
+            }
+        }
+        // Stroke: beyond the software limit but inside the sensor's range.
+        let mut l = limits();
+        l.disp_full_scale = 0.2;
+        let mut s = Supervisor::new(l);
+        s.check(0, &meas(0.0, 0.106), 1.0, false, ok(), false);
+        assert!(matches!(s.abort(), Some((Abort::Stroke(_), 0))));
+    }
+
+    #[test]
+    fn stuck_sensor_saturation_and_overruns_need_persistence() {
+        let l = limits();
+        let mut s = Supervisor::new(l);
+        for k in 0..(l.stuck_ticks as usize + 2) {
+            s.check(k, &meas(0.25, 0.0), 1.0, false, ok(), false);
+        }
+        assert!(matches!(s.abort(), Some((Abort::SensorStuck(..), _))));
+        let mut s = Supervisor::new(l);
+        for k in 0..(l.max_saturated_ticks as usize) {
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 1.0, true, ok(), false);
+        }
+        assert!(matches!(s.abort(), Some((Abort::Saturation(_), _))));
+        let mut s = Supervisor::new(l);
+        let late = Wake {
+            late_ns: 2_000_000,
+            overrun: true,
+        };
+        for k in 0..(l.max_overruns as usize) {
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 1.0, false, late, false);
+        }
+        assert!(matches!(s.abort(), Some((Abort::Overruns(_), _))));
+    }
+
+    #[test]
+    fn abort_ramps_down_holds_then_stops() {
+        let l = limits();
+        let mut s = Supervisor::new(l);
+        let k0 = 2 * l.ramp_in_ticks;
+        assert_eq!(s.reference_scale(0), 0.0);
+        assert_eq!(s.reference_scale(k0), 1.0);
+        s.trip(Abort::Operator, k0);
+        let mut scales = Vec::new();
+        let mut k = k0;
+        while s.phase() != Phase::Stopped {
+            scales.push(s.reference_scale(k));
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, false, ok(), false);
+            k += 1;
+        }
+        assert_eq!(scales[0], 1.0);
+        assert!(scales.windows(2).all(|w| w[1] <= w[0]));
+        assert_eq!(*scales.last().unwrap(), 0.0);
+        assert!(scales.len() >= l.ramp_out_ticks + l.hold_ticks);
+        // I/O faults stop at once.
+        let mut s = Supervisor::new(l);
+        s.trip(Abort::Io(IoFault::Timeout), 5);
+        assert_eq!(s.phase(), Phase::Stopped);
+    }
+}

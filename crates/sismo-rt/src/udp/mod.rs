@@ -1,0 +1,359 @@
+//! The UDP boundary: a documented datagram protocol between the controller and a
+//! rig (docs/udp-protocol.md), the twin served as a rig, and the controller-side
+//! `Io` backend.
+//!
+//! Security: each side accepts datagrams only from its configured peer and session;
+//! malformed, foreign, duplicate and out-of-order datagrams are ignored and counted.
+
+pub mod protocol;
+
+use crate::rt::{Io, IoFault};
+use protocol::{Datagram, Kind, MAX_LEN};
+use sismo_core::plant::{Measurement, RigParams, Twin};
+use sismo_core::signal::Gaussian;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+fn mono_ns(origin: Instant) -> u64 {
+    origin.elapsed().as_nanos() as u64
+}
+
+/// Faults the twin server can inject (for tests of the controller side).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Faults {
+    /// Probability of not answering a command.
+    pub drop: f64,
+    /// Probability of answering twice.
+    pub duplicate: f64,
+    /// Probability of also sending a garbage datagram.
+    pub garbage: f64,
+    /// Delay before each answer.
+    pub delay: Duration,
+    /// Exit the process after this many commands (a rig that dies).
+    pub die_after: Option<u64>,
+}
+
+/// What the server saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ServerStats {
+    /// Commands applied.
+    pub commands: u64,
+    /// Datagrams that failed to decode.
+    pub malformed: u64,
+    /// Datagrams from another address or session.
+    pub foreign: u64,
+    /// Commands with a sequence number not above the last one.
+    pub stale: u64,
+}
+
+/// Serves the twin as a rig on `sock` for one session: Hello → Welcome, then one
+/// Sensors answer per Command (the twin steps once per new command), until Bye or
+/// `idle` without traffic.
+pub fn serve_twin(
+    sock: &UdpSocket,
+    params: &RigParams,
+    seed: u64,
+    faults: Faults,
+    idle: Duration,
+) -> std::io::Result<ServerStats> {
+    sock.set_read_timeout(Some(idle))?;
+    let origin = Instant::now();
+    let mut st = ServerStats::default();
+    let mut peer: Option<(SocketAddr, u64)> = None;
+    let mut twin = Twin::new(params, seed).map_err(|e| std::io::Error::other(e.to_string()))?;
+    let mut dice = Gaussian::new(seed ^ 0x5eed);
+    let mut coin = move |p: f64| p > 0.0 && dice.uniform() <= p;
+    let mut last_seq = 0u64;
+    let mut rx = [0u8; 2048];
+    let mut tx = [0u8; MAX_LEN];
+    let fs = params.simulation.sample_rate_hz;
+    loop {
+        let (len, src) = match sock.recv_from(&mut rx) {
+            Ok(v) => v,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                return Ok(st);
+            }
+            Err(e) => return Err(e),
+        };
+        let d = match Datagram::decode(&rx[..len]) {
+            Ok(d) => d,
+            Err(_) => {
+                st.malformed += 1;
+                continue;
+            }
+        };
+        match (d.kind, peer) {
+            (Kind::Hello, None) => {
+                peer = Some((src, d.session));
+                let n = Datagram::new(Kind::Welcome, d.session, 0, mono_ns(origin), 0, &[fs])
+                    .encode(&mut tx);
+                sock.send_to(&tx[..n], src)?;
+            }
+            (Kind::Hello, Some((a, s))) if a == src && s == d.session => {
+                let n =
+                    Datagram::new(Kind::Welcome, s, 0, mono_ns(origin), 0, &[fs]).encode(&mut tx);
+                sock.send_to(&tx[..n], src)?;
+            }
+            (_, Some((a, s))) if a != src || s != d.session => st.foreign += 1,
+            (_, None) => st.foreign += 1,
+            (Kind::Command, Some((a, s))) => {
+                if d.seq <= last_seq || d.n < 1 {
+                    st.stale += 1;
+                    continue;
+                }
+                last_seq = d.seq;
+                let m = twin.step(d.values[0]);
+                st.commands += 1;
+                if faults.die_after.is_some_and(|n| st.commands >= n) {
+                    // A rig that dies mid-run: no goodbye.
+                    std::process::exit(3);
+                }
+                if coin(faults.drop) {
+                    continue;
+                }
+                if !faults.delay.is_zero() {
+                    std::thread::sleep(faults.delay);
+                }
+                let vals = [m.accel, m.disp, m.table_accel, m.table_disp];
+                let n = Datagram::new(Kind::Sensors, s, d.seq, mono_ns(origin), d.seq, &vals)
+                    .encode(&mut tx);
+                sock.send_to(&tx[..n], a)?;
+                if coin(faults.duplicate) {
+                    sock.send_to(&tx[..n], a)?;
+                }
+                if coin(faults.garbage) {
+                    let mut g = tx;
+                    g[10] ^= 0xff;
+                    sock.send_to(&g[..n], a)?;
+                }
+            }
+            (Kind::Bye, Some(_)) => return Ok(st),
+            _ => st.malformed += 1,
+        }
+    }
+}
+
+/// Link quality the controller side tolerates before it aborts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkBudget {
+    /// Wait for each answer.
+    pub timeout: Duration,
+    /// Consecutive lost answers that abort the run.
+    pub max_consecutive_lost: u64,
+    /// Lost fraction (after 200 ticks) that aborts the run.
+    pub max_lost_fraction: f64,
+    /// Fraction of duplicate, late, malformed or foreign datagrams (after 200 ticks)
+    /// that aborts the run.
+    pub max_bad_fraction: f64,
+}
+
+impl Default for LinkBudget {
+    fn default() -> Self {
+        LinkBudget {
+            timeout: Duration::from_millis(5),
+            max_consecutive_lost: 3,
+            max_lost_fraction: 0.005,
+            max_bad_fraction: 0.005,
+        }
+    }
+}
+
+/// What the link looked like from the controller side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Commands sent.
+    pub sent: u64,
+    /// Answers received in time.
+    pub received: u64,
+    /// Answers that never came in time.
+    pub lost: u64,
+    /// Answers to earlier commands (late or duplicated).
+    pub late_or_duplicate: u64,
+    /// Datagrams that failed to decode.
+    pub malformed: u64,
+    /// Datagrams from another address or session.
+    pub foreign: u64,
+}
+
+/// The controller side of the UDP boundary.
+#[derive(Debug)]
+pub struct UdpIo {
+    sock: UdpSocket,
+    peer: SocketAddr,
+    session: u64,
+    seq: u64,
+    origin: Instant,
+    budget: LinkBudget,
+    consecutive: u64,
+    last: Measurement,
+    /// Link statistics.
+    pub stats: LinkStats,
+}
+
+impl UdpIo {
+    /// Binds a local socket, opens a session with the rig at `peer` (Hello → Welcome,
+    /// five tries) and checks that the rig runs at `fs`.
+    pub fn connect(
+        peer: SocketAddr,
+        session: u64,
+        fs: f64,
+        budget: LinkBudget,
+    ) -> std::io::Result<Self> {
+        let local: SocketAddr = if peer.is_ipv4() {
+            "0.0.0.0:0".parse().map_err(std::io::Error::other)?
+        } else {
+            "[::]:0".parse().map_err(std::io::Error::other)?
+        };
+        let sock = UdpSocket::bind(local)?;
+        sock.set_read_timeout(Some(Duration::from_millis(200)))?;
+        let origin = Instant::now();
+        let mut tx = [0u8; MAX_LEN];
+        let mut rx = [0u8; 2048];
+        for _ in 0..5 {
+            let n = Datagram::new(Kind::Hello, session, 0, mono_ns(origin), 0, &[]).encode(&mut tx);
+            sock.send_to(&tx[..n], peer)?;
+            if let Ok((len, src)) = sock.recv_from(&mut rx) {
+                if src != peer {
+                    continue;
+                }
+                if let Ok(d) = Datagram::decode(&rx[..len])
+                    && d.kind == Kind::Welcome
+                    && d.session == session
+                {
+                    if d.n < 1 || (d.values[0] - fs).abs() > 1e-6 * fs {
+                        return Err(std::io::Error::other(format!(
+                            "the rig at {peer} runs at {} Hz but the controller at {fs} Hz",
+                            d.values[0]
+                        )));
+                    }
+                    sock.set_read_timeout(Some(budget.timeout))?;
+                    return Ok(UdpIo {
+                        sock,
+                        peer,
+                        session,
+                        seq: 0,
+                        origin,
+                        budget,
+                        consecutive: 0,
+                        last: Measurement::default(),
+                        stats: LinkStats::default(),
+                    });
+                }
+            }
+        }
+        Err(std::io::Error::new(
+            std::io::ErrorKind::TimedOut,
+            format!("no rig answered at {peer} (is `sismo twin --listen {peer}` running?)"),
+        ))
+    }
+
+    /// Ends the session (best effort).
+    pub fn bye(&mut self) {
+        let mut tx = [0u8; MAX_LEN];
+        let n = Datagram::new(
+            Kind::Bye,
+            self.session,
+            self.seq + 1,
+            mono_ns(self.origin),
+            0,
+            &[],
+        )
+        .encode(&mut tx);
+        let _ = self.sock.send_to(&tx[..n], self.peer);
+    }
+}
+
+impl Io for UdpIo {
+    fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
+        self.seq += 1;
+        let mut tx = [0u8; MAX_LEN];
+        let n = Datagram::new(
+            Kind::Command,
+            self.session,
+            self.seq,
+            mono_ns(self.origin),
+            0,
+            &[command],
+        )
+        .encode(&mut tx);
+        if self.sock.send_to(&tx[..n], self.peer).is_err() {
+            return Err(IoFault::Disconnected);
+        }
+        self.stats.sent += 1;
+        let deadline = Instant::now() + self.budget.timeout;
+        let mut rx = [0u8; 2048];
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            let _ = self.sock.set_read_timeout(Some(left));
+            match self.sock.recv_from(&mut rx) {
+                Ok((len, src)) => {
+                    if src != self.peer {
+                        self.stats.foreign += 1;
+                        continue;
+                    }
+                    match Datagram::decode(&rx[..len]) {
+                        Err(_) => self.stats.malformed += 1,
+                        Ok(d) if d.session != self.session => self.stats.foreign += 1,
+                        Ok(d) if d.kind == Kind::Sensors && d.echo == self.seq && d.n >= 2 => {
+                            self.stats.received += 1;
+                            self.consecutive = 0;
+                            let bad = self.stats.late_or_duplicate
+                                + self.stats.malformed
+                                + self.stats.foreign;
+                            if self.stats.sent >= 200
+                                && bad as f64 / self.stats.sent as f64
+                                    > self.budget.max_bad_fraction
+                            {
+                                return Err(IoFault::LinkQuality);
+                            }
+                            self.last = Measurement {
+                                accel: d.values[0],
+                                disp: d.values[1],
+                                table_accel: d.values[2],
+                                table_disp: d.values[3],
+                                ..Measurement::default()
+                            };
+                            return Ok(self.last);
+                        }
+                        Ok(d) if d.kind == Kind::Sensors && d.echo < self.seq => {
+                            self.stats.late_or_duplicate += 1
+                        }
+                        Ok(d) if d.kind == Kind::Bye => return Err(IoFault::Disconnected),
+                        Ok(_) => self.stats.malformed += 1,
+                    }
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    break;
+                }
+                Err(_) => return Err(IoFault::Disconnected),
+            }
+        }
+        self.stats.lost += 1;
+        self.consecutive += 1;
+        let frac = self.stats.lost as f64 / self.stats.sent as f64;
+        if self.consecutive > self.budget.max_consecutive_lost
+            || (self.stats.sent >= 200 && frac > self.budget.max_lost_fraction)
+        {
+            return Err(IoFault::Timeout);
+        }
+        // Within budget: hold the last sensors for this tick.
+        Ok(self.last)
+    }
+
+    fn name(&self) -> &'static str {
+        "udp"
+    }
+}

@@ -1,0 +1,69 @@
+//! The twin server accepts only its session's peer; everything else is counted and
+//! ignored, and the controller side ignores datagrams from anyone but its rig.
+
+use sismo_core::plant::RigParams;
+use sismo_rt::rt::Io;
+use sismo_rt::udp::protocol::{Datagram, Kind, MAX_LEN};
+use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
+use std::net::UdpSocket;
+use std::time::Duration;
+
+#[test]
+fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let params = RigParams::default();
+    let handle = std::thread::spawn(move || {
+        serve_twin(
+            &server,
+            &params,
+            7,
+            Faults::default(),
+            Duration::from_millis(500),
+        )
+        .unwrap()
+    });
+    let mut io = UdpIo::connect(addr, 42, 1000.0, LinkBudget::default()).unwrap();
+    for _ in 0..50 {
+        io.exchange(0.01).unwrap();
+    }
+    // An intruder: another socket, another session, plus plain garbage.
+    let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut buf = [0u8; MAX_LEN];
+    let n = Datagram::new(Kind::Command, 99, 1000, 0, 0, &[1.0]).encode(&mut buf);
+    intruder.send_to(&buf[..n], addr).unwrap();
+    let n = Datagram::new(Kind::Command, 42, 1000, 0, 0, &[1.0]).encode(&mut buf);
+    intruder.send_to(&buf[..n], addr).unwrap();
+    intruder.send_to(b"not a sismo datagram", addr).unwrap();
+    // The session goes on untouched: the next command is still number 51.
+    for _ in 0..50 {
+        io.exchange(0.01).unwrap();
+    }
+    io.bye();
+    let st = handle.join().unwrap();
+    assert_eq!(
+        st.commands, 100,
+        "the intruder's commands were applied: {st:?}"
+    );
+    assert_eq!(st.foreign, 2);
+    assert_eq!(st.malformed, 1);
+    assert_eq!(io.stats.lost, 0);
+}
+
+#[test]
+fn a_rig_at_another_sample_rate_is_refused() {
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        serve_twin(
+            &server,
+            &RigParams::default(),
+            7,
+            Faults::default(),
+            Duration::from_millis(300),
+        )
+    });
+    let err = UdpIo::connect(addr, 1, 5000.0, LinkBudget::default()).unwrap_err();
+    assert!(err.to_string().contains("1000 Hz"), "{err}");
+    let _ = handle.join();
+}

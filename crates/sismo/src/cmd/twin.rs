@@ -1,0 +1,100 @@
+//! `sismo twin --listen`: the digital twin served as a rig over UDP.
+
+use crate::rig_io::load_rig;
+use crate::user;
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use sismo_rt::udp::{Faults, serve_twin};
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Serve the digital twin as a rig over the Sismo UDP protocol (docs/udp-protocol.md),
+/// for hardware-in-the-loop simulation in a second process. It answers one session
+/// (the first controller that says Hello), ignoring and counting datagrams from
+/// anyone else, and exits on Bye or after --idle-timeout without traffic.
+///
+/// Example: sismo twin --listen 127.0.0.1:47000   (then: sismo rt --io udp://127.0.0.1:47000 ...)
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// Address to listen on. Loopback unless you give another address explicitly;
+    /// port 0 picks a free port (printed).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:47000")]
+    listen: String,
+    /// Rig file [default: the embedded twin].
+    #[arg(long, value_name = "FILE.toml")]
+    rig: Option<PathBuf>,
+    /// Seed of the twin's sensor noise.
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+    /// Exit after this many seconds without a datagram.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    idle_timeout: f64,
+    /// Fault injection: probability of not answering a command.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    drop: f64,
+    /// Fault injection: probability of answering twice.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    duplicate: f64,
+    /// Fault injection: probability of also sending a corrupted datagram.
+    #[arg(long, value_name = "P", default_value_t = 0.0)]
+    garbage: f64,
+    /// Fault injection: delay before each answer, ms.
+    #[arg(long, value_name = "MS", default_value_t = 0.0)]
+    delay_ms: f64,
+    /// Fault injection: die (exit 3, no goodbye) after this many commands.
+    #[arg(long, value_name = "N")]
+    die_after: Option<u64>,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let addr: SocketAddr = a.listen.parse().map_err(|_| {
+        user(format!(
+            "--listen '{}' is not an address such as 127.0.0.1:47000",
+            a.listen
+        ))
+    })?;
+    for (name, p) in [
+        ("--drop", a.drop),
+        ("--duplicate", a.duplicate),
+        ("--garbage", a.garbage),
+    ] {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(user(format!("{name} is a probability in [0, 1], got {p}")));
+        }
+    }
+    if !(a.delay_ms.is_finite() && (0.0..=10_000.0).contains(&a.delay_ms)) {
+        return Err(user(format!(
+            "--delay-ms must lie in [0, 10000], got {}",
+            a.delay_ms
+        )));
+    }
+    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
+        return Err(user("--idle-timeout must be positive"));
+    }
+    let params = load_rig(a.rig.as_deref())?;
+    let sock = UdpSocket::bind(addr).map_err(|e| user(format!("cannot listen on {addr}: {e}")))?;
+    let local = sock.local_addr()?;
+    println!("listening on {local}");
+    std::io::stdout().flush()?;
+    let faults = Faults {
+        drop: a.drop,
+        duplicate: a.duplicate,
+        garbage: a.garbage,
+        delay: Duration::from_secs_f64(a.delay_ms / 1000.0),
+        die_after: a.die_after,
+    };
+    let st = serve_twin(
+        &sock,
+        &params,
+        a.seed,
+        faults,
+        Duration::from_secs_f64(a.idle_timeout),
+    )?;
+    eprintln!(
+        "session over: {} commands, {} malformed, {} foreign, {} stale datagrams ignored",
+        st.commands, st.malformed, st.foreign, st.stale
+    );
+    Ok(())
+}

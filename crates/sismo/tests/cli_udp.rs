@@ -1,0 +1,246 @@
+//! Hardware-in-the-loop over UDP through the real binaries: `sismo twin --listen`
+//! in one process, `sismo rt --io udp://` in another; faults end in a controlled
+//! abort with the cause recorded; an operator stop ramps down and holds.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_sismo")
+}
+
+/// Starts a twin server on a free loopback port; returns it and its address.
+fn twin(dir: &Path, extra: &[&str]) -> (Child, String) {
+    let mut args = vec!["twin", "--listen", "127.0.0.1:0", "--idle-timeout", "5"];
+    args.extend_from_slice(extra);
+    let mut child = Command::new(bin())
+        .args(&args)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap()
+        .to_string();
+    (child, addr)
+}
+
+fn rt(dir: &Path, io: &str, out: &str, seconds: &str) -> Output {
+    Command::new(bin())
+        .args([
+            "rt",
+            "--io",
+            io,
+            "--reference",
+            "random",
+            "--duration",
+            seconds,
+            "--out",
+            out,
+        ])
+        .current_dir(dir)
+        .output()
+        .unwrap()
+}
+
+fn summary(dir: &Path, out: &str) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap())
+        .unwrap()
+}
+
+fn column(dir: &Path, out: &str, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join(out).join("run.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn udp_and_in_process_runs_track_the_same() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (mut server, addr) = twin(d, &[]);
+    let o = rt(d, &format!("udp://{addr}"), "udp", "2");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    server.wait().unwrap();
+    let o = rt(d, "twin", "local", "2");
+    assert!(o.status.success());
+    let a = column(d, "udp", "accel_measured_m_s2");
+    let b = column(d, "local", "accel_measured_m_s2");
+    assert_eq!(a.len(), b.len());
+    // Lock-step, the same seed, values sent as exact f64: the runs agree to rounding
+    // of the CSV text (shortest round-trip), i.e. exactly.
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(worst <= 1e-12, "worst difference {worst}");
+    let s = summary(d, "udp");
+    assert_eq!(s["link"]["lost"], 0);
+    assert!(s["aborted"].is_null());
+}
+
+/// A run against a faulty twin ends in a controlled abort whose cause contains one
+/// of `needles` (a slow or lossy link may first show up as loop overruns).
+fn expect_abort(extra: &[&str], needles: &[&str]) {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (mut server, addr) = twin(d, extra);
+    let o = rt(d, &format!("udp://{addr}"), "f", "3");
+    let _ = server.kill();
+    let _ = server.wait();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+    assert!(
+        err.contains("controlled abort") && !err.contains("panicked"),
+        "{err}"
+    );
+    let s = summary(d, "f");
+    let why = s["aborted"].as_str().unwrap_or("");
+    assert!(
+        needles.iter().any(|n| why.contains(n)),
+        "{extra:?}: aborted = {why}"
+    );
+    // The record is complete up to the abort: every line whole.
+    let cmd = column(d, "f", "valve_command");
+    assert!(!cmd.is_empty());
+}
+
+#[test]
+fn packet_loss_beyond_the_budget_aborts() {
+    expect_abort(
+        &["--drop", "0.01", "--seed", "3"],
+        &["I/O fault", "loop overruns"],
+    );
+    expect_abort(
+        &["--drop", "0.10", "--seed", "4"],
+        &["I/O fault", "loop overruns"],
+    );
+}
+
+#[test]
+fn late_answers_abort() {
+    expect_abort(&["--delay-ms", "8"], &["I/O fault", "loop overruns"]);
+}
+
+#[test]
+fn duplicates_and_garbage_beyond_the_budget_abort() {
+    expect_abort(&["--duplicate", "0.05"], &["link quality"]);
+    expect_abort(&["--garbage", "0.05"], &["link quality"]);
+}
+
+#[test]
+fn a_twin_that_dies_mid_run_aborts() {
+    expect_abort(&["--die-after", "800"], &["I/O fault"]);
+}
+
+#[test]
+fn bad_io_configuration_is_refused_before_start() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    for (io, needle) in [
+        ("udp://not-an-address", "not an address"),
+        ("tcp://127.0.0.1:5", "not available"),
+        ("udp://127.0.0.1:9", "no rig answered"),
+    ] {
+        let o = rt(d, io, "x", "1");
+        assert_eq!(o.status.code(), Some(2), "{io}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{io}: {err}");
+        assert!(!d.join("x/run.csv").exists());
+    }
+}
+
+#[test]
+fn operator_stop_ramps_down_holds_and_records_the_cause() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let mut child = Command::new(bin())
+        .args([
+            "rt",
+            "--io",
+            "twin",
+            "--reference",
+            "random",
+            "--duration",
+            "20",
+            "--out",
+            "s",
+        ])
+        .current_dir(d)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Keep reading stdout until the end, so the child never writes into a closed pipe.
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut rest = String::new();
+        let _ = std::io::Read::read_to_string(&mut out, &mut rest);
+        rest
+    });
+    std::thread::sleep(Duration::from_millis(1200));
+    let pid = child.id().to_string();
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let status = child.wait().unwrap();
+    let _ = reader.join();
+    assert_eq!(status.code(), Some(1));
+    let s = summary(d, "s");
+    assert!(
+        s["aborted"].as_str().unwrap().contains("operator stop"),
+        "{}",
+        s["aborted"]
+    );
+    let cmd = column(d, "s", "valve_command");
+    let t = column(d, "s", "time_s");
+    let abort_t = s["abort_tick"].as_u64().unwrap() as f64 / 1000.0;
+    // The loop ran on for the ramp-down and hold (0.7 s) and stopped at zero command.
+    assert!(
+        t.last().unwrap() - abort_t >= 0.65,
+        "ran {} s past the abort",
+        t.last().unwrap() - abort_t
+    );
+    assert_eq!(*cmd.last().unwrap(), 0.0);
+}
+
+#[test]
+fn limits_that_contradict_the_rig_are_refused_before_start() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let default = Command::new(bin())
+        .args(["rig", "--print-default"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&default.stdout)
+        .replace("\nstroke_m = 0.1\n", "\nstroke_m = 0.15\n");
+    std::fs::write(d.join("bad.toml"), text).unwrap();
+    let o = Command::new(bin())
+        .args(["rt", "--io", "twin", "--rig", "bad.toml", "--out", "x"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("limits.stroke_m"));
+    assert!(!d.join("x/run.csv").exists());
+}
