@@ -15,6 +15,8 @@ pub struct Tick {
     pub x_ref: f64,
     /// The TVC generator's acceleration a_g = s²·x_r, m/s² (known exactly).
     pub a_gen: f64,
+    /// The TVC's synthesised table velocity, m/s.
+    pub v_hat: f64,
     /// True if the command was clamped.
     pub saturated: bool,
 }
@@ -59,6 +61,7 @@ impl Controller for TvcController<'_> {
             shaped: r,
             x_ref: o.x_ref,
             a_gen: o.a_gen,
+            v_hat: o.v_hat,
             saturated: o.saturated,
         }
     }
@@ -91,6 +94,7 @@ impl Controller for DobTvcController<'_> {
             shaped: u,
             x_ref: o.x_ref,
             a_gen: o.a_gen,
+            v_hat: o.v_hat,
             saturated: o.saturated,
         }
     }

@@ -139,7 +139,15 @@ pub fn run(
         let r = reference.get(k).copied().unwrap_or(0.0);
         ctrl.set_reference_scale(sup.reference_scale(k));
         let tick = ctrl.step(k, &m);
-        let phase = sup.check(k, &m, r, tick.saturated, w, stop.load(Ordering::Relaxed));
+        let phase = sup.check(
+            k,
+            &m,
+            tick.v_hat,
+            r,
+            tick.saturated,
+            w,
+            stop.load(Ordering::Relaxed),
+        );
         let command = if phase == Phase::Stopped {
             0.0
         } else {

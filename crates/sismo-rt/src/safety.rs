@@ -18,6 +18,8 @@ pub struct SafetyLimits {
     pub stroke_m: f64,
     /// Measured acceleration beyond which the run aborts, m/s².
     pub accel_m_s2: f64,
+    /// Synthesised velocity beyond which the run aborts, m/s.
+    pub velocity_m_per_s: f64,
     /// Full scale of the accelerometer channel (a reading there is out of range), m/s².
     pub accel_full_scale: f64,
     /// Full scale of the displacement channel, m.
@@ -45,6 +47,7 @@ impl SafetyLimits {
         SafetyLimits {
             stroke_m: 1.05 * p.limits.stroke_m,
             accel_m_s2: 1.5 * p.limits.accel_m_s2,
+            velocity_m_per_s: 1.25 * p.limits.velocity_m_per_s,
             accel_full_scale: p.sensors.accel_range_m_s2,
             disp_full_scale: p.sensors.disp_range_m,
             max_saturated_ticks: (0.2 * fs) as u32,
@@ -63,6 +66,9 @@ pub enum Abort {
     /// Displacement beyond the stroke limit.
     #[error("stroke limit: measured displacement {0:.4} m")]
     Stroke(f64),
+    /// Velocity beyond its limit.
+    #[error("velocity limit: synthesised velocity {0:.3} m/s")]
+    Velocity(f64),
     /// Acceleration beyond its limit.
     #[error("acceleration limit: measured {0:.2} m/s²")]
     Acceleration(f64),
@@ -172,17 +178,23 @@ impl Supervisor {
         };
     }
 
-    /// Checks one tick; returns the phase to run in.
+    /// Checks one tick (`velocity` is the controller's velocity estimate); returns
+    /// the phase to run in.
+    #[allow(clippy::too_many_arguments)]
     pub fn check(
         &mut self,
         k: usize,
         m: &Measurement,
+        velocity: f64,
         reference: f64,
         saturated: bool,
         wake: Wake,
         stop: bool,
     ) -> Phase {
         let l = self.limits;
+        if velocity.abs() > l.velocity_m_per_s {
+            self.trip(Abort::Velocity(velocity), k);
+        }
         if stop {
             self.trip(Abort::Operator, k);
         }
@@ -281,7 +293,7 @@ mod tests {
         ];
         for (m, sat, w, stop, want) in cases {
             let mut s = Supervisor::new(limits());
-            s.check(10, &m, 1.0, sat, w, stop);
+            s.check(10, &m, 0.0, 1.0, sat, w, stop);
             match s.abort() {
                 Some((a, k)) => {
                     assert!(
@@ -293,11 +305,14 @@ mod tests {
                 None => assert!(want.is_empty(), "expected {want}"),
             }
         }
+        let mut s = Supervisor::new(limits());
+        s.check(3, &meas(0.0, 0.0), 0.5, 1.0, false, ok(), false);
+        assert!(matches!(s.abort(), Some((Abort::Velocity(_), 3))));
         // Stroke: beyond the software limit but inside the sensor's range.
         let mut l = limits();
         l.disp_full_scale = 0.2;
         let mut s = Supervisor::new(l);
-        s.check(0, &meas(0.0, 0.106), 1.0, false, ok(), false);
+        s.check(0, &meas(0.0, 0.106), 0.0, 1.0, false, ok(), false);
         assert!(matches!(s.abort(), Some((Abort::Stroke(_), 0))));
     }
 
@@ -306,12 +321,12 @@ mod tests {
         let l = limits();
         let mut s = Supervisor::new(l);
         for k in 0..(l.stuck_ticks as usize + 2) {
-            s.check(k, &meas(0.25, 0.0), 1.0, false, ok(), false);
+            s.check(k, &meas(0.25, 0.0), 0.0, 1.0, false, ok(), false);
         }
         assert!(matches!(s.abort(), Some((Abort::SensorStuck(..), _))));
         let mut s = Supervisor::new(l);
         for k in 0..(l.max_saturated_ticks as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 1.0, true, ok(), false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, true, ok(), false);
         }
         assert!(matches!(s.abort(), Some((Abort::Saturation(_), _))));
         let mut s = Supervisor::new(l);
@@ -320,7 +335,7 @@ mod tests {
             overrun: true,
         };
         for k in 0..(l.max_overruns as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 1.0, false, late, false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
         }
         assert!(matches!(s.abort(), Some((Abort::Overruns(_), _))));
     }
@@ -337,7 +352,7 @@ mod tests {
         let mut k = k0;
         while s.phase() != Phase::Stopped {
             scales.push(s.reference_scale(k));
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, false, ok(), false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, false, ok(), false);
             k += 1;
         }
         assert_eq!(scales[0], 1.0);

@@ -47,7 +47,7 @@ fn a_tick_allocates_nothing() {
             jitter.record(w);
             ctrl.set_reference_scale(sup.reference_scale(k));
             let t = ctrl.step(k, &m);
-            sup.check(k, &m, reference[k], t.saturated, w, false);
+            sup.check(k, &m, t.v_hat, reference[k], t.saturated, w, false);
             m = io.exchange(t.command).unwrap();
             rec.push(&[k as f64, t.command]);
         }
