@@ -29,8 +29,12 @@ pub struct SafetyLimits {
     /// Consecutive identical accelerometer readings (while the reference moves) that
     /// mean a stuck sensor.
     pub stuck_ticks: u32,
-    /// Loop overruns that abort.
-    pub max_overruns: u32,
+    /// Consecutive loop overruns that abort.
+    pub max_consecutive_overruns: u32,
+    /// Fraction of overrun ticks (after one second) that aborts.
+    pub max_overrun_fraction: f64,
+    /// Ticks per second (for the overrun fraction).
+    pub ticks_per_second: usize,
     /// Soft-start ramp of the reference, ticks.
     pub ramp_in_ticks: usize,
     /// Ramp-down of the reference after an abort, ticks.
@@ -52,7 +56,9 @@ impl SafetyLimits {
             disp_full_scale: p.sensors.disp_range_m,
             max_saturated_ticks: (0.2 * fs) as u32,
             stuck_ticks: (0.5 * fs) as u32,
-            max_overruns: (0.01 * fs).max(5.0) as u32,
+            max_consecutive_overruns: 5,
+            max_overrun_fraction: 0.01,
+            ticks_per_second: fs as usize,
             ramp_in_ticks: (0.5 * fs) as usize,
             ramp_out_ticks: (0.2 * fs) as usize,
             hold_ticks: (0.5 * fs) as usize,
@@ -84,9 +90,9 @@ pub enum Abort {
     /// The valve command stayed saturated.
     #[error("drive limit: valve command saturated for {0} ticks")]
     Saturation(u32),
-    /// The loop missed its deadlines.
-    #[error("loop overruns: {0} ticks missed their period")]
-    Overruns(u32),
+    /// The loop missed its deadlines (consecutive, or too often).
+    #[error("loop overruns: {0} consecutive ticks missed their period, {1} in all")]
+    Overruns(u32, u64),
     /// The I/O failed.
     #[error("I/O fault: {0}")]
     Io(IoFault),
@@ -118,7 +124,8 @@ pub struct Supervisor {
     saturated: u32,
     stuck: u32,
     last_accel: f64,
-    overruns: u32,
+    consecutive_overruns: u32,
+    overruns: u64,
 }
 
 impl Supervisor {
@@ -132,6 +139,7 @@ impl Supervisor {
             saturated: 0,
             stuck: 0,
             last_accel: f64::NAN,
+            consecutive_overruns: 0,
             overruns: 0,
         }
     }
@@ -231,9 +239,14 @@ impl Supervisor {
         }
         if wake.overrun {
             self.overruns += 1;
-            if self.overruns >= l.max_overruns {
-                self.trip(Abort::Overruns(self.overruns), k);
-            }
+            self.consecutive_overruns += 1;
+        } else {
+            self.consecutive_overruns = 0;
+        }
+        let too_often = k >= l.ticks_per_second
+            && self.overruns as f64 > l.max_overrun_fraction * (k + 1) as f64;
+        if self.consecutive_overruns >= l.max_consecutive_overruns || too_often {
+            self.trip(Abort::Overruns(self.consecutive_overruns, self.overruns), k);
         }
         self.phase = match self.phase {
             Phase::RampDown(0) => Phase::Hold(l.hold_ticks),
@@ -334,10 +347,10 @@ mod tests {
             late_ns: 2_000_000,
             overrun: true,
         };
-        for k in 0..(l.max_overruns as usize) {
+        for k in 0..(l.max_consecutive_overruns as usize) {
             s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
         }
-        assert!(matches!(s.abort(), Some((Abort::Overruns(_), _))));
+        assert!(matches!(s.abort(), Some((Abort::Overruns(..), _))));
     }
 
     #[test]
