@@ -44,8 +44,10 @@ pub struct SafetyLimits {
 }
 
 impl SafetyLimits {
-    /// Limits from a rig: the software stroke limit plus 5 %, 1.5 × the acceleration
-    /// limit, the sensors' full scales, 0.5 s soft start, 0.2 s ramp-down, 0.5 s hold.
+    /// Limits from a rig: the software stroke limit plus 5 %, 1.25 × the velocity and
+    /// 1.5 × the acceleration limit, the sensors' full scales, 0.2 s of saturated
+    /// command, 0.5 s of a stuck sensor, 5 ms of consecutive overruns (at least 5
+    /// ticks) or 1 % of ticks overrun, 0.5 s soft start, 0.2 s ramp-down, 0.5 s hold.
     pub fn for_rig(p: &RigParams) -> Self {
         let fs = p.simulation.sample_rate_hz;
         SafetyLimits {
@@ -56,7 +58,8 @@ impl SafetyLimits {
             disp_full_scale: p.sensors.disp_range_m,
             max_saturated_ticks: (0.2 * fs) as u32,
             stuck_ticks: (0.5 * fs) as u32,
-            max_consecutive_overruns: 5,
+            // 5 ms without a fresh command, at least 5 ticks.
+            max_consecutive_overruns: ((0.005 * fs) as u32).max(5),
             max_overrun_fraction: 0.01,
             ticks_per_second: fs as usize,
             ramp_in_ticks: (0.5 * fs) as usize,
