@@ -147,7 +147,6 @@ fn run_one(
     reference: &[f64],
     noise_seed: u64,
 ) -> Result<(RunRecord, usize)> {
-    let fs = params.simulation.sample_rate_hz;
     let mut twin = Twin::new(params, noise_seed)?;
     let tvc = Tvc::new(d.tvc)?;
     let inv_of = |name: &str| -> Result<&StableInverse> {
@@ -158,7 +157,7 @@ fn run_one(
             .ok_or_else(|| anyhow::anyhow!("no inverse {name}"))
     };
     let (method, with_dob) = match controller {
-        "tvc" => return Ok((run_padded(&mut twin, tvc, reference, reference, 0), 0)),
+        "tvc" => return Ok((run_padded(&mut twin, tvc, reference, reference), 0)),
         "ffinv" => ("zmetc", false),
         "proposed" => ("zmetc", true),
         "ffinv-zpetc" => ("zpetc", false),
@@ -187,19 +186,12 @@ fn run_one(
         let n = padded.len();
         run_twin(&mut twin, &mut ctrl, &padded, n)
     } else {
-        run_padded(&mut twin, tvc, &padded, &shaped.drive, 0)
+        run_padded(&mut twin, tvc, &padded, &shaped.drive)
     };
-    let _ = fs;
     Ok((rec, lead))
 }
 
-fn run_padded(
-    twin: &mut Twin,
-    tvc: Tvc,
-    reference: &[f64],
-    drive: &[f64],
-    _lead: usize,
-) -> RunRecord {
+fn run_padded(twin: &mut Twin, tvc: Tvc, reference: &[f64], drive: &[f64]) -> RunRecord {
     let mut ctrl = TvcController::new(tvc, drive);
     let n = reference.len();
     let mut rec = run_twin(twin, &mut ctrl, reference, n);
@@ -445,7 +437,7 @@ pub fn run(a: Args) -> Result<()> {
         )));
     }
     let mut twin = Twin::new(&params, a.seed.wrapping_add(100))?;
-    let id_rec = run_padded(&mut twin, Tvc::new(tvc)?, &excitation, &excitation, 0);
+    let id_rec = run_padded(&mut twin, Tvc::new(tvc)?, &excitation, &excitation);
     // The loop seen from a_ref contains the generator's s²·Gsig, known exactly, with a
     // double zero at DC that a 2–100 Hz fit cannot place (it lands a zero near z = 1
     // and the inverse gets a pole there). So, as DESIGN.md advises, identify the rest:

@@ -1,6 +1,6 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
-use super::run::{parse_gsig, prepare_out_dir, tune_json};
+use super::run::{checked_reference, parse_gsig, prepare_out_dir, tune_json};
 use crate::model_io::write_text;
 use crate::reference_io::{G, RefArgs};
 use crate::rig_io::load_rig;
@@ -11,7 +11,6 @@ use serde_json::json;
 use sismo_core::control::Tvc;
 use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
 use sismo_core::plant::Twin;
-use sismo_core::signal::preview_limits;
 use sismo_rt::offline::TvcController;
 use sismo_rt::recorder::Recorder;
 use sismo_rt::rt::{CHANNELS, RtConfig, TwinIo, run};
@@ -103,22 +102,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
     prepare_out_dir(&a.out)?;
     let params = load_rig(a.rig.as_deref())?;
     let fs = params.simulation.sample_rate_hz;
-    let reference = a.reference.build(fs)?;
-    let lim = &params.limits;
-    let pv = preview_limits(
-        &reference.values,
-        fs,
-        gsig,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )?;
-    if !pv.fits() {
-        return Err(user(format!(
-            "refused: the reference exceeds the rig's {} limit; scale it by {:.3} or less",
-            pv.binding, pv.scale_to_fit
-        )));
-    }
+    let (reference, _) = checked_reference(&params, &a.reference, gsig)?;
     let (cfg, rep) = tune_rig(&params, gsig, TuneMode::Auto)?;
     // Open the I/O before any file is written: a rig that is not there is refused
     // before start.

@@ -1,7 +1,7 @@
 //! `sismo run`: one test on the twin, recorded.
 
 use crate::model_io::write_text;
-use crate::reference_io::{G, RefArgs};
+use crate::reference_io::{G, RefArgs, Reference};
 use crate::rig_io::load_rig;
 use crate::table::write_csv;
 use crate::user;
@@ -14,7 +14,7 @@ use sismo_core::metrics::{
     best_lag, peak_error, rms_index, rms_index_delay_removed, rms_index_in_band,
 };
 use sismo_core::plant::{RigParams, Twin};
-use sismo_core::signal::preview_limits;
+use sismo_core::signal::{LimitsPreview, preview_limits};
 use sismo_rt::offline::{RunRecord, TvcController, run_twin};
 use std::path::{Path, PathBuf};
 
@@ -85,6 +85,41 @@ pub fn parse_gsig(s: &str) -> Result<Gsig> {
             }
         }
     }
+}
+
+/// Builds the reference at the rig's rate and checks it against the rig's stroke,
+/// velocity and acceleration limits through the TVC generator; refuses it with the
+/// scale factor that would fit.
+pub fn checked_reference(
+    params: &RigParams,
+    args: &RefArgs,
+    gsig: Gsig,
+) -> Result<(Reference, LimitsPreview)> {
+    let fs = params.simulation.sample_rate_hz;
+    let reference = args.build(fs)?;
+    let lim = &params.limits;
+    let pv = preview_limits(
+        &reference.values,
+        fs,
+        gsig,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )?;
+    if !pv.fits() {
+        return Err(user(format!(
+            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g); \
+             scale it by {:.3} or less (for example --peak {:.3}) or time-compress a record",
+            reference.description,
+            pv.binding,
+            pv.peak_disp_m * 1e3,
+            pv.peak_vel_m_s,
+            pv.peak_accel_m_s2 / G,
+            pv.scale_to_fit,
+            pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99
+        )));
+    }
+    Ok((reference, pv))
 }
 
 /// Parses --tvc.
@@ -239,16 +274,8 @@ pub fn run(a: Args) -> Result<()> {
     prepare_out_dir(&a.out)?;
     let params = load_rig(a.rig.as_deref())?;
     let fs = params.simulation.sample_rate_hz;
-    let reference = a.reference.build(fs)?;
+    let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
     let lim = &params.limits;
-    let pv = preview_limits(
-        &reference.values,
-        fs,
-        gsig,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )?;
     println!("reference: {}", reference.description);
     println!(
         "  needs peak {:.1} mm, {:.3} m/s, {:.3} g (limits {:.0} mm, {} m/s, {:.2} g)",
@@ -259,15 +286,6 @@ pub fn run(a: Args) -> Result<()> {
         lim.velocity_m_per_s,
         lim.accel_m_s2 / G
     );
-    if !pv.fits() {
-        return Err(user(format!(
-            "refused: the reference exceeds the rig's {} limit; scale it by {:.3} or less \
-             (for example --peak {:.3}) or time-compress a record",
-            pv.binding,
-            pv.scale_to_fit,
-            pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99
-        )));
-    }
     let (cfg, rep) = tune_rig(&params, gsig, mode)?;
     println!(
         "TVC: Kfd {:.2} 1/m, Kfv {:.4} s/m, Kfa {:.5} s²/m, Krv {:.5} s, Kra {:.3e} s² (modulus margin {:.2})",
