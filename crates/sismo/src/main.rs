@@ -19,8 +19,10 @@ use std::process::ExitCode;
 /// Sismo: an open acceleration-tracking controller for electro-hydraulic shake
 /// tables, with a nonlinear digital twin of the table.
 ///
-/// Start with `sismo demo`, which identifies the founding paper's table model
-/// (Tang et al. 2014, eq. 25) from a simulated noisy test and shows each step.
+/// Start with `sismo experiment`, which reproduces the founding paper's experiment
+/// (Tang et al. 2014, §4) on the embedded digital twin of its table and writes a
+/// report; `sismo run` runs one test, `sismo rt` runs in real time (in-process twin or
+/// a rig over UDP, `sismo twin --listen` serving the twin as one).
 /// Units are SI; frequencies are in Hz; models are JSON files
 /// `{"fs": ..., "num": [...], "den": [...]}` in descending powers of z, readable by
 /// `scipy.signal.dlti(num, den, dt=1/fs)`.
