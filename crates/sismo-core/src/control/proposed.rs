@@ -16,6 +16,8 @@ pub struct FeedforwardDob {
     pair: SosFilterPair,
     fir_r: Fir,
     fir_y: Fir,
+    // Most inverses have no FIR part: skip it on the hot path.
+    has_fir: bool,
     q: SosCoeffs,
     q_state: SosFilter,
     u_delay: DelayLine,
@@ -36,6 +38,7 @@ impl FeedforwardDob {
             inv,
             fir_r: Fir::new(design.inverse.fir.clone())?,
             fir_y: Fir::new(design.inverse.fir.clone())?,
+            has_fir: design.inverse.fir.as_slice() != [1.0],
             q_state: SosFilter::new(&q),
             q,
             u_delay: DelayLine::new(design.q_delay),
@@ -55,9 +58,12 @@ impl FeedforwardDob {
             self.u_delay.step(u);
             return u;
         }
-        let [uff, fy] = self
-            .pair
-            .step(&self.inv, [self.fir_r.step(r), self.fir_y.step(y)]);
+        let x = if self.has_fir {
+            [self.fir_r.step(r), self.fir_y.step(y)]
+        } else {
+            [r, y]
+        };
+        let [uff, fy] = self.pair.step(&self.inv, x);
         let u_old = self.u_delay.peek().unwrap_or(0.0);
         self.d_hat = self.q_state.step(&self.q, fy - u_old);
         let u = uff - self.d_hat;
