@@ -413,6 +413,72 @@ impl DobDesign {
     }
 }
 
+/// The part of the observer after F: Q, the delay on u, the estimate and the
+/// bad-input count. Shared by [`DisturbanceObserver`] and
+/// [`super::FeedforwardDob`].
+#[derive(Debug, Clone)]
+pub(crate) struct ObserverCore {
+    q: SosCoeffs,
+    q_state: SosFilter,
+    u_delay: DelayLine,
+    d_hat: f64,
+    bad_inputs: u64,
+}
+
+impl ObserverCore {
+    pub(crate) fn new(design: &DobDesign) -> Result<Self> {
+        if design.q_delay == 0 {
+            return Err(Error::invalid("q", "must be at least 1 sample"));
+        }
+        let q = SosCoeffs::new(&design.q.to_sos()?)?;
+        Ok(ObserverCore {
+            q_state: SosFilter::new(&q),
+            q,
+            u_delay: DelayLine::new(design.q_delay),
+            d_hat: 0.0,
+            bad_inputs: 0,
+        })
+    }
+
+    /// `u = u_ff − Q·(F·y − u[k−q])` given `fy = F·y`.
+    #[inline]
+    pub(crate) fn update(&mut self, u_ff: f64, fy: f64) -> f64 {
+        let u_old = self.u_delay.peek().unwrap_or(0.0);
+        self.d_hat = self.q_state.step(&self.q, fy - u_old);
+        let u = u_ff - self.d_hat;
+        self.u_delay.step(u);
+        u
+    }
+
+    /// A tick with a non-finite input: the estimate is frozen and the tick counted.
+    #[inline]
+    pub(crate) fn hold(&mut self, u_ff: f64) -> f64 {
+        self.bad_inputs += 1;
+        let u = if u_ff.is_finite() {
+            u_ff - self.d_hat
+        } else {
+            0.0
+        };
+        self.u_delay.step(u);
+        u
+    }
+
+    pub(crate) fn estimate(&self) -> f64 {
+        self.d_hat
+    }
+
+    pub(crate) fn bad_inputs(&self) -> u64 {
+        self.bad_inputs
+    }
+
+    pub(crate) fn reset(&mut self) {
+        self.q_state.reset();
+        self.u_delay.reset();
+        self.d_hat = 0.0;
+        self.bad_inputs = 0;
+    }
+}
+
 /// The observer's per-tick state.
 ///
 /// `step(u_ff, y)` reads the measurement of this tick and returns the command to
@@ -421,25 +487,16 @@ impl DobDesign {
 /// instead of poisoning the filters, so that the safety layer can act on the cause.
 #[derive(Debug, Clone)]
 pub struct DisturbanceObserver {
-    q: SosCoeffs,
-    q_state: SosFilter,
     f: CausalInverse,
-    u_delay: DelayLine,
-    d_hat: f64,
-    bad_inputs: u64,
+    core: ObserverCore,
 }
 
 impl DisturbanceObserver {
     /// Prepares the filters of a design.
     pub fn new(design: &DobDesign) -> Result<Self> {
-        let q = SosCoeffs::new(&design.q.to_sos()?)?;
         Ok(DisturbanceObserver {
-            q_state: SosFilter::new(&q),
-            q,
             f: CausalInverse::new(&design.inverse)?,
-            u_delay: DelayLine::new(design.q_delay),
-            d_hat: 0.0,
-            bad_inputs: 0,
+            core: ObserverCore::new(design)?,
         })
     }
 
@@ -447,39 +504,25 @@ impl DisturbanceObserver {
     #[inline]
     pub fn step(&mut self, u_ff: f64, y: f64) -> f64 {
         if !(y.is_finite() && u_ff.is_finite()) {
-            self.bad_inputs += 1;
-            let u = if u_ff.is_finite() {
-                u_ff - self.d_hat
-            } else {
-                0.0
-            };
-            self.u_delay.step(u);
-            return u;
+            return self.core.hold(u_ff);
         }
         let fy = self.f.step(y);
-        let u_old = self.u_delay.peek().unwrap_or(0.0);
-        self.d_hat = self.q_state.step(&self.q, fy - u_old);
-        let u = u_ff - self.d_hat;
-        self.u_delay.step(u);
-        u
+        self.core.update(u_ff, fy)
     }
 
     /// The latest disturbance estimate d̂.
     pub fn estimate(&self) -> f64 {
-        self.d_hat
+        self.core.estimate()
     }
 
     /// Ticks whose input was not finite.
     pub fn bad_inputs(&self) -> u64 {
-        self.bad_inputs
+        self.core.bad_inputs()
     }
 
     /// Clears every state.
     pub fn reset(&mut self) {
-        self.q_state.reset();
         self.f.reset();
-        self.u_delay.reset();
-        self.d_hat = 0.0;
-        self.bad_inputs = 0;
+        self.core.reset();
     }
 }

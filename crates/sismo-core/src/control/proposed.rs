@@ -2,8 +2,9 @@
 //! disturbance observer sharing one stable inverse (Fig. 3 with C = F).
 
 use super::DobDesign;
-use crate::filter::{DelayLine, Fir, SosCoeffs, SosFilter, SosFilterPair};
-use crate::{Error, Result};
+use super::dob::ObserverCore;
+use crate::Result;
+use crate::filter::{Fir, SosCoeffs, SosFilterPair};
 
 /// `u = C·r − Q·(C·y − z^{-q}·u)`, with the inverse C run on the reference and on
 /// the measurement as the two lanes of one [`SosFilterPair`] (the same arithmetic as
@@ -18,32 +19,20 @@ pub struct FeedforwardDob {
     fir_y: Fir,
     // Most inverses have no FIR part: skip it on the hot path.
     has_fir: bool,
-    q: SosCoeffs,
-    q_state: SosFilter,
-    u_delay: DelayLine,
-    d_hat: f64,
-    bad_inputs: u64,
+    core: ObserverCore,
 }
 
 impl FeedforwardDob {
     /// Prepares the step from an observer design (its inverse is also the feedforward).
     pub fn new(design: &DobDesign) -> Result<Self> {
-        if design.q_delay == 0 {
-            return Err(Error::invalid("q", "must be at least 1 sample"));
-        }
         let inv = SosCoeffs::new(&design.inverse.filter.to_sos()?)?;
-        let q = SosCoeffs::new(&design.q.to_sos()?)?;
         Ok(FeedforwardDob {
             pair: SosFilterPair::new(&inv),
             inv,
             fir_r: Fir::new(design.inverse.fir.clone())?,
             fir_y: Fir::new(design.inverse.fir.clone())?,
             has_fir: design.inverse.fir.as_slice() != [1.0],
-            q_state: SosFilter::new(&q),
-            q,
-            u_delay: DelayLine::new(design.q_delay),
-            d_hat: 0.0,
-            bad_inputs: 0,
+            core: ObserverCore::new(design)?,
         })
     }
 
@@ -53,10 +42,7 @@ impl FeedforwardDob {
     #[inline]
     pub fn step(&mut self, r: f64, y: f64) -> f64 {
         if !(r.is_finite() && y.is_finite()) {
-            self.bad_inputs += 1;
-            let u = if r.is_finite() { r - self.d_hat } else { 0.0 };
-            self.u_delay.step(u);
-            return u;
+            return self.core.hold(r);
         }
         let x = if self.has_fir {
             [self.fir_r.step(r), self.fir_y.step(y)]
@@ -64,21 +50,17 @@ impl FeedforwardDob {
             [r, y]
         };
         let [uff, fy] = self.pair.step(&self.inv, x);
-        let u_old = self.u_delay.peek().unwrap_or(0.0);
-        self.d_hat = self.q_state.step(&self.q, fy - u_old);
-        let u = uff - self.d_hat;
-        self.u_delay.step(u);
-        u
+        self.core.update(uff, fy)
     }
 
     /// The latest disturbance estimate.
     pub fn estimate(&self) -> f64 {
-        self.d_hat
+        self.core.estimate()
     }
 
     /// Ticks whose input was not finite.
     pub fn bad_inputs(&self) -> u64 {
-        self.bad_inputs
+        self.core.bad_inputs()
     }
 
     /// Clears every state.
@@ -86,9 +68,6 @@ impl FeedforwardDob {
         self.pair.reset();
         self.fir_r.reset();
         self.fir_y.reset();
-        self.q_state.reset();
-        self.u_delay.reset();
-        self.d_hat = 0.0;
-        self.bad_inputs = 0;
+        self.core.reset();
     }
 }
