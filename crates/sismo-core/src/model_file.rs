@@ -93,3 +93,34 @@ impl ModelFile {
         Ok(tf)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn delay_and_preview_keys_shift_the_model() {
+        let m: ModelFile =
+            serde_json::from_str(r#"{"fs": 100.0, "num": [0.5], "den": [1.0, -0.5], "delay": 2}"#)
+                .unwrap();
+        assert_eq!(m.shift(), -2);
+        // z^-2 · 0.5/(z − 0.5) = 0.5/(z³ − 0.5 z²).
+        let tf = m.to_causal_tf().unwrap();
+        assert_eq!(tf.den, vec![1.0, -0.5, 0.0, 0.0]);
+        let p: ModelFile =
+            serde_json::from_str(r#"{"fs": 100.0, "num": [1.0], "den": [1.0], "preview": 3}"#)
+                .unwrap();
+        assert_eq!(p.shift(), 3);
+        assert!(
+            p.to_causal_tf()
+                .unwrap_err()
+                .to_string()
+                .contains("preview")
+        );
+        // Written files round-trip, and the zero shifts are not written.
+        let text = serde_json::to_string(&ModelFile::from_tf(&tf).unwrap()).unwrap();
+        assert!(!text.contains("delay") && !text.contains("preview"));
+        let back: ModelFile = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.to_tf().unwrap(), tf);
+    }
+}

@@ -306,10 +306,8 @@ fn damped_generator_uses_less_stroke_and_rings_less_for_the_same_tracking() {
     ))
     .unwrap();
     let rec = sismo_core::signal::parse_at2(&text).unwrap();
-    let mut v: Vec<f64> = rec.values_g.iter().map(|g| g * G).collect();
-    sismo_core::signal::baseline_correct(&mut v);
-    sismo_core::signal::cosine_taper(&mut v, 100);
-    let mut r = sismo_core::signal::resample(&v, rec.dt * 0.5, 1000.0).unwrap();
+    let mut r =
+        sismo_core::signal::record_to_reference(&rec.values_g, rec.dt, 0.5, 1000.0).unwrap();
     sismo_core::signal::scale_to(&mut r, Level::Peak(0.3 * G)).unwrap();
     let n = r.len();
     let mut rr = r.clone();

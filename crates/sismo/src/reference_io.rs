@@ -5,13 +5,12 @@ use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::signal::{
-    Level, baseline_correct, cosine_taper, multisine, parse_at2, random, resample, scale_to, sine,
-    sweep,
+    Level, cosine_taper, multisine, parse_at2, random, record_to_reference, scale_to, sine, sweep,
 };
 use std::path::Path;
 
 /// g, for the edges only.
-pub const G: f64 = 9.80665;
+pub use sismo_core::signal::G;
 
 const ELCENTRO: &str =
     include_str!("../../../assets/ground-motions/RSN6_IMPVALL.I_I-ELC180-hor1.AT2");
@@ -231,11 +230,7 @@ impl RefArgs {
                     }
                 };
                 let dt_scaled = dt * self.time_scale;
-                let mut v: Vec<f64> = vals.iter().map(|g| g * G).collect();
-                baseline_correct(&mut v);
-                let taper = ((0.5 / dt_scaled) as usize).max(1);
-                cosine_taper(&mut v, taper);
-                let mut v = resample(&v, dt_scaled, fs)?;
+                let mut v = record_to_reference(&vals, dt, self.time_scale, fs)?;
                 if let Some(l) = level {
                     scale_to(&mut v, l)?;
                 }

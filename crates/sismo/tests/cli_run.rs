@@ -150,6 +150,29 @@ fn rig_prints_its_default_and_reports_the_linearisation() {
 }
 
 #[test]
+fn a_custom_generator_is_used_and_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let o = sismo(
+        &[
+            "run",
+            "--gsig",
+            "3.77,9.86",
+            "--duration",
+            "2",
+            "--out",
+            "g",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", err(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("g/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["tvc"]["gsig"]["vg"], 3.77);
+    assert_eq!(s["tvc"]["gsig"]["dg"], 9.86);
+}
+
+#[test]
 fn bad_input_is_refused_before_anything_runs() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();

@@ -62,11 +62,6 @@ impl FeedforwardInverse {
         })
     }
 
-    /// Shapes a reference on its own time base (pre-actuation dropped).
-    pub fn shape_same_length(&self, reference: &[f64]) -> Result<Vec<f64>> {
-        self.inverse.apply_offline(reference)
-    }
-
     /// Whole samples the tracked output lags the reference once the preview is used.
     pub fn residual_delay(&self) -> usize {
         self.residual_delay
@@ -77,11 +72,6 @@ impl FeedforwardInverse {
     #[inline]
     pub fn step(&mut self, r: f64) -> f64 {
         self.online.step(r)
-    }
-
-    /// Samples by which an online output lags the reference: preview plus residual.
-    pub fn online_delay(&self) -> usize {
-        self.inverse.preview + self.residual_delay
     }
 
     /// Clears the online state.

@@ -13,8 +13,12 @@ mod reference;
 pub use at2::{Record, parse_at2};
 pub use limits::{LimitsPreview, preview_limits};
 pub use reference::{
-    Level, baseline_correct, multisine, random, resample, scale_to, sine, sweep, white,
+    Level, baseline_correct, multisine, random, record_to_reference, resample, scale_to, sine,
+    sweep,
 };
+
+/// Standard gravity, m/s² (used only to read records in g).
+pub const G: f64 = 9.80665;
 
 use crate::{Error, Result};
 use rand::rngs::ChaCha8Rng;

@@ -1,7 +1,7 @@
 //! Test references: random, multisine, sine, sweep; resampling, time compression,
 //! baseline correction and tapers.
 
-use super::{Gaussian, band_limited_noise, cosine_taper};
+use super::{band_limited_noise, cosine_taper};
 use crate::{Error, Result};
 use realfft::RealFftPlanner;
 use std::f64::consts::PI;
@@ -217,8 +217,24 @@ pub fn baseline_correct(x: &mut [f64]) {
     }
 }
 
-/// Gaussian white noise (for tests of robustness), seeded.
-pub fn white(n: usize, rms: f64, seed: u64) -> Vec<f64> {
-    let mut g = Gaussian::new(seed);
-    (0..n).map(|_| rms * g.sample()).collect()
+/// A ground-motion record (values in g, every `dt` s) made ready for the table: in
+/// m/s², baseline-corrected, tapered over 0.5 s at both ends, time-scaled by
+/// `time_scale` (0.5 halves the duration, as in the paper) and resampled to `fs`.
+pub fn record_to_reference(
+    values_g: &[f64],
+    dt: f64,
+    time_scale: f64,
+    fs: f64,
+) -> Result<Vec<f64>> {
+    if !(time_scale.is_finite() && time_scale > 0.0) {
+        return Err(Error::invalid(
+            "time scale",
+            format!("must be positive, got {time_scale}"),
+        ));
+    }
+    let dt_scaled = dt * time_scale;
+    let mut v: Vec<f64> = values_g.iter().map(|g| g * crate::signal::G).collect();
+    baseline_correct(&mut v);
+    cosine_taper(&mut v, ((0.5 / dt_scaled) as usize).max(1));
+    resample(&v, dt_scaled, fs)
 }

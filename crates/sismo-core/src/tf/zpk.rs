@@ -112,18 +112,6 @@ impl Zpk {
         self.poles.iter().all(|&p| self.domain.is_stable_root(p))
     }
 
-    /// Largest pole modulus (discrete) or largest real part (continuous); `-inf` with
-    /// no poles.
-    pub fn spectral_abscissa(&self) -> f64 {
-        self.poles
-            .iter()
-            .map(|p| match self.domain {
-                Domain::Continuous => p.re,
-                Domain::Discrete { .. } => p.norm(),
-            })
-            .fold(f64::NEG_INFINITY, f64::max)
-    }
-
     /// DC gain, `H(0)` or `H(1)`; `None` if a pole sits exactly there.
     pub fn dc_gain(&self) -> Option<f64> {
         let x = self.domain.dc_point();

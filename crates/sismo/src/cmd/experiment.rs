@@ -19,9 +19,7 @@ use sismo_core::control::{
 use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, StableInverse, design};
 use sismo_core::plant::{RigParams, Twin, linearise};
-use sismo_core::signal::{
-    Level, baseline_correct, cosine_taper, parse_at2, preview_limits, random, resample, scale_to,
-};
+use sismo_core::signal::{Level, parse_at2, preview_limits, random, record_to_reference, scale_to};
 use sismo_core::spectral::{FrfEstimate, WelchConfig, WelchPlan};
 use sismo_core::tf::Zpk;
 use sismo_rt::offline::{DobTvcController, RunRecord, TvcController, run_twin};
@@ -260,11 +258,8 @@ fn earthquake(
     } else {
         rec.values_g.len()
     };
-    let mut v: Vec<f64> = rec.values_g[..n_keep].iter().map(|g| g * G).collect();
-    baseline_correct(&mut v);
     let dt = rec.dt * 0.5;
-    cosine_taper(&mut v, ((0.5 / dt) as usize).max(1));
-    let mut r = resample(&v, dt, fs)?;
+    let mut r = record_to_reference(&rec.values_g[..n_keep], rec.dt, 0.5, fs)?;
     // Scale to fit: at most 0.5 g, at most 90 % of the binding rig limit.
     scale_to(&mut r, Level::Peak(0.5 * G))?;
     let lim = &params.limits;
@@ -718,22 +713,6 @@ pub fn run(a: Args) -> Result<()> {
         for (n, y) in &ys {
             lines_v.push(Line { name: n, x: &t, y });
         }
-        let fig = if rname == "random" {
-            "fig10_random"
-        } else {
-            "fig12_earthquake"
-        };
-        let p = plots::lines(
-            &fig_dir.join(fig),
-            &format!("{rname}: reference and measured acceleration (1 s window)"),
-            "time (s)",
-            "acceleration (m/s²)",
-            &lines_v,
-        )?;
-        figures.push((
-            format!("{rname} — reference and measured acceleration"),
-            rel(&p[0]),
-        ));
         let lines_e: Vec<Line> = errs
             .iter()
             .map(|(n, e)| Line {
@@ -742,19 +721,29 @@ pub fn run(a: Args) -> Result<()> {
                 y: e,
             })
             .collect();
-        let fig = if rname == "random" {
-            "fig11_random_error"
+        let (fig_a, fig_e) = if rname == "random" {
+            ("fig10_random", "fig11_random_error")
         } else {
-            "fig13_earthquake_error"
+            ("fig12_earthquake", "fig13_earthquake_error")
         };
-        let p = plots::lines(
-            &fig_dir.join(fig),
-            &format!("{rname}: tracking error (1 s window)"),
-            "time (s)",
-            "error (m/s²)",
-            &lines_e,
-        )?;
-        figures.push((format!("{rname} — tracking error"), rel(&p[0])));
+        for (stem, what, ylabel, curves) in [
+            (
+                fig_a,
+                "reference and measured acceleration",
+                "acceleration (m/s²)",
+                &lines_v,
+            ),
+            (fig_e, "tracking error", "error (m/s²)", &lines_e),
+        ] {
+            let p = plots::lines(
+                &fig_dir.join(stem),
+                &format!("{rname}: {what} (1 s window)"),
+                "time (s)",
+                ylabel,
+                curves,
+            )?;
+            figures.push((format!("{rname} — {what}"), rel(&p[0])));
+        }
     }
     step.done(&mut timings);
 
