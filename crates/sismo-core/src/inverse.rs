@@ -23,6 +23,7 @@
 //! reference is known, [`StableInverse::apply_offline`] uses them; online the same
 //! causal filter runs `preview` samples late.
 
+use crate::filter::{Fir, SosCoeffs, SosFilter};
 use crate::tf::{Domain, Zpk};
 use crate::{C64, Error, Result};
 use std::f64::consts::PI;
@@ -355,8 +356,44 @@ impl StableInverse {
 
     /// Runs the causal part `fir·filter` over a signal from zero state.
     pub fn apply_causal(&self, x: &[f64]) -> Result<Vec<f64>> {
-        let mut run = crate::control::CausalInverse::new(self)?;
+        let mut run = CausalInverse::new(self)?;
         Ok(x.iter().map(|&v| run.step(v)).collect())
+    }
+}
+
+/// The causal part of a stable inverse, `fir(z⁻¹)·filter(z)`, running sample by
+/// sample (online it is `preview` samples late compared with the offline inverse,
+/// unless it is fed the reference `preview` samples ahead).
+#[derive(Debug, Clone)]
+pub struct CausalInverse {
+    coeffs: SosCoeffs,
+    state: SosFilter,
+    fir: Fir,
+}
+
+impl CausalInverse {
+    /// Prepares the filters of `inv`.
+    pub fn new(inv: &StableInverse) -> Result<Self> {
+        let coeffs = SosCoeffs::new(&inv.filter.to_sos()?)?;
+        let state = SosFilter::new(&coeffs);
+        Ok(CausalInverse {
+            coeffs,
+            state,
+            fir: Fir::new(inv.fir.clone())?,
+        })
+    }
+
+    /// One sample. Allocation-free.
+    #[inline]
+    pub fn step(&mut self, x: f64) -> f64 {
+        let v = self.fir.step(x);
+        self.state.step(&self.coeffs, v)
+    }
+
+    /// Clears the state.
+    pub fn reset(&mut self) {
+        self.state.reset();
+        self.fir.reset();
     }
 }
 

@@ -27,6 +27,7 @@
 //! * [`metrics`]: the paper's RMS index and friends.
 //! * [`plant`]: the nonlinear digital twin of the table and its linearisation.
 //! * [`signal`]: reference and excitation signals.
+//! * [`noise`]: the seeded Gaussian source.
 //! * [`model_file`]: the JSON model format shared with scipy users.
 
 pub mod control;
@@ -37,6 +38,7 @@ pub mod inverse;
 pub mod linalg;
 pub mod metrics;
 pub mod model_file;
+pub mod noise;
 pub mod paper;
 pub mod plant;
 pub mod poly;

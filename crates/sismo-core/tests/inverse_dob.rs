@@ -13,6 +13,11 @@ use sismo_core::signal::{band_limited_noise, cosine_taper};
 use sismo_core::tf::Zpk;
 use std::f64::consts::PI;
 
+// Without the checking allocator installed, `assert_no_alloc` sees nothing and the
+// allocation tests below could not fail.
+#[global_allocator]
+static ALLOC: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
+
 fn eq25() -> Zpk {
     paper::eq25().to_zpk()
 }

@@ -1,10 +1,8 @@
 //! References: PEER AT2 import (both embedded records and malformed variants),
 //! synthetic references, resampling, and the limits preview.
 
-use sismo_core::control::Gsig;
-use sismo_core::signal::{
-    Level, multisine, parse_at2, preview_limits, random, resample, sine, sweep,
-};
+use sismo_core::control::{Gsig, Limit, preview_limits};
+use sismo_core::signal::{Level, multisine, parse_at2, random, resample, sine, sweep};
 
 fn asset(name: &str) -> String {
     let p = format!(
@@ -107,7 +105,7 @@ fn limits_preview_names_the_binding_limit_and_the_scale() {
     let s = sine(fs, 20.0, 0.3, 2.0, 2.0).unwrap();
     let pv = preview_limits(&s, fs, Gsig::DAMPED, 0.1, 0.34, 19.6).unwrap();
     assert!(!pv.fits());
-    assert_eq!(pv.binding, "stroke");
+    assert_eq!(pv.binding, Limit::Stroke);
     let scaled: Vec<f64> = s.iter().map(|v| v * pv.scale_to_fit).collect();
     let pv2 = preview_limits(&scaled, fs, Gsig::DAMPED, 0.1, 0.34, 19.6).unwrap();
     assert!((pv2.peak_disp_m - 0.1).abs() < 1e-9);

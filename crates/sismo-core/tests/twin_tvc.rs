@@ -1,9 +1,9 @@
 //! The digital twin of the paper's table and its three-variable control.
 
 use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
-use sismo_core::control::{Gsig, Tvc, TvcConfig, TvcGains};
+use sismo_core::control::{Gsig, Tvc, TvcConfig, TvcGains, preview_limits};
 use sismo_core::plant::{RigParams, Twin, linearise, merritt};
-use sismo_core::signal::{Level, band_limited_noise, preview_limits, random, sine};
+use sismo_core::signal::{Level, band_limited_noise, random, sine};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
 
 const G: f64 = 9.80665;
@@ -144,7 +144,7 @@ fn sine_envelope_meets_stroke_velocity_and_acceleration() {
             pmin / 1e6,
             pmax / 1e6
         );
-        assert_eq!(pv.binding, what);
+        assert_eq!(pv.binding.name(), what);
         let (got, want) = match what {
             "stroke" => (px, 0.95 * lim.stroke_m),
             "velocity" => (pvel, 0.95 * lim.velocity_m_per_s),

@@ -1,11 +1,14 @@
 //! # sismo-rt
 //!
 //! The real-time side of Sismo: it owns time and the outside world. It holds the
-//! controller interface, offline lock-step runs against the in-process twin, the
-//! periodic loop on absolute deadlines with jitter statistics ([`rt`], [`timing`]),
-//! the `Io` boundary (today the in-process twin) and the crash-safe recorder
-//! ([`recorder`]). The UDP boundary to a rig and the safety interlocks come next.
+//! controller interface every path runs ([`controller`]), offline lock-step runs
+//! against the in-process twin ([`offline`]), the periodic loop on absolute
+//! deadlines with jitter statistics ([`rt`], [`timing`]), the `Io` boundary
+//! ([`io`]: the in-process twin; [`udp`]: a rig over UDP), the safety supervisor
+//! ([`safety`]) and the crash-safe recorder ([`recorder`]).
 
+pub mod controller;
+pub mod io;
 pub mod offline;
 pub mod recorder;
 pub mod rt;

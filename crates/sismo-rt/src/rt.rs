@@ -1,60 +1,20 @@
 //! The real-time loop: a periodic tick that reads the rig, runs the controller,
 //! writes the command and records, on absolute deadlines.
 
-use crate::offline::Controller;
+use crate::controller::Controller;
+use crate::io::Io;
+use crate::offline::RunRecord;
 use crate::recorder::Recorder;
 use crate::safety::{Abort, Phase, SafetyLimits, Supervisor};
 use crate::timing::{JitterStats, JitterSummary, Periodic, RtSetup, Wake, try_realtime};
-use sismo_core::plant::{Measurement, Twin};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
-
-/// Why an exchange with the rig failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum IoFault {
-    /// Answers lost beyond the link budget (consecutive or overall).
-    #[error("I/O timeout: more answers lost than the link budget allows")]
-    Timeout,
-    /// The rig side is gone.
-    #[error("the rig disconnected")]
-    Disconnected,
-    /// Duplicate, late, malformed or foreign datagrams beyond the link budget.
-    #[error("link quality: more duplicate, late or malformed datagrams than the budget allows")]
-    LinkQuality,
-}
-
-/// The boundary to a rig: one exchange per tick (command out, sensors in).
-pub trait Io {
-    /// Applies `command` (normalised valve command) and returns this tick's sensors.
-    fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault>;
-    /// A short name for logs.
-    fn name(&self) -> &'static str;
-}
-
-/// The in-process twin, in lock-step with the loop.
-#[derive(Debug)]
-pub struct TwinIo {
-    /// The twin.
-    pub twin: Twin,
-}
-
-impl Io for TwinIo {
-    #[inline]
-    fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
-        Ok(self.twin.step(command))
-    }
-    fn name(&self) -> &'static str {
-        "twin"
-    }
-}
 
 /// Loop settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RtConfig {
     /// Tick period.
     pub period: Duration,
-    /// Ticks to run.
-    pub ticks: usize,
     /// Ask for SCHED_FIFO, mlockall and pinning.
     pub realtime: bool,
     /// SCHED_FIFO priority (1–99).
@@ -75,33 +35,148 @@ pub struct RtReport {
     /// Samples the recorder had to drop.
     pub dropped: u64,
     /// Why the run stopped early, if it did, and at which tick.
-    pub aborted: Option<String>,
-    /// Tick of the abort.
-    pub abort_tick: Option<usize>,
+    pub abort: Option<(Abort, usize)>,
+    /// Tick period, s.
+    pub period_s: f64,
 }
 
-/// Channels the loop records, in this order.
-pub const CHANNELS: [&str; 8] = [
+impl RtReport {
+    /// The abort as a sentence with its tick and time, if the run was aborted.
+    pub fn abort_text(&self) -> Option<String> {
+        self.abort
+            .map(|(a, t)| format!("{a} (tick {t}, {:.3} s)", t as f64 * self.period_s))
+    }
+}
+
+/// Where the loop puts its rows: the crash-safe [`Recorder`], a [`MemorySink`], or
+/// both through a [`Tee`]. `push` must not allocate; `false` means the row was
+/// dropped (and is counted).
+pub trait Sink {
+    /// Hands one row over (channels in [`CHANNELS`] order).
+    fn push(&mut self, row: &[f64]) -> bool;
+}
+
+impl Sink for Recorder {
+    #[inline]
+    fn push(&mut self, row: &[f64]) -> bool {
+        Recorder::push(self, row)
+    }
+}
+
+/// Rows kept in memory, in storage reserved up front: a full sink drops rows (and
+/// says so) instead of reallocating inside the loop.
+#[derive(Debug, Clone)]
+pub struct MemorySink {
+    data: Vec<f64>,
+    cols: usize,
+    capacity_rows: usize,
+}
+
+impl MemorySink {
+    /// Room for `rows` rows of [`CHANNELS`].
+    pub fn with_capacity(rows: usize) -> Self {
+        let cols = CHANNELS.len();
+        MemorySink {
+            data: Vec::with_capacity(rows.saturating_mul(cols)),
+            cols,
+            capacity_rows: rows,
+        }
+    }
+
+    /// Rows held.
+    pub fn rows(&self) -> usize {
+        self.data.len() / self.cols
+    }
+
+    /// Column `c` (index into [`CHANNELS`]).
+    pub fn column(&self, c: usize) -> Vec<f64> {
+        self.data.chunks_exact(self.cols).map(|r| r[c]).collect()
+    }
+
+    /// The rows as a run record (channels the rig did not report stay NaN).
+    pub fn to_record(&self, lead: usize) -> RunRecord {
+        let col = |name: &str| {
+            let c = CHANNELS.iter().position(|n| *n == name).unwrap_or(0);
+            self.column(c)
+        };
+        let command = col("valve_command");
+        let saturated_ticks = command.iter().filter(|c| c.abs() >= 1.0).count();
+        RunRecord {
+            t: col("time_s"),
+            reference: col("reference_m_s2"),
+            shaped: col("shaped_reference_m_s2"),
+            accel: col("accel_measured_m_s2"),
+            disp: col("disp_measured_m"),
+            table_accel: col("accel_table_m_s2"),
+            table_disp: col("disp_table_m"),
+            table_vel: col("vel_table_m_per_s"),
+            command,
+            x_ref: col("disp_reference_m"),
+            a_gen: col("accel_generator_m_s2"),
+            pa: col("pressure_a_pa"),
+            pb: col("pressure_b_pa"),
+            spool: col("spool"),
+            saturated_ticks,
+            lead,
+        }
+    }
+}
+
+impl Sink for MemorySink {
+    #[inline]
+    fn push(&mut self, row: &[f64]) -> bool {
+        if row.len() != self.cols || self.rows() >= self.capacity_rows {
+            return false;
+        }
+        self.data.extend_from_slice(row);
+        true
+    }
+}
+
+/// Both sinks get every row; `push` is true only if both took it.
+pub struct Tee<'a>(pub &'a mut dyn Sink, pub &'a mut dyn Sink);
+
+impl Sink for Tee<'_> {
+    #[inline]
+    fn push(&mut self, row: &[f64]) -> bool {
+        let a = self.0.push(row);
+        let b = self.1.push(row);
+        a && b
+    }
+}
+
+/// Channels the loop records, in this order (a channel the rig does not report,
+/// such as the true platform motion of a real table, is NaN).
+pub const CHANNELS: [&str; 17] = [
     "time_s",
     "reference_m_s2",
     "shaped_reference_m_s2",
     "accel_measured_m_s2",
     "disp_measured_m",
+    "accel_table_m_s2",
+    "disp_table_m",
+    "vel_table_m_per_s",
     "valve_command",
+    "disp_reference_m",
+    "accel_generator_m_s2",
+    "vel_synthesised_m_per_s",
+    "pressure_a_pa",
+    "pressure_b_pa",
+    "spool",
     "late_us",
     "work_us",
 ];
 
-/// Runs the loop under the safety supervisor; `reference` is recorded beside each
-/// tick. Runs on the calling thread (which it tries to make real-time). `stop` is the
-/// operator's stop request (set by a signal handler). The run ends after the last
-/// tick, or after a controlled abort (ramp-down and hold), or at once on an I/O fault.
+/// Runs the controller's whole run (`ctrl.ticks()` ticks) under the safety
+/// supervisor, on the calling thread (which it tries to make real-time). `stop` is
+/// the operator's stop request (set by a signal handler). The run ends after the
+/// last tick, or after a controlled abort (ramp-down and hold), or at once on an I/O
+/// fault. Set-up (real-time request, statistics) allocates; the ticks do not.
 pub fn run(
     io: &mut dyn Io,
     ctrl: &mut dyn Controller,
-    reference: &[f64],
     cfg: RtConfig,
-    rec: &mut Recorder,
+    sink: &mut dyn Sink,
     limits: SafetyLimits,
     stop: &AtomicBool,
 ) -> RtReport {
@@ -110,6 +185,7 @@ pub fn run(
     let mut work = JitterStats::new();
     let mut sup = Supervisor::new(limits);
     let dt = cfg.period.as_secs_f64();
+    let ticks = ctrl.ticks();
     let mut done = 0;
     let mut dropped = 0u64;
     let mut m = match io.exchange(0.0) {
@@ -121,29 +197,29 @@ pub fn run(
                 setup,
                 ticks: 0,
                 dropped: 0,
-                aborted: Some(format!("{} before the first tick: {e}", io.name())),
-                abort_tick: Some(0),
+                abort: Some((Abort::Io(e), 0)),
+                period_s: dt,
             };
         }
     };
     let mut timer = Periodic::new(cfg.period);
     let mut k = 0usize;
     // After an abort the loop runs on past the reference for the ramp-down and hold.
-    while k < cfg.ticks || sup.phase() != Phase::Running {
+    while k < ticks || sup.phase() != Phase::Running {
         if sup.phase() == Phase::Stopped {
             break;
         }
         let w = timer.wait();
         jitter.record(w);
         let t0 = Instant::now();
-        let r = reference.get(k).copied().unwrap_or(0.0);
-        ctrl.set_reference_scale(sup.reference_scale(k));
+        let scale = sup.reference_scale(k);
+        ctrl.set_reference_scale(scale);
         let tick = ctrl.step(k, &m);
         let phase = sup.check(
             k,
             &m,
             tick.v_hat,
-            r,
+            scale * tick.reference,
             tick.saturated,
             w,
             stop.load(Ordering::Relaxed),
@@ -159,13 +235,22 @@ pub fn run(
             late_ns: work_ns,
             overrun: false,
         });
-        if !rec.push(&[
+        if !sink.push(&[
             k as f64 * dt,
-            r,
+            tick.reference,
             tick.shaped,
             m.accel,
             m.disp,
+            m.table_accel,
+            m.table_disp,
+            m.table_vel,
             command,
+            tick.x_ref,
+            tick.a_gen,
+            tick.v_hat,
+            m.pa,
+            m.pb,
+            m.spool,
             w.late_ns as f64 / 1000.0,
             work_ns as f64 / 1000.0,
         ]) {
@@ -181,20 +266,13 @@ pub fn run(
             }
         }
     }
-    let (aborted, abort_tick) = match sup.abort() {
-        Some((a, t)) => (
-            Some(format!("{a} (tick {t}, {:.3} s)", t as f64 * dt)),
-            Some(t),
-        ),
-        None => (None, None),
-    };
     RtReport {
         jitter: jitter.summary(),
         work: work.summary(),
         setup,
         ticks: done,
         dropped,
-        aborted,
-        abort_tick,
+        abort: sup.abort(),
+        period_s: dt,
     }
 }

@@ -7,7 +7,7 @@
 //! itself (the rig is gone) stops at once: the rig side must close its valve on a
 //! lost link (see docs/udp-protocol.md).
 
-use crate::rt::IoFault;
+use crate::io::IoFault;
 use crate::timing::Wake;
 use sismo_core::plant::{Measurement, RigParams};
 
@@ -102,6 +102,26 @@ pub enum Abort {
     /// The operator asked to stop.
     #[error("operator stop")]
     Operator,
+}
+
+impl Abort {
+    /// A stable machine-readable name of the cause (for summary files).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Abort::Stroke(_) => "stroke",
+            Abort::Velocity(_) => "velocity",
+            Abort::Acceleration(_) => "acceleration",
+            Abort::SensorNonFinite(_) => "sensor_non_finite",
+            Abort::SensorRange(..) => "sensor_range",
+            Abort::SensorStuck(..) => "sensor_stuck",
+            Abort::Saturation(_) => "saturation",
+            Abort::Overruns(..) => "overruns",
+            Abort::Io(IoFault::Timeout) => "io_timeout",
+            Abort::Io(IoFault::Disconnected) => "io_disconnected",
+            Abort::Io(IoFault::LinkQuality) => "io_link_quality",
+            Abort::Operator => "operator",
+        }
+    }
 }
 
 /// Where the run is.

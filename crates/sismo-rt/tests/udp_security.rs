@@ -2,7 +2,7 @@
 //! ignored, and the controller side ignores datagrams from anyone but its rig.
 
 use sismo_core::plant::RigParams;
-use sismo_rt::rt::Io;
+use sismo_rt::io::Io;
 use sismo_rt::udp::protocol::{Datagram, Kind, MAX_LEN};
 use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
 use std::net::UdpSocket;
@@ -23,7 +23,7 @@ fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
         )
         .unwrap()
     });
-    let mut io = UdpIo::connect(addr, 42, 1000.0, LinkBudget::default()).unwrap();
+    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default()).unwrap();
     for _ in 0..50 {
         io.exchange(0.01).unwrap();
     }
@@ -63,7 +63,7 @@ fn a_rig_at_another_sample_rate_is_refused() {
             Duration::from_millis(300),
         )
     });
-    let err = UdpIo::connect(addr, 1, 5000.0, LinkBudget::default()).unwrap_err();
+    let err = UdpIo::connect(addr, 1, Some(5000.0), LinkBudget::default()).unwrap_err();
     assert!(err.to_string().contains("1000 Hz"), "{err}");
     let _ = handle.join();
 }

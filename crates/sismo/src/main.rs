@@ -1,7 +1,7 @@
 //! `sismo`: acceleration-tracking control for electro-hydraulic shake tables.
 //!
-//! The binary is glue: every computation lives in `sismo-core` (numerics) or
-//! `sismo-rt` (time and I/O). Exit codes: 0 success, 2 bad input or a refused
+//! The binary is glue: every computation lives in `sismo-core` (numerics),
+//! `sismo-rt` (time and I/O) or `sismo-lab` (the procedures). Exit codes: 0 success, 2 bad input or a refused
 //! request (the message says what, where and what to do), 1 anything else.
 
 mod bench;
@@ -41,6 +41,9 @@ enum Command {
     /// Tour of the toolbox: simulate an identification test on the paper's eq. 25,
     /// estimate H1, fit a (6,6) model and compare it with the truth.
     Demo(cmd::demo::Args),
+    /// Design every controller for a table (tune, identify, invert, observer) and
+    /// save it as a design file.
+    Design(cmd::design::Args),
     /// Run one acceleration-tracking test on the digital twin and record it.
     Run(cmd::run::Args),
     /// Run the controller in real time against a rig behind the I/O boundary.
@@ -78,11 +81,21 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(UserError(msg.into()))
 }
 
+/// A library procedure's error: the user's to fix (exit 2) or not (exit 1).
+pub fn lab(e: sismo_lab::LabError) -> anyhow::Error {
+    if e.is_user_error() {
+        user(e.to_string())
+    } else {
+        anyhow::Error::new(e)
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Experiment(a) => cmd::experiment::run(a),
         Command::Demo(a) => cmd::demo::run(a),
+        Command::Design(a) => cmd::design::run(a),
         Command::Run(a) => cmd::run::run(a),
         Command::Rig(a) => cmd::rig::run(a),
         Command::Rt(a) => cmd::rt::run_cmd(a),

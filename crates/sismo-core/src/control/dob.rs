@@ -24,8 +24,8 @@
 //!   and the table drifts. The band-pass option multiplies Q by `s/(s + ω_hp)`, so
 //!   `Q(1) = 0` and that pole is gone.
 
-use super::CausalInverse;
 use crate::filter::{DelayLine, SosCoeffs, SosFilter};
+use crate::inverse::CausalInverse;
 use crate::inverse::StableInverse;
 use crate::tf::{Discretisation, Domain, Zpk, c2d_zpk};
 use crate::{C64, Error, Result};

@@ -1,7 +1,7 @@
 //! The feedforward inverse controller: the reference shaped by a stable inverse.
 
-use super::CausalInverse;
 use crate::Result;
+use crate::inverse::CausalInverse;
 use crate::inverse::StableInverse;
 use crate::tf::Zpk;
 

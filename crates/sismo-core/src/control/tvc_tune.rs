@@ -130,6 +130,61 @@ impl TvcLoopModel {
         Ok(m)
     }
 
+    /// Builds the model from plant responses per unit valve command given by
+    /// `plant(f)` = (measured displacement, measured acceleration, true table
+    /// displacement), each including the hold, the delays and the sensors — as
+    /// measured on a rig or fitted to such measurements. The generator and the
+    /// velocity synthesis are added exactly, as [`TvcLoopModel::new`] does.
+    pub fn from_responses(
+        fs: f64,
+        gsig: Gsig,
+        velocity_crossover_hz: f64,
+        mut plant: impl FnMut(f64) -> (C64, C64, C64),
+    ) -> Result<Self> {
+        if !(fs.is_finite() && fs > 0.0) {
+            return Err(Error::invalid("fs", format!("must be positive, got {fs}")));
+        }
+        let h = 1.0 / fs;
+        let n = 500;
+        let (lo, hi) = (0.05f64, 0.49 * fs);
+        let freqs: Vec<f64> = (0..n)
+            .map(|k| (lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (n - 1) as f64).exp())
+            .collect();
+        let wc = 2.0 * PI * velocity_crossover_hz;
+        let mut m = TvcLoopModel {
+            freqs: freqs.clone(),
+            fs,
+            gsig,
+            wc,
+            gxm: Vec::with_capacity(n),
+            gam: Vec::with_capacity(n),
+            gxt: Vec::with_capacity(n),
+            hxi: Vec::with_capacity(n),
+            gen_x: Vec::with_capacity(n),
+            gen_v: Vec::with_capacity(n),
+            gen_a: Vec::with_capacity(n),
+            jw: Vec::with_capacity(n),
+        };
+        for &f in &freqs {
+            let w = 2.0 * PI * f;
+            let z = C64::from_polar(1.0, w * h);
+            let (xm, am, xt) = plant(f);
+            m.gxm.push(xm);
+            m.gam.push(am);
+            m.gxt.push(xt);
+            m.hxi
+                .push((h / 2.0) * (z + 1.0) / ((1.0 + h * wc / 2.0) * z - (1.0 - h * wc / 2.0)));
+            let s = tustin(z, h);
+            let gx = gsig.kg / (s * s + gsig.vg * s + gsig.dg);
+            let gv = s * gx;
+            m.gen_x.push(gx);
+            m.gen_v.push(gv);
+            m.gen_a.push(gsig.kg - gsig.vg * gv - gsig.dg * gx);
+            m.jw.push(C64::new(0.0, w));
+        }
+        Ok(m)
+    }
+
     fn loop_gain_at(&self, g: &TvcGains, k: usize) -> C64 {
         let (x, a) = (self.gxm[k], self.gam[k]);
         let vhat = self.hxi[k] * (a - self.wc * self.wc * x) + self.wc * x;
@@ -391,11 +446,25 @@ pub fn auto_tune(
     target_margin: f64,
     flat_hz: f64,
 ) -> Result<TuneReport> {
-    let wh = lin.omega_h;
-    let analytic = TvcGains::analytic(wh, lin.xi_h, lin.kv, 2.0 * PI * 60.0, 1.1 * wh, 0.7);
+    auto_tune_scaled(model, lin.omega_h, lin.xi_h, lin.kv, target_margin, flat_hz)
+}
+
+/// [`auto_tune`] with the plant's scales given directly: the oil-column frequency
+/// `omega_h` (rad/s), its damping `xi_h` and the velocity gain `kv` (m/s per unit
+/// command), as fitted from measured responses on a rig.
+pub fn auto_tune_scaled(
+    model: &TvcLoopModel,
+    omega_h: f64,
+    xi_h: f64,
+    kv: f64,
+    target_margin: f64,
+    flat_hz: f64,
+) -> Result<TuneReport> {
+    let wh = omega_h;
+    let analytic = TvcGains::analytic(wh, xi_h, kv, 2.0 * PI * 60.0, 1.1 * wh, 0.7);
     // Kfd on a log grid around the open-loop scale 1/Kv·ωh; Kfa in units of 1/(Kv·ωh).
-    let kfd0 = wh / lin.kv;
-    let kfa0 = 1.0 / (lin.kv * wh);
+    let kfd0 = wh / kv;
+    let kfa0 = 1.0 / (kv * wh);
     let mut best: Option<(f64, TvcGains)> = None;
     let n = 24;
     for i in 0..=n {

@@ -13,7 +13,7 @@
 
 use super::rig::{AccelLocation, RigParams};
 use crate::Result;
-use crate::signal::Gaussian;
+use crate::noise::Gaussian;
 
 const XR: usize = 0;
 const VR: usize = 1;

@@ -1,17 +1,17 @@
 //! Excitation and reference signals: random, multisine, sine and sweep references,
 //! ground-motion records (PEER AT2), resampling, time compression, baseline
-//! correction, tapers, and the limits preview through the TVC reference generator.
+//! correction and tapers. (The limits preview, which runs the TVC's reference
+//! generator, lives in [`crate::control`].)
 //!
 //! Everything is seeded and deterministic: the generator is ChaCha8 (a named
 //! algorithm whose output does not change between versions of `rand`), and Gaussian
 //! samples come from the Box–Muller transform written here.
 
 mod at2;
-mod limits;
 mod reference;
 
+pub use crate::noise::Gaussian;
 pub use at2::{Record, parse_at2};
-pub use limits::{LimitsPreview, preview_limits};
 pub use reference::{
     Level, baseline_correct, multisine, random, record_to_reference, resample, scale_to, sine,
     sweep,
@@ -21,50 +21,7 @@ pub use reference::{
 pub const G: f64 = 9.80665;
 
 use crate::{Error, Result};
-use rand::rngs::ChaCha8Rng;
-use rand::{Rng, SeedableRng};
 use realfft::RealFftPlanner;
-
-/// A seeded source of standard normal samples.
-#[derive(Debug)]
-pub struct Gaussian {
-    rng: ChaCha8Rng,
-    spare: Option<f64>,
-}
-
-impl Gaussian {
-    /// A generator for `seed`.
-    pub fn new(seed: u64) -> Self {
-        Gaussian {
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            spare: None,
-        }
-    }
-
-    /// A uniform sample in (0, 1].
-    pub fn uniform(&mut self) -> f64 {
-        // 53 random bits in (0, 1].
-        ((self.rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
-    }
-
-    /// The next standard normal sample.
-    pub fn sample(&mut self) -> f64 {
-        if let Some(v) = self.spare.take() {
-            return v;
-        }
-        let u1 = self.uniform();
-        let u2 = self.uniform();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let t = 2.0 * std::f64::consts::PI * u2;
-        self.spare = Some(r * t.sin());
-        r * t.cos()
-    }
-
-    /// `n` standard normal samples.
-    pub fn samples(&mut self, n: usize) -> Vec<f64> {
-        (0..n).map(|_| self.sample()).collect()
-    }
-}
 
 /// Band-limited Gaussian noise: white noise whose spectrum is zeroed outside
 /// `[lo, hi]` Hz (brick wall in the FFT of the whole record), scaled to unit RMS.

@@ -7,7 +7,7 @@
 
 pub mod protocol;
 
-use crate::rt::{Io, IoFault};
+use crate::io::{Io, IoFault};
 use protocol::{Datagram, Kind, MAX_LEN};
 use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::Gaussian;
@@ -119,7 +119,16 @@ pub fn serve_twin(
                 if !faults.delay.is_zero() {
                     std::thread::sleep(faults.delay);
                 }
-                let vals = [m.accel, m.disp, m.table_accel, m.table_disp];
+                let vals = [
+                    m.accel,
+                    m.disp,
+                    m.table_accel,
+                    m.table_disp,
+                    m.table_vel,
+                    m.pa,
+                    m.pb,
+                    m.spool,
+                ];
                 let n = Datagram::new(Kind::Sensors, s, d.seq, mono_ns(origin), d.seq, &vals)
                     .encode(&mut tx);
                 sock.send_to(&tx[..n], a)?;
@@ -191,17 +200,19 @@ pub struct UdpIo {
     budget: LinkBudget,
     consecutive: u64,
     last: Measurement,
+    fs: f64,
     /// Link statistics.
     pub stats: LinkStats,
 }
 
 impl UdpIo {
     /// Binds a local socket, opens a session with the rig at `peer` (Hello → Welcome,
-    /// five tries) and checks that the rig runs at `fs`.
+    /// five tries) and checks that the rig runs at `fs` (`None`: take the rig's rate,
+    /// see [`Io::fs`]).
     pub fn connect(
         peer: SocketAddr,
         session: u64,
-        fs: f64,
+        fs: Option<f64>,
         budget: LinkBudget,
     ) -> std::io::Result<Self> {
         let local: SocketAddr = if peer.is_ipv4() {
@@ -225,10 +236,17 @@ impl UdpIo {
                     && d.kind == Kind::Welcome
                     && d.session == session
                 {
-                    if d.n < 1 || (d.values[0] - fs).abs() > 1e-6 * fs {
+                    let rig_fs = if d.n >= 1 { d.values[0] } else { f64::NAN };
+                    if !(rig_fs.is_finite() && rig_fs > 0.0) {
                         return Err(std::io::Error::other(format!(
-                            "the rig at {peer} runs at {} Hz but the controller at {fs} Hz",
-                            d.values[0]
+                            "the rig at {peer} announced no valid sample rate ({rig_fs})"
+                        )));
+                    }
+                    if let Some(fs) = fs
+                        && (rig_fs - fs).abs() > 1e-6 * fs
+                    {
+                        return Err(std::io::Error::other(format!(
+                            "the rig at {peer} runs at {rig_fs} Hz but the controller at {fs} Hz"
                         )));
                     }
                     sock.set_read_timeout(Some(budget.timeout))?;
@@ -241,6 +259,7 @@ impl UdpIo {
                         budget,
                         consecutive: 0,
                         last: Measurement::default(),
+                        fs: rig_fs,
                         stats: LinkStats::default(),
                     });
                 }
@@ -314,12 +333,19 @@ impl Io for UdpIo {
                             {
                                 return Err(IoFault::LinkQuality);
                             }
+                            // The true platform motion only where the rig sends it.
+                            let opt = |i: usize| if d.n > i { d.values[i] } else { f64::NAN };
                             self.last = Measurement {
                                 accel: d.values[0],
                                 disp: d.values[1],
-                                table_accel: d.values[2],
-                                table_disp: d.values[3],
-                                ..Measurement::default()
+                                table_accel: opt(2),
+                                table_disp: opt(3),
+                                table_vel: opt(4),
+                                rod_accel: f64::NAN,
+                                pa: opt(5),
+                                pb: opt(6),
+                                spool: opt(7),
+                                applied_command: f64::NAN,
                             };
                             return Ok(self.last);
                         }
@@ -355,5 +381,8 @@ impl Io for UdpIo {
 
     fn name(&self) -> &'static str {
         "udp"
+    }
+    fn fs(&self) -> f64 {
+        self.fs
     }
 }

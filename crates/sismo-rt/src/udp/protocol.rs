@@ -22,8 +22,9 @@ pub enum Kind {
     Welcome = 2,
     /// Controller → rig: the valve command for this tick (values: [command]).
     Command = 3,
-    /// Rig → controller: sensors after applying a command (values: [accel m/s², disp m,
-    /// table accel m/s², table disp m]).
+    /// Rig → controller: sensors after applying a command (values: [accel m/s², disp m]
+    /// and optionally [table accel m/s², table disp m, table velocity m/s, pressure A
+    /// Pa, pressure B Pa, spool], in that order; the twin sends all eight).
     Sensors = 4,
     /// Either side: end of session.
     Bye = 5,

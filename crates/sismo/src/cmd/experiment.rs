@@ -1,33 +1,29 @@
 //! `sismo experiment`: the founding paper's §4 on the twin — tune, identify, invert,
 //! compare — with a report a lab would keep.
 
-use super::run::{parse_gsig, parse_tune, prepare_out_dir, summarise, tune_json, write_run_csv};
+use super::design::rig_description;
+use super::run::{
+    checked_reference, parse_gsig, parse_tune, prepare_out_dir, summary_json, write_run_csv,
+};
 use crate::model_io::write_text;
 use crate::plots::{self, BodeCurve, Line};
-use crate::reference_io::G;
+use crate::reference_io::RefArgs;
 use crate::rig_io::load_rig;
-use crate::user;
+use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::{Value, json};
 use sismo_core::C64;
-use sismo_core::control::tvc_tune::{TvcLoopModel, tune_rig};
-use sismo_core::control::{
-    DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, QFilter, Tvc, TvcConfig,
-    TvcGains,
-};
-use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
-use sismo_core::inverse::{InverseMethod, StableInverse, design};
-use sismo_core::plant::{RigParams, Twin, linearise};
-use sismo_core::signal::{Level, parse_at2, preview_limits, random, record_to_reference, scale_to};
-use sismo_core::spectral::{FrfEstimate, WelchConfig, WelchPlan};
-use sismo_core::tf::Zpk;
-use sismo_rt::offline::{DobTvcController, RunRecord, TvcController, run_twin};
+use sismo_core::control::QFilter;
+use sismo_core::control::TvcGains;
+use sismo_core::control::tvc_tune::TvcLoopModel;
+use sismo_core::plant::linearise;
+use sismo_lab::controllers::{ControllerKind, available};
+use sismo_lab::procedure::{DesignSettings, RunOutcome, design, run_controller};
+use sismo_lab::summary::RunSummary;
+use sismo_lab::table::TwinTable;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-const ELCENTRO: &str =
-    include_str!("../../../../assets/ground-motions/RSN6_IMPVALL.I_I-ELC180-hor1.AT2");
 
 /// Reproduce the founding paper's experiment (§4) on the digital twin.
 ///
@@ -38,11 +34,17 @@ const ELCENTRO: &str =
 /// 3. design the ZMETC inverse (eq. 26) and the disturbance observer (robust margin
 ///    of eq. 24 against the measured FRF);
 /// 4. run TVC, TVC + feedforward inverse and the proposed scheme (feedforward inverse +
-///    DOB), plus ZPETC and preview inverses, on a 0.5 g 2–45 Hz random reference and on
-///    El Centro 1940 time-compressed by half;
-/// 5. write report.json, report.html, every run as CSV and every figure as PNG and SVG.
+///    DOB), plus ZPETC, NPZ-ignore and preview inverses, on a 0.5 g 2–45 Hz random
+///    reference and on a record (El Centro 1940 time-compressed by half by default);
+/// 5. write design.json, report.json, report.html, every run as CSV and every figure
+///    as PNG and SVG.
 ///
-/// Example: sismo experiment            (everything on the embedded twin)
+/// The procedure is the library's (`sismo design`) and every run is the same as
+/// `sismo run --design DIR/design.json --controller C` with the experiment's
+/// reference options and noise seed: the two give the same figures to the digit.
+///
+/// Examples: sismo experiment            (everything on the embedded twin);
+/// sismo experiment --reference my-record.AT2 --peak 0.3 --rig my-rig.toml
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// Rig file [default: the embedded twin of the paper's table].
@@ -51,7 +53,7 @@ pub struct Args {
     /// Output folder [default: sismo-out/experiment-<UTC timestamp>].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Seed of the references and of the sensor noise.
+    /// Seed of the identification excitation and of the random reference.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Shorter identification (40 s) and records, for tests and a first look.
@@ -64,6 +66,19 @@ pub struct Args {
     /// (eq. 6–7, which ignore the valve and the delays; refused when unstable).
     #[arg(long, value_name = "MODE", default_value = "auto")]
     tvc: String,
+    /// The record of the earthquake comparison: elcentro, northridge, or a PEER
+    /// .AT2 / CSV file (see `sismo run --help`).
+    #[arg(long, value_name = "KIND|FILE", default_value = "elcentro")]
+    reference: String,
+    /// Peak of both references, g.
+    #[arg(long, value_name = "G", default_value_t = 0.5)]
+    peak: f64,
+    /// Time scale of the record (0.5 halves its duration, as in the paper).
+    #[arg(long, value_name = "FACTOR", default_value_t = 0.5)]
+    time_scale: f64,
+    /// Seed of the twin's sensor noise in the comparison runs (`sismo run`'s default).
+    #[arg(long, default_value_t = 7)]
+    noise_seed: u64,
     /// Bandwidth f_b of the observer's Q, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 30.0)]
     fb: f64,
@@ -118,117 +133,13 @@ impl Step {
     }
 }
 
-fn pairs(v: &[C64]) -> Vec<[f64; 2]> {
-    v.iter().map(|c| [c.re, c.im]).collect()
-}
-
 /// One controller's run on one reference.
 struct RunResult {
     reference: &'static str,
     controller: String,
-    rec: RunRecord,
+    rec: sismo_rt::offline::RunRecord,
     lead: usize,
-    summary: Value,
-}
-
-struct Designs {
-    tvc: TvcConfig,
-    model: Zpk,
-    inverses: Vec<(&'static str, StableInverse)>,
-    dobs: Vec<(&'static str, DobDesign)>,
-}
-
-fn run_one(
-    params: &RigParams,
-    d: &Designs,
-    controller: &str,
-    reference: &[f64],
-    noise_seed: u64,
-) -> Result<(RunRecord, usize)> {
-    let mut twin = Twin::new(params, noise_seed)?;
-    let tvc = Tvc::new(d.tvc)?;
-    let inv_of = |name: &str| -> Result<&StableInverse> {
-        d.inverses
-            .iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, i)| i)
-            .ok_or_else(|| anyhow::anyhow!("no inverse {name}"))
-    };
-    let (method, with_dob) = match controller {
-        "tvc" => return Ok((run_padded(&mut twin, tvc, reference, reference), 0)),
-        "ffinv" => ("zmetc", false),
-        "proposed" => ("zmetc", true),
-        "ffinv-zpetc" => ("zpetc", false),
-        "proposed-zpetc" => ("zpetc", true),
-        "ffinv-preview" => ("preview", false),
-        other => return Err(anyhow::anyhow!("unknown controller {other}")),
-    };
-    let inv = inv_of(method)?;
-    let ff = FeedforwardInverse::new(inv.clone(), &d.model)?;
-    let shaped = ff.shape(reference)?;
-    let lead = shaped.lead;
-    let mut padded = vec![0.0; lead];
-    padded.extend_from_slice(reference);
-    let rec = if with_dob {
-        let dob_design = d
-            .dobs
-            .iter()
-            .find(|(n, _)| *n == method)
-            .map(|(_, x)| x)
-            .ok_or_else(|| anyhow::anyhow!("no observer for {method}"))?;
-        let mut ctrl = DobTvcController {
-            tvc,
-            dob: DisturbanceObserver::new(dob_design)?,
-            feedforward: &shaped.drive,
-        };
-        let n = padded.len();
-        run_twin(&mut twin, &mut ctrl, &padded, n)
-    } else {
-        run_padded(&mut twin, tvc, &padded, &shaped.drive)
-    };
-    Ok((rec, lead))
-}
-
-fn run_padded(twin: &mut Twin, tvc: Tvc, reference: &[f64], drive: &[f64]) -> RunRecord {
-    let mut ctrl = TvcController::new(tvc, drive);
-    let n = reference.len();
-    let mut rec = run_twin(twin, &mut ctrl, reference, n);
-    // The controller saw the drive; the record keeps the original reference beside it.
-    rec.shaped = drive[..n].to_vec();
-    rec
-}
-
-fn estimate_frf(r: &[f64], y: &[f64], fs: f64, nperseg: usize) -> Result<FrfEstimate> {
-    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))?;
-    Ok(plan.cross_spectra(r, y)?.frf(fs))
-}
-
-fn fit(est: &FrfEstimate, nb: usize, na: usize, delay: usize) -> Result<FitReport> {
-    let mut o = FitOptions::new(nb, na);
-    o.delay = delay;
-    o.band_hz = Some((2.0, 100.0_f64.min(0.45 * est.fs)));
-    o.min_coherence = 0.5;
-    Ok(fit_frf(
-        &FrfData {
-            freqs_hz: &est.freqs,
-            h: &est.h1,
-            coherence: Some(&est.coherence),
-            segments: est.segments,
-            fs: est.fs,
-        },
-        &o,
-    )?)
-}
-
-fn fit_json(r: &FitReport) -> Value {
-    let tf = r.model.to_tf();
-    json!({
-        "fs": r.model.fs, "num": tf.num, "den": tf.den,
-        "input_delay_samples": r.model.delay,
-        "zeros": pairs(&r.zeros), "poles": pairs(&r.poles), "nmp_zeros": pairs(&r.nmp_zeros),
-        "max_rel_error": r.max_rel_error, "rms_rel_error": r.rms_rel_error,
-        "stable": r.stable, "band_used_hz": [r.band_used_hz.0, r.band_used_hz.1],
-    })
+    summary: RunSummary,
 }
 
 /// The paper's published figures, for the report.
@@ -246,64 +157,21 @@ fn paper_numbers() -> Value {
     })
 }
 
-fn earthquake(
-    params: &RigParams,
-    gsig: sismo_core::control::Gsig,
-    quick: bool,
-) -> Result<(Vec<f64>, String)> {
-    let fs = params.simulation.sample_rate_hz;
-    let rec = parse_at2(ELCENTRO)?;
-    let n_keep = if quick {
-        rec.values_g.len().min(2000)
-    } else {
-        rec.values_g.len()
-    };
-    let dt = rec.dt * 0.5;
-    let mut r = record_to_reference(&rec.values_g[..n_keep], rec.dt, 0.5, fs)?;
-    // Scale to fit: at most 0.5 g, at most 90 % of the binding rig limit.
-    scale_to(&mut r, Level::Peak(0.5 * G))?;
-    let lim = &params.limits;
-    let pv = preview_limits(
-        &r,
-        fs,
-        gsig,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )?;
-    let k = (0.9 * pv.scale_to_fit).min(1.0);
-    r.iter_mut().for_each(|x| *x *= k);
-    let peak = 0.5 * k;
-    Ok((
-        r,
-        format!(
-            "El Centro 1940 (180°), time-compressed by half, {:.1} s, scaled to {peak:.3} g peak ({} limit binds at {:.2} g)",
-            n_keep as f64 * dt,
-            pv.binding,
-            0.5 * pv.scale_to_fit
-        ),
-    ))
-}
-
 fn table_row(r: &RunResult) -> String {
     let s = &r.summary;
-    let pct = |k: &str| {
-        s[k].as_f64()
-            .map(|v| format!("{:>8.2}", 100.0 * v))
+    let pct = |v: Option<f64>| {
+        v.map(|v| format!("{:>8.2}", 100.0 * v))
             .unwrap_or_else(|| "       –".into())
     };
     format!(
         "{:<11} {:<15} {} {} {} {}   {:>4}",
         r.reference,
         r.controller,
-        pct("rms_index"),
-        pct("rms_index_true_accel"),
-        pct("rms_index_in_band_60hz"),
-        pct("rms_index_delay_removed"),
-        s["delay_samples"]
-            .as_u64()
-            .map(|v| v.to_string())
-            .unwrap_or_default()
+        pct(s.rms_index),
+        pct(s.rms_index_true_accel),
+        pct(s.rms_index_in_band_60hz),
+        pct(s.rms_index_delay_removed),
+        s.delay_samples.map(|v| v.to_string()).unwrap_or_default()
     )
 }
 
@@ -311,6 +179,9 @@ pub fn run(a: Args) -> Result<()> {
     let t_all = Instant::now();
     let gsig = parse_gsig(&a.gsig)?;
     let mode = parse_tune(&a.tvc)?;
+    if !(a.peak.is_finite() && a.peak > 0.0 && a.peak <= 5.0) {
+        return Err(user(format!("--peak must lie in (0, 5] g, got {}", a.peak)));
+    }
     let out = a
         .out
         .clone()
@@ -321,18 +192,38 @@ pub fn run(a: Args) -> Result<()> {
     prepare_out_dir(&runs_dir)?;
     prepare_out_dir(&fig_dir)?;
     let params = load_rig(a.rig.as_deref())?;
+    let rig_desc = rig_description(a.rig.as_deref());
     let fs = params.simulation.sample_rate_hz;
     let mut timings = Vec::new();
     let mut figures: Vec<(String, String)> = Vec::new();
     let rel = |p: &Path| p.strip_prefix(&out).unwrap_or(p).display().to_string();
 
-    // 1. Tune.
-    let step = Step::new("1 tune TVC");
-    let (tvc, tune) = tune_rig(&params, gsig, mode).map_err(|e| {
-        user(format!(
-            "the experiment stops at the tuning step: {e}. Check the rig file (valve, masses, delays)"
-        ))
-    })?;
+    // 1–3. The design: the library's procedure on the twin.
+    let step = Step::new("1–3 tune, identify, design");
+    let settings = DesignSettings {
+        seed: a.seed,
+        gsig,
+        tune: mode,
+        ident_duration_s: if a.quick { 40.0 } else { 120.0 },
+        q: QFilter::BandPass {
+            fb_hz: a.fb,
+            xi: 0.7,
+            hp_hz: a.hp,
+        },
+        ..DesignSettings::default()
+    };
+    let mut table = TwinTable {
+        params: params.clone(),
+        description: rig_desc.clone(),
+    };
+    let outcome = design(&mut table, &settings, &mut |s: &str| eprintln!("  {s}")).map_err(lab)?;
+    let d = &outcome.design;
+    d.save(&out.join("design.json")).map_err(lab)?;
+    let tvc = outcome.tuned.config;
+    let tune = &outcome.tuned.report;
+    step.done(&mut timings);
+
+    let step = Step::new("figures of the design");
     let lin = linearise(&params, 0.0, 0.0, false)?;
     let loop_model = TvcLoopModel::new(&params, &lin, gsig, tvc.velocity_crossover_hz)?;
     let no_kfa = TvcGains {
@@ -401,63 +292,9 @@ pub fn run(a: Args) -> Result<()> {
         "Fig. 7 — acceleration FRF with and without feedforward".into(),
         rel(&p[0]),
     ));
-    step.done(&mut timings);
-
-    // 2. Identify.
-    let step = Step::new("2 identify");
-    let id_seconds = if a.quick { 40.0 } else { 120.0 };
-    let nperseg = if a.quick { 1024 } else { 2048 };
-    let excitation = random(
-        fs,
-        id_seconds,
-        2.0,
-        100.0_f64.min(0.45 * fs),
-        Level::Peak(0.5 * G),
-        0.5,
-        a.seed,
-    )?;
-    let lim = &params.limits;
-    let pv = preview_limits(
-        &excitation,
-        fs,
-        gsig,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )?;
-    if !pv.fits() {
-        return Err(user(format!(
-            "the identification excitation exceeds the rig's {} limit (scale {:.3}); the rig is too small for a 0.5 g test",
-            pv.binding, pv.scale_to_fit
-        )));
-    }
-    let mut twin = Twin::new(&params, a.seed.wrapping_add(100))?;
-    let id_rec = run_padded(&mut twin, Tvc::new(tvc)?, &excitation, &excitation);
-    // The loop seen from a_ref contains the generator's s²·Gsig, known exactly, with a
-    // double zero at DC that a 2–100 Hz fit cannot place (it lands a zero near z = 1
-    // and the inverse gets a pole there). So, as DESIGN.md advises, identify the rest:
-    // from the generator's own acceleration a_g to the measured acceleration.
-    let est = estimate_frf(&id_rec.a_gen, &id_rec.accel, fs, nperseg)?;
-    let est_full = estimate_frf(&excitation, &id_rec.accel, fs, nperseg)?;
-    let fit66 = fit(&est, 6, 6, 0)?;
-    // Beyond the paper: the best explicit delay for a (3,6) model.
-    let mut best_delay: Option<FitReport> = None;
-    for d in 1..=10 {
-        if let Ok(r) = fit(&est, 3, 6, d)
-            && r.stable
-            && best_delay
-                .as_ref()
-                .is_none_or(|b| r.rms_rel_error < b.rms_rel_error)
-        {
-            best_delay = Some(r);
-        }
-    }
-    let model = fit66.model.to_zpk();
-    if !model.is_stable() {
-        return Err(user(
-            "the identified (6,6) model is unstable; the TVC loop of this rig is not identifiable as is",
-        ));
-    }
+    let id = &outcome.identified;
+    let est = &id.frf;
+    let fit66 = &id.fit66;
     let band: Vec<usize> = (0..est.freqs.len())
         .filter(|&k| est.freqs[k] >= 1.0 && est.freqs[k] <= 100.0_f64.min(0.45 * fs))
         .collect();
@@ -476,15 +313,16 @@ pub fn run(a: Args) -> Result<()> {
             h: &m66,
         },
     ];
-    let md: Vec<C64> = match &best_delay {
+    let md: Vec<C64> = match &id.fit_delay {
         Some(b) => fb.iter().map(|&f| b.model.eval_hz(f)).collect(),
         None => Vec::new(),
     };
-    let dname = best_delay
+    let dname = id
+        .fit_delay
         .as_ref()
         .map(|b| format!("fitted (3,6) with {} samples of delay", b.model.delay))
         .unwrap_or_default();
-    if best_delay.is_some() {
+    if id.fit_delay.is_some() {
         curves.push(BodeCurve {
             name: &dname,
             freqs: &fb,
@@ -502,7 +340,7 @@ pub fn run(a: Args) -> Result<()> {
     ));
     crate::frf_io::write_frf_csv(
         &out.join("identification_frf.csv"),
-        &est,
+        est,
         Some(
             &est.freqs
                 .iter()
@@ -510,14 +348,8 @@ pub fn run(a: Args) -> Result<()> {
                 .collect::<Vec<_>>(),
         ),
     )?;
-    step.done(&mut timings);
-
-    // 3. Design.
-    let step = Step::new("3 design inverse and DOB");
-    let zmetc = design(&model, InverseMethod::Zmetc)?;
-    let zpetc = design(&model, InverseMethod::Zpetc)?;
-    let exact = design(&model, InverseMethod::Exact { n: 20 })?;
-    let track = zmetc.tracking_report(&model, 1.0, 100.0_f64.min(0.45 * fs));
+    let model = d.model().map_err(lab)?;
+    let zmetc = d.inverse("zmetc").map_err(lab)?;
     let ideal: Vec<C64> = fb.iter().map(|&f| 1.0 / fit66.model.eval_hz(f)).collect();
     let inv_h: Vec<C64> = fb
         .iter()
@@ -552,129 +384,57 @@ pub fn run(a: Args) -> Result<()> {
         "Fig. 9 — ZMETC inverse, ideal inverse and tracking function".into(),
         rel(&p[0]),
     ));
-    // The observer sees the whole loop from a_ref: P = P_rest · s²Gsig (exact), and
-    // is tested against the measured a_meas/a_ref where the coherence is good.
-    let p_full = model.series(&gsig.acceleration_tf(fs)?)?;
-    // Only where the excitation put energy (2–100 Hz) and the coherence is good: Δ is
-    // unknown elsewhere, which the report says.
-    let good: Vec<usize> = (0..est_full.freqs.len())
-        .filter(|&k| {
-            let f = est_full.freqs[k];
-            (2.0..=100.0).contains(&f) && est_full.coherence[k] >= 0.8
-        })
-        .collect();
-    let gf: Vec<f64> = good.iter().map(|&k| est_full.freqs[k]).collect();
-    let gh: Vec<C64> = good.iter().map(|&k| est_full.h1[k]).collect();
-    let q = QFilter::BandPass {
-        fb_hz: a.fb,
-        xi: 0.7,
-        hp_hz: a.hp,
-    };
-    let mut dob_notes = Vec::new();
-    let mut dobs = Vec::new();
-    let mut dob_json = json!({});
-    for (name, inv) in [("zmetc", &zmetc), ("zpetc", &zpetc)] {
-        // q from the rest of the loop (the generator's phase lead at 1 Hz is not a delay).
-        let tau = inv.low_frequency_delay(&model);
-        let q_delay = (inv.preview as f64 + tau).round().max(1.0) as usize;
-        let cfg = DobConfig {
-            q,
-            io_delay: 0,
-            q_delay: Some(q_delay),
-        };
-        let mut d = DobDesign::new(&p_full, inv, cfg)?;
-        let mut rep = d.robust_stability(&gf, &gh)?;
-        let mut fb_used = a.fb;
-        if !rep.passes
-            && let Some(best) = d.largest_passing_fb(&gf, &gh)?
-        {
-            fb_used = 0.9 * best;
-            d = DobDesign::new(
-                &p_full,
-                inv,
-                DobConfig {
-                    q: q.with_fb(fb_used),
-                    ..cfg
-                },
-            )?;
-            rep = d.robust_stability(&gf, &gh)?;
-            dob_notes.push(format!(
-                "{name}: f_b = {} Hz failed the robust test; used {fb_used:.1} Hz (90 % of the largest passing)",
-                a.fb
-            ));
-        }
-        dob_json[name] = json!({
-            "robust_test_band_hz": [2.0, 100.0], "robust_test_bins": gf.len(),
-            "q": "band-pass", "fb_hz": fb_used, "xi": 0.7, "hp_hz": a.hp, "q_delay": d.q_delay,
-            "nominal_return_difference_min": d.nominal_loop().1, "nominally_stable": d.nominally_stable(),
-            "paper_norm": rep.paper_norm, "paper_at_hz": rep.paper_at_hz,
-            "small_gain": rep.small_gain, "small_gain_at_hz": rep.small_gain_at_hz,
-            "margin": 1.0 - rep.small_gain, "passes": rep.passes,
-        });
-        if rep.passes {
-            dobs.push((name, d));
-        } else {
-            dob_notes.push(format!(
-                "{name}: no robustly stable observer; its proposed run is skipped"
-            ));
-        }
-    }
-    let designs = Designs {
-        tvc,
-        model: model.clone(),
-        inverses: vec![
-            ("zmetc", zmetc.clone()),
-            ("zpetc", zpetc),
-            ("preview", exact),
-        ],
-        dobs,
-    };
     step.done(&mut timings);
 
-    // 4. Run and compare.
+    // 4. Run and compare: the same references and noise seed as `sismo run` gets
+    // from these options.
     let step = Step::new("4 run and compare");
     let dur = if a.quick { 5.0 } else { 10.0 };
-    let r_random = random(
-        fs,
-        dur,
-        2.0,
-        45.0,
-        Level::Peak(0.5 * G),
-        0.25,
-        a.seed.wrapping_add(7),
-    )?;
-    let (r_eq, eq_desc) = earthquake(&params, gsig, a.quick)?;
-    let random_desc = format!(
-        "random 2–45 Hz, 0.5 g peak, {dur} s, seed {}",
-        a.seed.wrapping_add(7)
-    );
-    let controllers = [
-        "tvc",
-        "ffinv",
-        "proposed",
-        "ffinv-zpetc",
-        "proposed-zpetc",
-        "ffinv-preview",
-    ];
+    let random_args = RefArgs {
+        reference: "random".into(),
+        band: "2,45".into(),
+        peak: Some(a.peak),
+        rms: None,
+        duration: dur,
+        frequency: 10.0,
+        time_scale: 1.0,
+        seed: a.seed,
+    };
+    let record_args = RefArgs {
+        reference: a.reference.clone(),
+        time_scale: a.time_scale,
+        ..random_args.clone()
+    };
+    let (r_random, _) = checked_reference(&params, &random_args, gsig)?;
+    let (r_eq, _) = checked_reference(&params, &record_args, gsig)?;
+    let offered = available(d);
     let mut results: Vec<RunResult> = Vec::new();
+    let mut skipped = Vec::new();
     for (rname, r) in [("random", &r_random), ("earthquake", &r_eq)] {
-        for c in controllers {
-            if c.starts_with("proposed") {
-                let m = if c == "proposed" { "zmetc" } else { "zpetc" };
-                if !designs.dobs.iter().any(|(n, _)| *n == m) {
-                    continue;
-                }
+        for c in [
+            ControllerKind::Tvc,
+            ControllerKind::Ffinv,
+            ControllerKind::Proposed,
+            ControllerKind::FfinvZpetc,
+            ControllerKind::ProposedZpetc,
+            ControllerKind::FfinvPreview,
+            ControllerKind::FfinvNpzi,
+        ] {
+            if !offered.contains(&c) {
+                skipped.push(format!(
+                    "{rname}: {c} is not offered by the design (see its notes)"
+                ));
+                continue;
             }
-            let (rec, lead) = run_one(&params, &designs, c, r, a.seed.wrapping_add(200))?;
-            let s = summarise(&rec, fs, &params);
-            let mut summary = s.json;
-            summary["pre_actuation_samples"] = json!(lead);
-            write_run_csv(&runs_dir.join(format!("{rname}-{c}.csv")), &rec)?;
+            let RunOutcome {
+                record, summary, ..
+            } = run_controller(&mut table, d, c, &r.values, a.noise_seed).map_err(lab)?;
+            write_run_csv(&runs_dir.join(format!("{rname}-{c}.csv")), &record)?;
             results.push(RunResult {
                 reference: rname,
-                controller: c.to_string(),
-                rec,
-                lead,
+                controller: c.name().to_string(),
+                lead: record.lead,
+                rec: record,
                 summary,
             });
         }
@@ -751,20 +511,20 @@ pub fn run(a: Args) -> Result<()> {
     let step = Step::new("5 report");
     let runs_json: Vec<Value> = results
         .iter()
-        .map(|r| {
-            let mut v = r.summary.clone();
+        .map(|r| -> Result<Value> {
+            let mut v = summary_json(&r.summary)?;
             v["reference"] = json!(r.reference);
             v["controller"] = json!(r.controller);
             v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
-            v
+            Ok(v)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let paper = paper_numbers();
     let index_of = |rname: &str, c: &str| {
         results
             .iter()
             .find(|r| r.reference == rname && r.controller == c)
-            .and_then(|r| r.summary["rms_index"].as_f64())
+            .and_then(|r| r.summary.rms_index)
     };
     let ffinv_beats_tvc = ["random", "earthquake"]
         .iter()
@@ -776,32 +536,24 @@ pub fn run(a: Args) -> Result<()> {
                    "dob_helps": matches!((index_of(r, "proposed"), index_of(r, "ffinv")), (Some(a), Some(b)) if a < b)})
         })
         .collect();
+    let mut notes = d.notes.clone();
+    notes.extend(skipped);
     let report = json!({
         "sismo_version": env!("CARGO_PKG_VERSION"),
-        "rig": a.rig.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "embedded default".into()),
+        "rig": rig_desc,
         "quick": a.quick,
         "seed": a.seed,
-        "references": {"random": random_desc, "earthquake": eq_desc},
-        "tvc": tune_json(&tvc, &tune),
+        "noise_seed": a.noise_seed,
+        "references": {"random": r_random.description, "earthquake": r_eq.description},
+        "reproduce": format!(
+            "sismo run --design design.json --controller C --reference {} --time-scale {} --peak {} --noise-seed {} (and --reference random --band 2,45 --duration {dur} --seed {} --peak {})",
+            a.reference, a.time_scale, a.peak, a.noise_seed, a.seed, a.peak
+        ),
         "linearisation": {"omega_h_hz": lin.omega_h / (2.0 * std::f64::consts::PI), "xi_h": lin.xi_h, "kv": lin.kv},
-        "identification": {
-            "excitation": format!("random 2–100 Hz, 0.5 g peak, {id_seconds} s"),
-            "input": "the TVC generator's acceleration a_g (s²·Gsig of the reference, known exactly), output the measured acceleration",
-            "h1": {"window": "hann", "overlap": 0.5, "nperseg": nperseg, "averages": est.segments},
-        },
-        "identified": fit_json(&fit66),
-        "identified_with_delay": best_delay.as_ref().map(fit_json),
-        "inverse": {
-            "method": "zmetc",
-            "preview": zmetc.preview,
-            "low_frequency_delay_samples": track.delay_samples,
-            "max_phase_error_deg_1_100hz": track.max_phase_error_deg,
-            "max_gain_error_db_1_100hz": track.max_gain_error_db,
-        },
-        "dob": dob_json,
-        "dob_notes": dob_notes,
+        "design": d,
         "runs": runs_json,
         "checks": {"ffinv_beats_tvc_on_both": ffinv_beats_tvc, "dob_effect": dob_effect},
+        "notes": notes,
         "paper": paper,
         "figures": figures.iter().map(|(t, p)| json!({"title": t, "png": p, "svg": p.replace(".png", ".svg")})).collect::<Vec<_>>(),
         "timings_s": timings.iter().map(|(n, s)| json!({"step": n, "seconds": s})).collect::<Vec<_>>(),
@@ -816,7 +568,7 @@ pub fn run(a: Args) -> Result<()> {
     // Console summary.
     println!(
         "Sismo experiment on {} ({:.2} s)",
-        report["rig"].as_str().unwrap_or(""),
+        rig_desc,
         t_all.elapsed().as_secs_f64()
     );
     println!(
@@ -833,13 +585,14 @@ pub fn run(a: Args) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    let zm = d.inverses.iter().find(|i| i.name == "zmetc");
     println!(
         "ZMETC inverse: lag {:.2} samples; observer: {}",
-        track.delay_samples,
-        if designs.dobs.is_empty() {
-            "none robustly stable".to_string()
-        } else {
+        zm.map(|i| i.residual_lag_samples).unwrap_or(f64::NAN),
+        if d.observers.iter().any(|o| o.passes) {
             format!("f_b {} Hz band-pass", a.fb)
+        } else {
+            "none robustly stable".to_string()
         }
     );
     println!();
@@ -851,11 +604,11 @@ pub fn run(a: Args) -> Result<()> {
     println!(
         "paper: random TVC 144.92, ffinv 90.87, proposed 72.12; earthquake TVC 100.37, ffinv 59.24, proposed 40.82"
     );
-    for n in &report["dob_notes"].as_array().cloned().unwrap_or_default() {
-        println!("note: {}", n.as_str().unwrap_or(""));
+    for n in &notes {
+        println!("note: {n}");
     }
     println!(
-        "wrote {}/report.html, report.json, runs/*.csv, figures/*.png|svg",
+        "wrote {}/report.html, report.json, design.json, runs/*.csv, figures/*.png|svg",
         out.display()
     );
     Ok(())
@@ -880,7 +633,7 @@ fn write_html(
     let paper = &report["paper"]["rms_index"];
     let mut rows = String::new();
     for r in results {
-        let s = &r.summary;
+        let s = summary_json(&r.summary)?;
         let p = &paper[r.reference][r.controller.as_str()];
         rows.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
@@ -902,7 +655,7 @@ fn write_html(
             svg = p.replace(".png", ".svg")
         ));
     }
-    let notes: String = report["dob_notes"]
+    let notes: String = report["notes"]
         .as_array()
         .map(|v| {
             v.iter()
@@ -954,7 +707,7 @@ numbers come from a different table and record (1987 Baja California); they are 
         rr = esc(report["references"]["random"].as_str().unwrap_or("")),
         re = esc(report["references"]["earthquake"].as_str().unwrap_or("")),
         design = esc(&serde_json::to_string_pretty(&json!({
-            "tvc": report["tvc"], "identified": report["identified"], "inverse": report["inverse"], "dob": report["dob"]
+            "tvc": report["design"]["tvc"], "identified": report["design"]["model"], "observers": report["design"]["observers"]
         }))?),
     );
     write_text(path, &html)

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod demo;
+pub mod design;
 pub mod dob;
 pub mod experiment;
 pub mod frf;

@@ -1,19 +1,19 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
-use super::run::{checked_reference, parse_gsig, prepare_out_dir, tune_json};
+use super::design::{Backend, connect_udp, load_design, parse_io};
+use super::run::{checked_reference, design_for, prepare_out_dir, rig_for, summary_json};
 use crate::model_io::write_text;
-use crate::reference_io::{G, RefArgs};
-use crate::rig_io::load_rig;
-use crate::user;
+use crate::reference_io::RefArgs;
+use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
-use sismo_core::control::Tvc;
-use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
 use sismo_core::plant::Twin;
-use sismo_rt::offline::TvcController;
+use sismo_lab::controllers::{ControllerKind, build};
+use sismo_lab::summary::summarise;
+use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::recorder::Recorder;
-use sismo_rt::rt::{CHANNELS, RtConfig, TwinIo, run};
+use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::SafetyLimits;
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::PathBuf;
@@ -30,24 +30,38 @@ use std::time::Duration;
 /// protocol, one command and one sensor datagram per tick, and aborts when more
 /// answers are lost than the link budget allows.
 ///
+/// Every controller of a design runs here as in `sismo run`; summary.json carries
+/// the same tracking figures (rms_index as a fraction; the true index where the io
+/// reports the platform's motion) beside the loop's timing.
+///
 /// Examples: sismo rt --io twin --reference random --duration 10 --out runs/rt1;
-/// sismo twin --listen 127.0.0.1:47000 & sismo rt --io udp://127.0.0.1:47000 --out runs/hil
+/// sismo twin --listen 127.0.0.1:47000 & sismo rt --design d.json --controller proposed
+/// --io udp://127.0.0.1:47000 --reference elcentro --time-scale 0.5 --out runs/hil
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// I/O backend: twin (in-process digital twin) or udp://HOST:PORT.
     #[arg(long, value_name = "SCHEME", default_value = "twin")]
     io: String,
-    /// Controller: tvc.
+    /// Controller: tvc, ffinv, ffinv-zpetc, ffinv-npzi, ffinv-preview, proposed,
+    /// proposed-zpetc (see `sismo run --help`).
     #[arg(long, value_name = "NAME", default_value = "tvc")]
     controller: String,
+    /// Design file from `sismo design` [default: design on the rig's twin first and
+    /// save it in the output folder].
+    #[arg(long, value_name = "FILE.json")]
+    design: Option<PathBuf>,
     #[command(flatten)]
     reference: RefArgs,
-    /// Rig file [default: the embedded twin of the paper's table].
+    /// Rig file: the twin of --io twin, and the limits and sensor ranges the safety
+    /// supervisor enforces [default: the design's own twin, else the embedded one].
     #[arg(long, value_name = "FILE.toml")]
     rig: Option<PathBuf>,
-    /// TVC reference generator (see `sismo run --help`).
-    #[arg(long, value_name = "KIND", default_value = "damped")]
-    gsig: String,
+    /// TVC reference generator, only when designing (no --design; see `sismo run --help`).
+    #[arg(long, value_name = "KIND")]
+    gsig: Option<String>,
+    /// Seed of the in-process twin's sensor noise.
+    #[arg(long, default_value_t = 7)]
+    noise_seed: u64,
     /// Ask for SCHED_FIFO, locked memory and a pinned CPU (falls back with a warning).
     #[arg(long)]
     realtime: bool,
@@ -62,28 +76,6 @@ pub struct Args {
     out: PathBuf,
 }
 
-enum Backend {
-    Twin,
-    Udp(std::net::SocketAddr),
-}
-
-fn parse_io(s: &str) -> Result<Backend> {
-    if s == "twin" {
-        return Ok(Backend::Twin);
-    }
-    if let Some(rest) = s.strip_prefix("udp://") {
-        let addr = rest.parse().map_err(|_| {
-            user(format!(
-                "--io '{s}': '{rest}' is not an address such as 127.0.0.1:47000"
-            ))
-        })?;
-        return Ok(Backend::Udp(addr));
-    }
-    Err(user(format!(
-        "--io '{s}' is not available: use twin (in-process) or udp://HOST:PORT"
-    )))
-}
-
 pub fn run_cmd(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
     if !(a.timeout_ms.is_finite() && a.timeout_ms > 0.0 && a.timeout_ms <= 1000.0) {
@@ -92,49 +84,56 @@ pub fn run_cmd(a: Args) -> Result<()> {
             a.timeout_ms
         )));
     }
-    if a.controller != "tvc" {
-        return Err(user(format!(
-            "--controller '{}' is not available in `sismo rt`; use tvc",
-            a.controller
-        )));
-    }
-    let gsig = parse_gsig(&a.gsig)?;
+    let kind = ControllerKind::parse(&a.controller).map_err(lab)?;
     prepare_out_dir(&a.out)?;
-    let params = load_rig(a.rig.as_deref())?;
-    let fs = params.simulation.sample_rate_hz;
-    let (reference, _) = checked_reference(&params, &a.reference, gsig)?;
-    let (cfg, rep) = tune_rig(&params, gsig, TuneMode::Auto)?;
+    let pre = match &a.design {
+        Some(p) => Some(load_design(p)?),
+        None => None,
+    };
+    let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
+    let (design, design_desc) = design_for(
+        pre,
+        a.design.as_deref(),
+        &params,
+        &rig_desc,
+        a.gsig.as_deref(),
+        None,
+        &a.out,
+    )?;
+    let fs = design.fs;
+    let (reference, _) = checked_reference(&params, &a.reference, design.tvc.gsig())?;
+    let mut ctrl = build(&design, kind, &reference.values).map_err(lab)?;
     // Open the I/O before any file is written: a rig that is not there is refused
     // before start.
     let mut udp: Option<UdpIo> = None;
     let mut twin_io;
-    let io: &mut dyn sismo_rt::rt::Io = match backend {
+    let io: &mut dyn Io = match backend {
         Backend::Twin => {
             twin_io = TwinIo {
-                twin: Twin::new(&params, 7)?,
+                twin: Twin::new(&params, a.noise_seed)?,
             };
             &mut twin_io
         }
         Backend::Udp(addr) => {
-            let session = std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as u64)
-                .unwrap_or(1)
-                ^ ((std::process::id() as u64) << 32);
-            let link = UdpIo::connect(
+            let link = connect_udp(
                 addr,
-                session,
-                fs,
+                Some(fs),
                 LinkBudget {
                     timeout: Duration::from_secs_f64(a.timeout_ms / 1000.0),
                     max_consecutive_lost: a.max_lost,
                     ..LinkBudget::default()
                 },
-            )
-            .map_err(|e| user(format!("--io {}: {e}", a.io)))?;
+                &format!("--io {}", a.io),
+            )?;
             udp.insert(link)
         }
     };
+    if (io.fs() - fs).abs() > 1e-9 * fs {
+        return Err(user(format!(
+            "the design is for {fs} Hz but the twin runs at {} Hz; make a design for this rig",
+            io.fs()
+        )));
+    }
     let start = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
@@ -143,12 +142,14 @@ pub fn run_cmd(a: Args) -> Result<()> {
         "sismo_version": env!("CARGO_PKG_VERSION"),
         "start_unix_s": start,
         "io": a.io,
-        "controller": a.controller,
+        "controller": kind.name(),
+        "design": design_desc,
         "reference": reference.description,
-        "rig": a.rig.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| "embedded default".into()),
-        "rig_params": format!("{params:?}"),
-        "tvc": tune_json(&cfg, &rep),
+        "rig": rig_desc,
+        "rig_params": params,
+        "tvc": design.tvc,
         "fs": fs,
+        "pre_actuation_ticks": ctrl.lead(),
         "channels": CHANNELS,
     });
     write_text(
@@ -162,10 +163,13 @@ pub fn run_cmd(a: Args) -> Result<()> {
         Duration::from_millis(100),
     )
     .map_err(|e| user(e.to_string()))?;
-    let mut ctrl = TvcController::new(Tvc::new(cfg)?, &reference.values);
+    let limits = SafetyLimits::for_rig(&params);
+    let mut memory =
+        MemorySink::with_capacity(ctrl.ticks() + limits.ramp_out_ticks + limits.hold_ticks + 2);
     println!(
-        "recording {} ticks at {fs} Hz to {}",
-        reference.values.len(),
+        "{}: recording {} ticks at {fs} Hz to {}",
+        kind.name(),
+        ctrl.ticks(),
         a.out.join("run.csv").display()
     );
     // Operator stop: SIGINT (Ctrl-C) or SIGTERM sets the flag; the loop aborts in a
@@ -175,21 +179,21 @@ pub fn run_cmd(a: Args) -> Result<()> {
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
     }
-    let limits = SafetyLimits::for_rig(&params);
-    let report = run(
-        io,
-        &mut ctrl,
-        &reference.values,
-        RtConfig {
-            period: Duration::from_secs_f64(1.0 / fs),
-            ticks: reference.values.len(),
-            realtime: a.realtime,
-            priority: 80,
-        },
-        &mut rec,
-        limits,
-        &stop,
-    );
+    let report = {
+        let mut sink = Tee(&mut rec, &mut memory);
+        run(
+            io,
+            ctrl.as_mut(),
+            RtConfig {
+                period: Duration::from_secs_f64(1.0 / fs),
+                realtime: a.realtime,
+                priority: 80,
+            },
+            &mut sink,
+            limits,
+            &stop,
+        )
+    };
     let stats = rec.finish().map_err(|e| user(e.to_string()))?;
     let link = udp.as_mut().map(|u| {
         u.bye();
@@ -202,18 +206,38 @@ pub fn run_cmd(a: Args) -> Result<()> {
     }
     let j = report.jitter;
     let w = report.work;
-    let summary = json!({
-        "ticks": report.ticks,
-        "aborted": report.aborted,
-        "abort_tick": report.abort_tick,
-        "jitter_us": {"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns},
-        "work_us": {"p50": w.p50_us, "p99": w.p99_us, "p99_9": w.p999_us, "max": w.max_us},
-        "realtime": {"fifo": report.setup.fifo, "memory_locked": report.setup.memory_locked,
-                      "pinned_cpu": report.setup.pinned_cpu, "warnings": report.setup.warnings},
-        "recorder": {"written": stats.written, "dropped": stats.dropped + report.dropped, "flushes": stats.flushes},
-        "link": link,
-        "peak_reference_g": reference.values.iter().map(|v| v.abs()).fold(0.0, f64::max) / G,
-    });
+    let tracking = summarise(&memory.to_record(ctrl.lead()), fs, &params.limits);
+    let mut summary = summary_json(&tracking)?;
+    for (k, v) in [
+        ("controller", json!(kind.name())),
+        ("design", json!(design_desc)),
+        ("reference", json!(reference.description)),
+        ("io", json!(a.io)),
+        ("ticks", json!(report.ticks)),
+        ("aborted", json!(report.abort_text())),
+        ("abort_cause", json!(report.abort.map(|(c, _)| c.kind()))),
+        ("abort_tick", json!(report.abort.map(|(_, t)| t))),
+        (
+            "jitter_us",
+            json!({"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns}),
+        ),
+        (
+            "work_us",
+            json!({"p50": w.p50_us, "p99": w.p99_us, "p99_9": w.p999_us, "max": w.max_us}),
+        ),
+        (
+            "realtime",
+            json!({"fifo": report.setup.fifo, "memory_locked": report.setup.memory_locked,
+                      "pinned_cpu": report.setup.pinned_cpu, "warnings": report.setup.warnings}),
+        ),
+        (
+            "recorder",
+            json!({"written": stats.written, "dropped": stats.dropped + report.dropped, "flushes": stats.flushes}),
+        ),
+        ("link", json!(link)),
+    ] {
+        summary[k] = v;
+    }
     write_text(
         &a.out.join("summary.json"),
         &serde_json::to_string_pretty(&summary)?,
@@ -222,7 +246,17 @@ pub fn run_cmd(a: Args) -> Result<()> {
         "{} ticks; wake-up lateness p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns; work p99 {:.1} µs",
         report.ticks, j.p50_us, j.p99_us, j.p999_us, j.max_us, j.overruns, w.p99_us
     );
-    if let Some(why) = report.aborted {
+    let pct = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    println!(
+        "{}: RMS index (eq. 27) {} measured, {} true table acceleration",
+        kind.name(),
+        pct(tracking.rms_index),
+        pct(tracking.rms_index_true_accel)
+    );
+    if let Some(why) = report.abort_text() {
         // A controlled abort: the record and the summary are complete; exit code 1.
         return Err(anyhow::anyhow!("controlled abort: {why}"));
     }

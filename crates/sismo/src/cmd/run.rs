@@ -1,54 +1,69 @@
 //! `sismo run`: one test on the twin, recorded.
 
+use super::design::{design_on_twin, load_design};
 use crate::model_io::write_text;
 use crate::reference_io::{G, RefArgs, Reference};
 use crate::rig_io::load_rig;
 use crate::table::write_csv;
-use crate::user;
+use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
-use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
-use sismo_core::control::{Gsig, Tvc, TvcConfig};
-use sismo_core::metrics::{
-    best_lag, peak_error, rms_index, rms_index_delay_removed, rms_index_in_band,
-};
-use sismo_core::plant::{RigParams, Twin};
-use sismo_core::signal::{LimitsPreview, preview_limits};
-use sismo_rt::offline::{RunRecord, TvcController, run_twin};
+use sismo_core::control::tvc_tune::TuneMode;
+use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
+use sismo_core::plant::RigParams;
+use sismo_lab::controllers::ControllerKind;
+use sismo_lab::design::Design;
+use sismo_lab::procedure::{DesignSettings, run_controller};
+use sismo_lab::summary::RunSummary;
+use sismo_lab::table::TwinTable;
+use sismo_rt::offline::RunRecord;
 use std::path::{Path, PathBuf};
 
 /// Run one acceleration-tracking test on the digital twin and record it.
 ///
+/// Runs any controller of a design (`sismo design`) offline on the twin, in
+/// lock-step. Without --design it designs on the rig's twin first (about 2 s) and
+/// saves the design as DIR/design.json.
+///
 /// Writes DIR/run.csv (every tick: time, reference, shaped reference, measured and
-/// true acceleration, displacement, command, pressures; units in the header) and
-/// DIR/summary.json (rms_index = the paper's eq. 27 as a fraction of the measured
-/// acceleration, plus the true and in-band indices, peak error, delay, limits used).
-/// The reference is checked against the rig's stroke, velocity and acceleration
-/// limits through the TVC reference generator before anything runs.
+/// true acceleration, displacement, command, pressures; units in the header; a
+/// feedforward's pre-actuation comes first) and DIR/summary.json (rms_index = the
+/// paper's eq. 27 as a fraction of the measured acceleration, plus the true and
+/// in-band indices, peak error, lag, limits used). The reference is checked
+/// against the rig's stroke, velocity and acceleration limits through the TVC
+/// reference generator before anything runs.
 ///
 /// Examples: sismo run --reference random --band 2,45 --peak 0.5 --out runs/random;
-/// sismo run --reference elcentro --time-scale 0.5 --peak 0.4 --out runs/elc
+/// sismo design --out d.json && sismo run --design d.json --controller proposed
+/// --reference elcentro --time-scale 0.5 --peak 0.5 --out runs/elc
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Controller: tvc (the feedforward inverse and the proposed scheme come with the
-    /// experiment).
+    /// Controller: tvc, ffinv (ZMETC), ffinv-zpetc, ffinv-npzi, ffinv-preview,
+    /// proposed (ZMETC + observer, the paper's) or proposed-zpetc.
     #[arg(long, value_name = "NAME", default_value = "tvc")]
     pub controller: String,
+    /// Design file from `sismo design` [default: design on the rig's twin first and
+    /// save it in the output folder].
+    #[arg(long, value_name = "FILE.json")]
+    pub design: Option<PathBuf>,
     #[command(flatten)]
     pub reference: RefArgs,
-    /// Rig file [default: the embedded twin of the paper's table].
+    /// Rig file of the twin to run on [default: the design's own twin, else the
+    /// embedded twin of the paper's table].
     #[arg(long, value_name = "FILE.toml")]
     pub rig: Option<PathBuf>,
     /// TVC reference generator Kg/(s² + vg·s + dg): damped (ω0 = 3.14 rad/s, ζ0 = 0.6,
     /// the default), paper (eq. 5 as printed: vg = 0.6, dg = 9.86, ζ ≈ 0.1) or VG,DG.
     /// On El Centro ×0.5 at 0.3 g the printed one uses twice the stroke (42 vs 21 mm)
-    /// and leaves 4 mm ringing at 0.5 Hz for the same tracking.
-    #[arg(long, value_name = "KIND", default_value = "damped")]
-    pub gsig: String,
-    /// TVC gains: auto (the paper's procedure on the linearised twin) or analytic (eq. 6–7).
-    #[arg(long, value_name = "MODE", default_value = "auto")]
-    pub tvc: String,
+    /// and leaves 4 mm ringing at 0.5 Hz for the same tracking. Only when designing
+    /// (no --design) [default: damped].
+    #[arg(long, value_name = "KIND")]
+    pub gsig: Option<String>,
+    /// TVC gains: auto (the paper's procedure on the linearised twin) or analytic
+    /// (eq. 6–7). Only when designing (no --design) [default: auto].
+    #[arg(long, value_name = "MODE")]
+    pub tvc: Option<String>,
     /// Seed of the twin's sensor noise.
     #[arg(long, default_value_t = 7)]
     pub noise_seed: u64,
@@ -152,56 +167,6 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Figures of one run.
-pub struct RunSummary {
-    /// JSON summary.
-    pub json: serde_json::Value,
-    /// Paper's index on the measured acceleration.
-    pub rms_index: f64,
-}
-
-/// Indices and peaks of a recorded run (skipping nothing: the reference is tapered).
-pub fn summarise(rec: &RunRecord, fs: f64, params: &RigParams) -> RunSummary {
-    let r = &rec.reference;
-    let nz = |v: Option<f64>| v.filter(|x| x.is_finite());
-    let idx = nz(rms_index(r, &rec.accel)).unwrap_or(f64::MAX);
-    let idx_true = nz(rms_index(r, &rec.table_accel));
-    let idx_band = nz(rms_index_in_band(r, &rec.table_accel, fs, 60.0));
-    let lag = best_lag(r, &rec.table_accel, 50);
-    let pmin = rec
-        .pa
-        .iter()
-        .chain(&rec.pb)
-        .copied()
-        .fold(f64::INFINITY, f64::min);
-    let pmax = rec.pa.iter().chain(&rec.pb).copied().fold(0.0, f64::max);
-    let maxabs = |v: &[f64]| v.iter().map(|x| x.abs()).fold(0.0, f64::max);
-    let json = json!({
-        "rms_index": idx,
-        "rms_index_true_accel": idx_true,
-        "rms_index_in_band_60hz": idx_band,
-        "peak_error": nz(peak_error(r, &rec.accel)),
-        "peak_error_g": nz(peak_error(r, &rec.accel)).map(|v| v / G),
-        "delay_samples": lag.map(|l| l.0),
-        "rms_index_delay_removed": lag.map(|l| l.1),
-        "delay_removed_index_at": lag.map(|l| rms_index_delay_removed(r, &rec.table_accel, l.0)),
-        "peak_reference_g": maxabs(r) / G,
-        "peak_table_accel_g": maxabs(&rec.table_accel) / G,
-        "peak_displacement_m": maxabs(&rec.table_disp),
-        "peak_velocity_m_per_s": maxabs(&rec.table_vel),
-        "stroke_used": maxabs(&rec.table_disp) / params.limits.stroke_m,
-        "pressure_min_pa": pmin,
-        "pressure_max_pa": pmax,
-        "saturated_ticks": rec.saturated_ticks,
-        "samples": r.len(),
-        "fs": fs,
-    });
-    RunSummary {
-        json,
-        rms_index: idx,
-    }
-}
-
 /// Writes run.csv.
 pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
     write_csv(
@@ -241,39 +206,91 @@ pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
     )
 }
 
-/// Gains and tuning figures as JSON.
-pub fn tune_json(cfg: &TvcConfig, rep: &TuneReport) -> serde_json::Value {
-    let g = &cfg.gains;
-    json!({
-        "units": "SI: Kfd 1/m, Kfv s/m, Kfa s^2/m (valve command per unit), Krd 1, Krv s, Kra s^2",
-        "kfd": g.kfd, "kfv": g.kfv, "kfa": g.kfa, "krd": g.krd, "krv": g.krv, "kra": g.kra,
-        "analytic": {"kfd": rep.analytic.kfd, "kfv": rep.analytic.kfv, "kfa": rep.analytic.kfa,
-                     "krd": rep.analytic.krd, "krv": rep.analytic.krv, "kra": rep.analytic.kra},
-        "modulus_margin": rep.modulus_margin,
-        "margin_at_hz": rep.margin_at_hz,
-        "stable": rep.stable,
-        "displacement_bandwidth_hz": rep.displacement_bandwidth_hz,
-        "accel_bandwidth_hz_model": rep.accel_bandwidth_hz,
-        "accel_peak_db_model": rep.accel_peak_db,
-        "tracking_error_2_60hz_model": rep.tracking_error_2_60hz,
-        "gsig": {"kg": cfg.gsig.kg, "vg": cfg.gsig.vg, "dg": cfg.gsig.dg,
-                 "damping": cfg.gsig.damping(), "natural_hz": cfg.gsig.natural_hz()},
-        "velocity_crossover_hz": cfg.velocity_crossover_hz,
-    })
+/// The rig to run on: `--rig`, else the design's own twin, else the embedded default.
+pub fn rig_for(rig: Option<&Path>, design: Option<&Design>) -> Result<(RigParams, String)> {
+    match (rig, design.and_then(|d| d.rig.params.clone())) {
+        (Some(p), _) => Ok((load_rig(Some(p))?, p.display().to_string())),
+        (None, Some(params)) => {
+            let d = design
+                .map(|d| d.rig.description.clone())
+                .unwrap_or_default();
+            Ok((params, format!("{d} (the design's twin)")))
+        }
+        (None, None) => Ok((load_rig(None)?, "embedded default".into())),
+    }
+}
+
+/// The design of `--design FILE`, or one made on the twin of `params` first (said
+/// on stderr and saved as `out/design.json`).
+/// `loaded` is the design already read from `path`, if any.
+pub fn design_for(
+    loaded: Option<Design>,
+    path: Option<&Path>,
+    params: &RigParams,
+    rig_desc: &str,
+    gsig: Option<&str>,
+    tvc: Option<&str>,
+    out: &Path,
+) -> Result<(Design, String)> {
+    if let Some(p) = path {
+        if gsig.is_some() || tvc.is_some() {
+            return Err(user(
+                "--gsig and --tvc choose how a design is made; a saved --design already fixes them \
+                 (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
+            ));
+        }
+        let d = match loaded {
+            Some(d) => d,
+            None => load_design(p)?,
+        };
+        return Ok((d, p.display().to_string()));
+    }
+    let s = DesignSettings {
+        gsig: parse_gsig(gsig.unwrap_or("damped"))?,
+        tune: parse_tune(tvc.unwrap_or("auto"))?,
+        ..DesignSettings::default()
+    };
+    eprintln!(
+        "no --design given: designing on the twin of {rig_desc} first (tune, {} s identification, inverses, observers)",
+        s.ident_duration_s
+    );
+    let d = design_on_twin(params, rig_desc, &s)?.design;
+    let saved = out.join("design.json");
+    d.save(&saved).map_err(lab)?;
+    eprintln!("design saved as {}", saved.display());
+    Ok((d, saved.display().to_string()))
+}
+
+/// The summary of a run as JSON, with what it was.
+pub fn summary_json(s: &RunSummary) -> Result<serde_json::Value> {
+    Ok(serde_json::to_value(s)?)
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if a.controller != "tvc" {
+    let kind = ControllerKind::parse(&a.controller).map_err(lab)?;
+    prepare_out_dir(&a.out)?;
+    let pre = match &a.design {
+        Some(p) => Some(load_design(p)?),
+        None => None,
+    };
+    let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
+    let (design, design_desc) = design_for(
+        pre,
+        a.design.as_deref(),
+        &params,
+        &rig_desc,
+        a.gsig.as_deref(),
+        a.tvc.as_deref(),
+        &a.out,
+    )?;
+    let fs = params.simulation.sample_rate_hz;
+    if (design.fs - fs).abs() > 1e-9 * fs {
         return Err(user(format!(
-            "--controller '{}' is not available in `sismo run` yet; use tvc",
-            a.controller
+            "the design is for {} Hz but the rig runs at {fs} Hz; make a design for this rig",
+            design.fs
         )));
     }
-    let gsig = parse_gsig(&a.gsig)?;
-    let mode = parse_tune(&a.tvc)?;
-    prepare_out_dir(&a.out)?;
-    let params = load_rig(a.rig.as_deref())?;
-    let fs = params.simulation.sample_rate_hz;
+    let gsig = design.tvc.gsig();
     let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
     let lim = &params.limits;
     println!("reference: {}", reference.description);
@@ -286,56 +303,42 @@ pub fn run(a: Args) -> Result<()> {
         lim.velocity_m_per_s,
         lim.accel_m_s2 / G
     );
-    let (cfg, rep) = tune_rig(&params, gsig, mode)?;
-    println!(
-        "TVC: Kfd {:.2} 1/m, Kfv {:.4} s/m, Kfa {:.5} s²/m, Krv {:.5} s, Kra {:.3e} s² (modulus margin {:.2})",
-        cfg.gains.kfd,
-        cfg.gains.kfv,
-        cfg.gains.kfa,
-        cfg.gains.krv,
-        cfg.gains.kra,
-        rep.modulus_margin
-    );
-    let mut twin = Twin::new(&params, a.noise_seed)?;
-    let mut ctrl = TvcController::new(Tvc::new(cfg)?, &reference.values);
-    let n = reference.values.len();
-    let rec = run_twin(&mut twin, &mut ctrl, &reference.values, n);
-    if twin.diverged() {
-        return Err(user(
-            "the twin diverged (a state became non-finite); check the rig file",
-        ));
-    }
-    let s = summarise(&rec, fs, &params);
-    let mut summary = s.json;
-    summary["controller"] = json!("tvc");
+    let mut table = TwinTable {
+        params: params.clone(),
+        description: rig_desc.clone(),
+    };
+    let out =
+        run_controller(&mut table, &design, kind, &reference.values, a.noise_seed).map_err(lab)?;
+    let mut summary = summary_json(&out.summary)?;
+    summary["controller"] = json!(kind.name());
     summary["reference"] = json!(reference.description);
-    summary["tvc"] = tune_json(&cfg, &rep);
+    summary["design"] = json!(design_desc);
     summary["limits_preview"] = json!({
         "peak_disp_m": pv.peak_disp_m, "peak_vel_m_s": pv.peak_vel_m_s,
         "peak_accel_m_s2": pv.peak_accel_m_s2, "scale_to_fit": pv.scale_to_fit, "binding": pv.binding,
     });
-    summary["rig"] = json!(
-        a.rig
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_else(|| "embedded default".into())
-    );
+    summary["rig"] = json!(rig_desc);
     summary["noise_seed"] = json!(a.noise_seed);
     summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));
-    write_run_csv(&a.out.join("run.csv"), &rec)?;
+    write_run_csv(&a.out.join("run.csv"), &out.record)?;
     write_text(
         &a.out.join("summary.json"),
         &serde_json::to_string_pretty(&summary)?,
     )?;
+    let pct = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
     println!(
-        "RMS index (eq. 27): {:.2} % measured, {:.2} % true table acceleration, {:.2} % in band (0–60 Hz); delay {} samples",
-        100.0 * s.rms_index,
-        100.0 * summary["rms_index_true_accel"].as_f64().unwrap_or(f64::NAN),
-        100.0
-            * summary["rms_index_in_band_60hz"]
-                .as_f64()
-                .unwrap_or(f64::NAN),
-        summary["delay_samples"]
+        "{}: RMS index (eq. 27) {} measured, {} true table acceleration, {} in band (0–60 Hz); lag {} samples",
+        kind.name(),
+        pct(out.summary.rms_index),
+        pct(out.summary.rms_index_true_accel),
+        pct(out.summary.rms_index_in_band_60hz),
+        out.summary
+            .delay_samples
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "–".into())
     );
     println!("wrote {}/run.csv and summary.json", a.out.display());
     Ok(())

@@ -1,7 +1,39 @@
 //! The limits preview: what a reference asks of the table, before anything moves.
 
-use crate::control::Gsig;
+use super::Gsig;
 use crate::{Error, Result};
+
+/// A limit of the table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Limit {
+    /// Stroke (displacement).
+    Stroke,
+    /// Velocity.
+    Velocity,
+    /// Acceleration.
+    Acceleration,
+    /// No limit binds (every limit infinite).
+    None,
+}
+
+impl Limit {
+    /// The word reports use.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Limit::Stroke => "stroke",
+            Limit::Velocity => "velocity",
+            Limit::Acceleration => "acceleration",
+            Limit::None => "none",
+        }
+    }
+}
+
+impl std::fmt::Display for Limit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
 
 /// Peak displacement, velocity and acceleration a reference needs through the
 /// TVC reference generator, against the rig's limits.
@@ -15,8 +47,8 @@ pub struct LimitsPreview {
     pub peak_accel_m_s2: f64,
     /// Largest factor the reference may be scaled by and still fit (≥ 1: fits).
     pub scale_to_fit: f64,
-    /// Which limit binds: "stroke", "velocity" or "acceleration".
-    pub binding: &'static str,
+    /// Which limit binds.
+    pub binding: Limit,
 }
 
 impl LimitsPreview {
@@ -37,7 +69,7 @@ pub fn preview_limits(
     accel_m_s2: f64,
 ) -> Result<LimitsPreview> {
     crate::error::ensure_finite("reference", a_ref)?;
-    use crate::control::{Tvc, TvcConfig, TvcGains};
+    use super::{Tvc, TvcConfig, TvcGains};
     let mut t = Tvc::new(TvcConfig {
         gains: TvcGains {
             kfd: 1.0,
@@ -62,16 +94,16 @@ pub fn preview_limits(
         return Err(Error::invalid("reference", "is identically zero"));
     }
     let ratios = [
-        (stroke_m / px, "stroke"),
-        (velocity_m_s / pv, "velocity"),
-        (accel_m_s2 / pa, "acceleration"),
+        (stroke_m / px, Limit::Stroke),
+        (velocity_m_s / pv, Limit::Velocity),
+        (accel_m_s2 / pa, Limit::Acceleration),
     ];
     let (scale_to_fit, binding) = ratios
         .iter()
         .copied()
         .filter(|(r, _)| r.is_finite())
         .min_by(|a, b| a.0.total_cmp(&b.0))
-        .unwrap_or((f64::INFINITY, "none"));
+        .unwrap_or((f64::INFINITY, Limit::None));
     Ok(LimitsPreview {
         peak_disp_m: px,
         peak_vel_m_s: pv,

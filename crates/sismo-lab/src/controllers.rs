@@ -1,0 +1,161 @@
+//! The controllers a design offers, by name, built for a reference.
+//!
+//! | name | what runs each tick |
+//! |---|---|
+//! | `tvc` | three-variable control on the reference |
+//! | `ffinv` | ZMETC inverse (paper eq. 13–14) → TVC |
+//! | `ffinv-zpetc` | ZPETC inverse → TVC |
+//! | `ffinv-npzi` | NPZ-ignore inverse → TVC |
+//! | `ffinv-preview` | exact inverse with 20 samples of preview → TVC |
+//! | `proposed` | ZMETC feedforward + disturbance observer (fused step) → TVC |
+//! | `proposed-zpetc` | ZPETC feedforward + disturbance observer → TVC |
+
+use crate::LabError;
+use crate::design::Design;
+use sismo_core::control::{FeedforwardDob, Tvc};
+use sismo_core::inverse::CausalInverse;
+use sismo_rt::controller::{Controller, FeedforwardController, ProposedController, TvcController};
+
+/// A controller of a design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    /// TVC alone.
+    Tvc,
+    /// Feedforward inverse (ZMETC) + TVC.
+    Ffinv,
+    /// ZPETC feedforward + TVC.
+    FfinvZpetc,
+    /// NPZ-ignore feedforward + TVC.
+    FfinvNpzi,
+    /// Exact inverse with preview + TVC.
+    FfinvPreview,
+    /// The paper's proposed scheme: ZMETC feedforward + DOB + TVC.
+    Proposed,
+    /// ZPETC feedforward + DOB + TVC.
+    ProposedZpetc,
+}
+
+impl ControllerKind {
+    /// Every controller, in the order reports list them.
+    pub const ALL: [ControllerKind; 7] = [
+        ControllerKind::Tvc,
+        ControllerKind::Ffinv,
+        ControllerKind::Proposed,
+        ControllerKind::FfinvZpetc,
+        ControllerKind::ProposedZpetc,
+        ControllerKind::FfinvPreview,
+        ControllerKind::FfinvNpzi,
+    ];
+
+    /// The name the CLI and reports use.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ControllerKind::Tvc => "tvc",
+            ControllerKind::Ffinv => "ffinv",
+            ControllerKind::FfinvZpetc => "ffinv-zpetc",
+            ControllerKind::FfinvNpzi => "ffinv-npzi",
+            ControllerKind::FfinvPreview => "ffinv-preview",
+            ControllerKind::Proposed => "proposed",
+            ControllerKind::ProposedZpetc => "proposed-zpetc",
+        }
+    }
+
+    /// Parses a name.
+    pub fn parse(s: &str) -> Result<Self, LabError> {
+        ControllerKind::ALL
+            .iter()
+            .copied()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| {
+                LabError::Settings(format!(
+                    "controller '{s}' is unknown; use one of {}",
+                    ControllerKind::ALL
+                        .iter()
+                        .map(|k| k.name())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })
+    }
+
+    /// The inverse it uses, if any.
+    pub fn inverse(&self) -> Option<&'static str> {
+        match self {
+            ControllerKind::Tvc => None,
+            ControllerKind::Ffinv | ControllerKind::Proposed => Some("zmetc"),
+            ControllerKind::FfinvZpetc | ControllerKind::ProposedZpetc => Some("zpetc"),
+            ControllerKind::FfinvNpzi => Some("npzi"),
+            ControllerKind::FfinvPreview => Some("preview"),
+        }
+    }
+
+    /// True if it has the disturbance observer.
+    pub fn has_observer(&self) -> bool {
+        matches!(
+            self,
+            ControllerKind::Proposed | ControllerKind::ProposedZpetc
+        )
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Builds `kind` from `design` for `reference` (m/s² per tick at the design's rate).
+/// Refuses a controller the design cannot offer (no robustly stable observer, say),
+/// naming why.
+pub fn build<'a>(
+    design: &Design,
+    kind: ControllerKind,
+    reference: &'a [f64],
+) -> Result<Box<dyn Controller + 'a>, LabError> {
+    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let Some(inv_name) = kind.inverse() else {
+        return Ok(Box::new(TvcController::new(tvc, reference)));
+    };
+    let inv = design.inverse(inv_name)?;
+    if kind.has_observer() {
+        let Some(dob) = design.observer(inv_name)? else {
+            return Err(LabError::Refused(format!(
+                "the design has no robustly stable observer around its {inv_name} inverse, so \
+                 '{kind}' is not available (see the design's notes); use the feedforward alone"
+            )));
+        };
+        let outer =
+            FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
+        return Ok(Box::new(ProposedController::new(
+            kind.name(),
+            tvc,
+            outer,
+            inv.preview,
+            reference,
+        )));
+    }
+    let causal =
+        CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
+    Ok(Box::new(FeedforwardController::new(
+        kind.name(),
+        tvc,
+        causal,
+        inv.preview,
+        reference,
+    )))
+}
+
+/// The controllers `design` can build.
+pub fn available(design: &Design) -> Vec<ControllerKind> {
+    ControllerKind::ALL
+        .iter()
+        .copied()
+        .filter(|k| match k.inverse() {
+            None => true,
+            Some(i) => {
+                design.inverses.iter().any(|x| x.name == i)
+                    && (!k.has_observer() || matches!(design.observer(i), Ok(Some(_))))
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,644 @@
+//! The design file: everything a controller needs, saved once and replayed on every
+//! path (`sismo run`, `sismo rt`, the experiment).
+//!
+//! Written by [`crate::procedure::design`] as JSON (`design.json`). Conventions:
+//!
+//! * SI units; frequencies in Hz; the sample rate `fs` in Hz is the rate every
+//!   discrete model in the file runs at.
+//! * A discrete model is stored in zero-pole-gain form (`zeros`, `poles` as `[re, im]`
+//!   pairs in the z plane, `gain` the ratio of the leading coefficients, as
+//!   `scipy.signal.zpk2tf` uses it); the identified model also carries `num`/`den` in
+//!   descending powers of z for scipy users (`dlti(num, den, dt=1/fs)`).
+//! * A stable inverse is `C(z) = z^preview · fir(z⁻¹) · filter(z)`: `filter` causal
+//!   and proper, `fir` causal taps in powers of z⁻¹, `preview` samples of the future
+//!   reference read ahead (see `sismo_core::inverse`).
+//! * An observer is `d̂ = Q·(F·y − z^{-q_delay}·u)` with F the causal part of the
+//!   named inverse and `plant` the nominal loop from the acceleration reference to the
+//!   measured acceleration (the identified model times the TVC's generator).
+//! * The TVC gains are SI (Kfd 1/m, Kfv s/m, Kfa s²/m, Krd 1, Krv s, Kra s²) and
+//!   the generator is `Kg/(s² + vg·s + dg)` (eq. 5).
+//!
+//! Floats are written with the shortest text that reads back to the same bits, so
+//! a run from a saved design is bit-identical to a run from the design in memory.
+
+use crate::LabError;
+use serde::{Deserialize, Serialize};
+use sismo_core::C64;
+use sismo_core::control::tvc_tune::TuneReport;
+use sismo_core::control::{DobConfig, DobDesign, Gsig, QFilter, TvcConfig, TvcGains};
+use sismo_core::ident::FitReport;
+use sismo_core::inverse::{InverseMethod, StableInverse};
+use sismo_core::plant::RigParams;
+use sismo_core::tf::{Domain, Zpk};
+use std::path::Path;
+
+/// The `format` field of every design file.
+pub const FORMAT: &str = "sismo-design";
+/// The layout version this build writes and reads.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// A discrete model in zero-pole-gain form at the design's rate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ZpkFile {
+    /// Zeros, `[re, im]`.
+    pub zeros: Vec<[f64; 2]>,
+    /// Poles, `[re, im]`.
+    pub poles: Vec<[f64; 2]>,
+    /// Gain (leading-coefficient ratio).
+    pub gain: f64,
+}
+
+fn pairs(v: &[C64]) -> Vec<[f64; 2]> {
+    v.iter().map(|c| [c.re, c.im]).collect()
+}
+
+fn roots(v: &[[f64; 2]]) -> Vec<C64> {
+    v.iter().map(|p| C64::new(p[0], p[1])).collect()
+}
+
+impl ZpkFile {
+    /// The file form of a discrete model.
+    pub fn from_zpk(z: &Zpk) -> Self {
+        ZpkFile {
+            zeros: pairs(&z.zeros),
+            poles: pairs(&z.poles),
+            gain: z.gain,
+        }
+    }
+
+    /// The model at `fs`, validated (finite numbers).
+    pub fn to_zpk(&self, fs: f64, what: &str) -> Result<Zpk, LabError> {
+        Zpk::new(
+            roots(&self.zeros),
+            roots(&self.poles),
+            self.gain,
+            Domain::discrete(fs),
+        )
+        .map_err(|e| LabError::Design(format!("{what}: {e}")))
+    }
+}
+
+/// Where the design was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RigSource {
+    /// `twin` (the digital twin) or `udp://HOST:PORT` (a rig over the UDP boundary).
+    pub io: String,
+    /// The rig file, or "embedded default", or the rig's address.
+    pub description: String,
+    /// The twin's parameters when the table was the twin (a rig's are unknown).
+    pub params: Option<RigParams>,
+}
+
+/// How the TVC gains were chosen and what the model of the loop predicts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuningSummary {
+    /// `twin-model` (the paper's procedure on the linearised twin) or `measured`
+    /// (from responses measured on the table).
+    pub method: String,
+    /// Modulus margin min |1 + L|.
+    pub modulus_margin: f64,
+    /// Where it is smallest, Hz.
+    pub margin_at_hz: f64,
+    /// −3 dB bandwidth of the displacement loop, Hz.
+    pub displacement_bandwidth_hz: f64,
+    /// −3 dB bandwidth of a/a_ref, Hz (modelled).
+    pub accel_bandwidth_hz: f64,
+    /// Peak of a/a_ref above 2 Hz, dB (modelled).
+    pub accel_peak_db: f64,
+    /// RMS |a/a_ref − 1| over 2–60 Hz (modelled).
+    pub tracking_error_2_60hz: f64,
+    /// Eq. 6–7 gains beside the chosen ones (SI), when the plant's ωh, ξh, Kv are known.
+    pub analytic: Option<GainsFile>,
+    /// What the measured tuning found (ωh, ξh, Kv of the fitted table), if measured.
+    pub measured: Option<MeasuredPlant>,
+}
+
+/// The table's hydraulic parameters as fitted from measured responses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeasuredPlant {
+    /// Velocity gain Kv, m/s per unit command.
+    pub kv: f64,
+    /// Oil-column natural frequency ωh/(2π), Hz.
+    pub fh_hz: f64,
+    /// Oil-column damping ξh.
+    pub xi_h: f64,
+    /// Pure delay of the command-to-displacement path, s.
+    pub delay_s: f64,
+    /// RMS relative error of the fit over the band used.
+    pub rms_rel_error: f64,
+}
+
+/// TVC gains, SI.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GainsFile {
+    /// Kfd, 1/m.
+    pub kfd: f64,
+    /// Kfv, s/m.
+    pub kfv: f64,
+    /// Kfa, s²/m.
+    pub kfa: f64,
+    /// Krd.
+    pub krd: f64,
+    /// Krv, s.
+    pub krv: f64,
+    /// Kra, s².
+    pub kra: f64,
+}
+
+impl From<TvcGains> for GainsFile {
+    fn from(g: TvcGains) -> Self {
+        GainsFile {
+            kfd: g.kfd,
+            kfv: g.kfv,
+            kfa: g.kfa,
+            krd: g.krd,
+            krv: g.krv,
+            kra: g.kra,
+        }
+    }
+}
+
+impl From<GainsFile> for TvcGains {
+    fn from(g: GainsFile) -> Self {
+        TvcGains {
+            kfd: g.kfd,
+            kfv: g.kfv,
+            kfa: g.kfa,
+            krd: g.krd,
+            krv: g.krv,
+            kra: g.kra,
+        }
+    }
+}
+
+/// The TVC of the design.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TvcFile {
+    /// Gains (SI).
+    pub gains: GainsFile,
+    /// Generator gain Kg.
+    pub gsig_kg: f64,
+    /// Generator vg, s⁻¹.
+    pub gsig_vg: f64,
+    /// Generator dg, s⁻².
+    pub gsig_dg: f64,
+    /// Velocity-synthesis crossover, Hz.
+    pub velocity_crossover_hz: f64,
+    /// How the gains were chosen.
+    pub tuning: TuningSummary,
+}
+
+impl TvcFile {
+    /// From a configuration and its tuning report.
+    pub fn new(cfg: &TvcConfig, tuning: TuningSummary) -> Self {
+        TvcFile {
+            gains: cfg.gains.into(),
+            gsig_kg: cfg.gsig.kg,
+            gsig_vg: cfg.gsig.vg,
+            gsig_dg: cfg.gsig.dg,
+            velocity_crossover_hz: cfg.velocity_crossover_hz,
+            tuning,
+        }
+    }
+
+    /// The generator.
+    pub fn gsig(&self) -> Gsig {
+        Gsig {
+            kg: self.gsig_kg,
+            vg: self.gsig_vg,
+            dg: self.gsig_dg,
+        }
+    }
+
+    /// The configuration at `fs`.
+    pub fn config(&self, fs: f64) -> TvcConfig {
+        TvcConfig {
+            gains: self.gains.into(),
+            gsig: self.gsig(),
+            velocity_crossover_hz: self.velocity_crossover_hz,
+            fs,
+        }
+    }
+}
+
+impl TuningSummary {
+    /// From a tuning report.
+    pub fn from_report(
+        method: &str,
+        r: &TuneReport,
+        analytic: Option<TvcGains>,
+        measured: Option<MeasuredPlant>,
+    ) -> Self {
+        TuningSummary {
+            method: method.into(),
+            modulus_margin: r.modulus_margin,
+            margin_at_hz: r.margin_at_hz,
+            displacement_bandwidth_hz: r.displacement_bandwidth_hz,
+            accel_bandwidth_hz: r.accel_bandwidth_hz,
+            accel_peak_db: r.accel_peak_db,
+            tracking_error_2_60hz: r.tracking_error_2_60hz,
+            analytic: analytic.map(Into::into),
+            measured,
+        }
+    }
+}
+
+/// The identification test and its estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IdentificationFile {
+    /// The excitation, in words.
+    pub excitation: String,
+    /// Its duration, s.
+    pub duration_s: f64,
+    /// Its peak, m/s².
+    pub peak_m_s2: f64,
+    /// Its band, Hz.
+    pub band_hz: [f64; 2],
+    /// What was identified: input and output channels.
+    pub path: String,
+    /// H1 segment length, samples (Hann, 50 % overlap).
+    pub nperseg: usize,
+    /// Averages.
+    pub averages: usize,
+    /// Median coherence over the fitted band.
+    pub median_coherence: f64,
+}
+
+/// A fitted model with its figures.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModelFileEntry {
+    /// The model (delay folded in as poles at the origin).
+    pub zpk: ZpkFile,
+    /// Numerator, descending powers of z (for scipy).
+    pub num: Vec<f64>,
+    /// Denominator, descending powers of z.
+    pub den: Vec<f64>,
+    /// Orders (nb, na) of the fit.
+    pub orders: [usize; 2],
+    /// Explicit input delay of the fit, samples.
+    pub input_delay_samples: usize,
+    /// Max relative FRF error over the bins used.
+    pub max_rel_error: f64,
+    /// RMS relative FRF error over the bins used.
+    pub rms_rel_error: f64,
+    /// Every pole inside the unit circle.
+    pub stable: bool,
+    /// Band the fit used, Hz.
+    pub band_used_hz: [f64; 2],
+    /// Zeros on or outside the unit circle.
+    pub nmp_zeros: Vec<[f64; 2]>,
+}
+
+impl ModelFileEntry {
+    /// From a fit report.
+    pub fn from_fit(r: &FitReport, nb: usize, na: usize) -> Self {
+        let tf = r.model.to_tf();
+        ModelFileEntry {
+            zpk: ZpkFile::from_zpk(&r.model.to_zpk()),
+            num: tf.num,
+            den: tf.den,
+            orders: [nb, na],
+            input_delay_samples: r.model.delay,
+            max_rel_error: r.max_rel_error,
+            rms_rel_error: r.rms_rel_error,
+            stable: r.stable,
+            band_used_hz: [r.band_used_hz.0, r.band_used_hz.1],
+            nmp_zeros: pairs(&r.nmp_zeros),
+        }
+    }
+}
+
+/// A stable inverse of the identified model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InverseFile {
+    /// Its name in the design: `zmetc`, `zpetc`, `npzi` or `preview`.
+    pub name: String,
+    /// Preview, samples.
+    pub preview: usize,
+    /// Causal FIR taps (powers of z⁻¹) in series with `filter`.
+    pub fir: Vec<f64>,
+    /// The causal, proper part.
+    pub filter: ZpkFile,
+    /// The model's zeros the method treated as unacceptable.
+    pub nmp_zeros: Vec<[f64; 2]>,
+    /// Low-frequency lag of the tracking function P·C once the preview is used, samples.
+    pub residual_lag_samples: f64,
+    /// Largest |gain error| of P·C over 1–100 Hz, dB.
+    pub max_gain_error_db: f64,
+    /// Largest |phase error| of P·C over 1–100 Hz, degrees.
+    pub max_phase_error_deg: f64,
+}
+
+impl InverseFile {
+    /// From an inverse (named by its method) and its tracking figures on `model`.
+    pub fn new(inv: &StableInverse, model: &Zpk) -> Self {
+        let fs = inv.fs();
+        let t = inv.tracking_report(model, 1.0, 100.0_f64.min(0.45 * fs));
+        InverseFile {
+            name: inv.method.name().into(),
+            preview: inv.preview,
+            fir: inv.fir.clone(),
+            filter: ZpkFile::from_zpk(&inv.filter),
+            nmp_zeros: pairs(&inv.nmp_zeros),
+            residual_lag_samples: t.delay_samples,
+            max_gain_error_db: t.max_gain_error_db,
+            max_phase_error_deg: t.max_phase_error_deg,
+        }
+    }
+
+    /// The inverse at `fs`.
+    pub fn to_inverse(&self, fs: f64) -> Result<StableInverse, LabError> {
+        let method = match self.name.as_str() {
+            "zmetc" => InverseMethod::Zmetc,
+            "zpetc" => InverseMethod::Zpetc,
+            "npzi" => InverseMethod::NpzIgnore,
+            "preview" => InverseMethod::Exact {
+                n: self.fir.len().saturating_sub(1),
+            },
+            other => {
+                return Err(LabError::Design(format!(
+                    "inverse '{other}' is unknown (zmetc, zpetc, npzi or preview)"
+                )));
+            }
+        };
+        if self.fir.is_empty() || self.fir.iter().any(|v| !v.is_finite()) {
+            return Err(LabError::Design(format!(
+                "inverse '{}': fir must hold finite taps",
+                self.name
+            )));
+        }
+        let filter = self
+            .filter
+            .to_zpk(fs, &format!("inverse '{}' filter", self.name))?;
+        if !filter.is_stable() {
+            return Err(LabError::Design(format!(
+                "inverse '{}': its filter has a pole on or outside the unit circle; a stable inverse cannot",
+                self.name
+            )));
+        }
+        Ok(StableInverse {
+            method,
+            filter,
+            fir: self.fir.clone(),
+            preview: self.preview,
+            nmp_zeros: roots(&self.nmp_zeros),
+        })
+    }
+}
+
+/// The observer's Q as designed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct QFile {
+    /// `low-pass` (eq. 23) or `band-pass` (eq. 23 times s/(s + ω_hp)).
+    pub kind: QKind,
+    /// Bandwidth f_b, Hz.
+    pub fb_hz: f64,
+    /// Damping ξ_b.
+    pub xi: f64,
+    /// High-pass corner of the band-pass, Hz.
+    pub hp_hz: Option<f64>,
+}
+
+/// Shape of Q.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QKind {
+    /// Eq. 23.
+    LowPass,
+    /// Eq. 23 with a first-order high-pass.
+    BandPass,
+}
+
+impl From<QFilter> for QFile {
+    fn from(q: QFilter) -> Self {
+        match q {
+            QFilter::LowPass { fb_hz, xi } => QFile {
+                kind: QKind::LowPass,
+                fb_hz,
+                xi,
+                hp_hz: None,
+            },
+            QFilter::BandPass { fb_hz, xi, hp_hz } => QFile {
+                kind: QKind::BandPass,
+                fb_hz,
+                xi,
+                hp_hz: Some(hp_hz),
+            },
+        }
+    }
+}
+
+impl QFile {
+    /// The Q filter.
+    pub fn filter(&self) -> Result<QFilter, LabError> {
+        match (self.kind, self.hp_hz) {
+            (QKind::LowPass, _) => Ok(QFilter::LowPass {
+                fb_hz: self.fb_hz,
+                xi: self.xi,
+            }),
+            (QKind::BandPass, Some(hp_hz)) => Ok(QFilter::BandPass {
+                fb_hz: self.fb_hz,
+                xi: self.xi,
+                hp_hz,
+            }),
+            (QKind::BandPass, None) => Err(LabError::Design(
+                "observer q: a band-pass Q needs hp_hz".into(),
+            )),
+        }
+    }
+}
+
+/// A disturbance observer around one of the inverses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObserverFile {
+    /// The inverse whose causal part is F (and which the proposed controller also
+    /// uses as its feedforward).
+    pub inverse: String,
+    /// Q as designed.
+    pub q: QFile,
+    /// Q discretised (Tustin prewarped at f_b).
+    pub q_zpk: ZpkFile,
+    /// Delay on u, samples.
+    pub q_delay: usize,
+    /// Computation delay outside the model, samples.
+    pub io_delay: usize,
+    /// The nominal loop plant P_n (a_meas / a_ref: identified model × generator).
+    pub plant: ZpkFile,
+    /// Winding number of 1 + Q·M_n (0: nominally stable).
+    pub nominal_winding: i64,
+    /// min |1 + Q·M_n|.
+    pub nominal_return_difference_min: f64,
+    /// Eq. 24 value max |Q·Δ| against the measured FRF.
+    pub paper_norm: f64,
+    /// Where it peaks, Hz.
+    pub paper_at_hz: f64,
+    /// Exact small-gain value (< 1 passes).
+    pub small_gain: f64,
+    /// Where it peaks, Hz.
+    pub small_gain_at_hz: f64,
+    /// Band and bins of the robust test.
+    pub robust_test_band_hz: [f64; 2],
+    /// FRF bins the robust test used (coherence ≥ 0.8).
+    pub robust_test_bins: usize,
+    /// Nominally stable and small gain < 1.
+    pub passes: bool,
+}
+
+impl ObserverFile {
+    /// The observer design, rebuilt from the stored numbers, with `inverse` as F.
+    pub fn to_design(&self, fs: f64, inverse: &StableInverse) -> Result<DobDesign, LabError> {
+        let q = self.q_zpk.to_zpk(fs, "observer q")?;
+        let model = self.plant.to_zpk(fs, "observer plant")?;
+        if self.q_delay == 0 {
+            return Err(LabError::Design(
+                "observer q_delay must be at least 1 sample".into(),
+            ));
+        }
+        Ok(DobDesign {
+            q,
+            inverse: inverse.clone(),
+            model,
+            io_delay: self.io_delay,
+            q_delay: self.q_delay,
+            config: DobConfig {
+                q: self.q.filter()?,
+                io_delay: self.io_delay,
+                q_delay: Some(self.q_delay),
+            },
+        })
+    }
+}
+
+/// A saved design: see the module docs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Design {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// Layout version ([`FORMAT_VERSION`]).
+    pub format_version: u32,
+    /// The Sismo version that wrote it.
+    pub sismo_version: String,
+    /// Seed of the identification excitation (and of the twin's noise there).
+    pub seed: u64,
+    /// Sample rate every model runs at, Hz.
+    pub fs: f64,
+    /// The table it was made on.
+    pub rig: RigSource,
+    /// Three-variable control.
+    pub tvc: TvcFile,
+    /// The identification test.
+    pub identification: IdentificationFile,
+    /// The identified model of the loop from the generator's acceleration a_g to the
+    /// measured acceleration (the generator itself is known exactly and kept apart).
+    pub model: ModelFileEntry,
+    /// Beyond the paper: the best (3,6) model with an explicit delay, if one fitted.
+    pub model_with_delay: Option<ModelFileEntry>,
+    /// Stable inverses of `model`.
+    pub inverses: Vec<InverseFile>,
+    /// Disturbance observers (only robustly stable ones are used by controllers).
+    pub observers: Vec<ObserverFile>,
+    /// What the design procedure decided and why, in words.
+    pub notes: Vec<String>,
+}
+
+impl Design {
+    /// The TVC configuration.
+    pub fn tvc_config(&self) -> TvcConfig {
+        self.tvc.config(self.fs)
+    }
+
+    /// The identified model (the loop after the generator).
+    pub fn model(&self) -> Result<Zpk, LabError> {
+        self.model.zpk.to_zpk(self.fs, "model")
+    }
+
+    /// The named inverse.
+    pub fn inverse(&self, name: &str) -> Result<StableInverse, LabError> {
+        self.inverses
+            .iter()
+            .find(|i| i.name == name)
+            .ok_or_else(|| {
+                LabError::Design(format!(
+                    "the design has no '{name}' inverse (it has: {})",
+                    self.inverses
+                        .iter()
+                        .map(|i| i.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ))
+            })?
+            .to_inverse(self.fs)
+    }
+
+    /// The observer around the named inverse, if the design has a robustly stable one.
+    pub fn observer(&self, inverse: &str) -> Result<Option<DobDesign>, LabError> {
+        match self
+            .observers
+            .iter()
+            .find(|o| o.inverse == inverse && o.passes)
+        {
+            Some(o) => Ok(Some(o.to_design(self.fs, &self.inverse(inverse)?)?)),
+            None => Ok(None),
+        }
+    }
+
+    /// Checks what a reader must be able to rely on.
+    pub fn validate(&self) -> Result<(), LabError> {
+        if self.format != FORMAT {
+            return Err(LabError::Design(format!(
+                "format is '{}', not '{FORMAT}': not a Sismo design file",
+                self.format
+            )));
+        }
+        if self.format_version != FORMAT_VERSION {
+            return Err(LabError::Design(format!(
+                "format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
+                self.format_version
+            )));
+        }
+        if !(self.fs.is_finite() && self.fs > 0.0 && self.fs <= 1e6) {
+            return Err(LabError::Design(format!(
+                "fs must lie in (0, 1e6] Hz, got {}",
+                self.fs
+            )));
+        }
+        sismo_core::control::Tvc::new(self.tvc_config())
+            .map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+        let m = self.model()?;
+        if !m.is_stable() {
+            return Err(LabError::Design("model: unstable".into()));
+        }
+        for i in &self.inverses {
+            i.to_inverse(self.fs)?;
+        }
+        for o in &self.observers {
+            o.to_design(self.fs, &self.inverse(&o.inverse)?)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the design as pretty JSON.
+    pub fn save(&self, path: &Path) -> Result<(), LabError> {
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| LabError::Design(format!("cannot serialise the design: {e}")))?;
+        std::fs::write(path, text + "\n")
+            .map_err(|e| LabError::Io(format!("cannot write {}: {e}", path.display())))
+    }
+
+    /// Reads and validates a design file.
+    pub fn load(path: &Path) -> Result<Design, LabError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LabError::Io(format!("cannot read {}: {e}", path.display())))?;
+        let d: Design = serde_json::from_str(&text).map_err(|e| {
+            LabError::Design(format!(
+                "{}: line {}, column {}: {e} (a design file is written by `sismo design`)",
+                path.display(),
+                e.line(),
+                e.column()
+            ))
+        })?;
+        d.validate()
+            .map_err(|e| LabError::Design(format!("{}: {e}", path.display())))?;
+        Ok(d)
+    }
+}

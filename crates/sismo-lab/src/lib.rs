@@ -1,0 +1,62 @@
+//! # sismo-lab
+//!
+//! The procedures of Sismo over any table — the twin offline, or any
+//! [`sismo_rt::io::Io`] (the twin in real time, a rig over UDP) — as typed library
+//! functions: settings in, serialisable results out. The CLI only parses
+//! arguments and writes files.
+//!
+//! * [`procedure`]: the paper's §4 — [`procedure::tune`], [`procedure::identify`],
+//!   [`procedure::design_inverses`], all three as [`procedure::design`] — and
+//!   [`procedure::run_controller`] to play a controller of a design.
+//! * [`tuning`]: TVC tuning from measured responses, for a rig whose physics is
+//!   unknown.
+//! * [`design`]: the design file (`design.json`) every path replays.
+//! * [`controllers`]: the controllers a design offers, by name.
+//! * [`table`]: the [`table::Table`] a procedure plays its tests on.
+//! * [`summary`]: what a run scored.
+
+pub mod controllers;
+pub mod design;
+pub mod procedure;
+pub mod summary;
+pub mod table;
+pub mod tuning;
+
+/// What can go wrong in a procedure. `Settings`, `Design` and `Refused` are the
+/// user's to fix (bad settings or files, a request the table cannot meet);
+/// `Table`, `Aborted` and `Io` come from the table or the machine; `Internal` is a
+/// numerical step that did not converge.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LabError {
+    /// A setting is out of range.
+    #[error("{0}")]
+    Settings(String),
+    /// A design file is malformed or inconsistent.
+    #[error("design: {0}")]
+    Design(String),
+    /// The request cannot be met on this table (limits, identifiability).
+    #[error("{0}")]
+    Refused(String),
+    /// The table misbehaved (the twin diverged).
+    #[error("{0}")]
+    Table(String),
+    /// A real-time test ended in a controlled abort.
+    #[error("{0}")]
+    Aborted(String),
+    /// Reading or writing a file failed.
+    #[error("{0}")]
+    Io(String),
+    /// A numerical step failed (no convergence).
+    #[error("internal: {0}")]
+    Internal(String),
+}
+
+impl LabError {
+    /// True when the user can fix it (exit code 2 in the CLI).
+    pub fn is_user_error(&self) -> bool {
+        matches!(
+            self,
+            LabError::Settings(_) | LabError::Design(_) | LabError::Refused(_) | LabError::Io(_)
+        )
+    }
+}

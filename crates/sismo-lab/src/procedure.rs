@@ -1,0 +1,490 @@
+//! The paper's §4 procedure on any [`Table`]: tune TVC, identify the TVC-controlled
+//! table, design the inverses and the observer — and compare controllers.
+//!
+//! Each step is a typed function: settings in, results out. [`design`] runs them
+//! in order and returns the [`Design`] (saved as `design.json`) together with the
+//! evidence behind it (the FRFs and fits) for reports and figures.
+
+use crate::LabError;
+use crate::controllers::{ControllerKind, build};
+use crate::design::{
+    Design, FORMAT, FORMAT_VERSION, IdentificationFile, InverseFile, ModelFileEntry, ObserverFile,
+    TuningSummary, TvcFile, ZpkFile,
+};
+use crate::summary::{RunSummary, summarise};
+use crate::table::Table;
+use crate::tuning::tune_measured;
+use sismo_core::C64;
+use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
+use sismo_core::control::{DobConfig, DobDesign, Gsig, QFilter, Tvc, TvcConfig, preview_limits};
+use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
+use sismo_core::inverse::{InverseMethod, StableInverse, design as design_inverse};
+use sismo_core::signal::{G, Level, random};
+use sismo_core::spectral::{FrfEstimate, WelchConfig, WelchPlan};
+use sismo_core::tf::Zpk;
+use sismo_rt::controller::TvcController;
+use sismo_rt::offline::RunRecord;
+
+/// Settings of [`design`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSettings {
+    /// Seed of the identification excitation (and of the twin's noise during it).
+    pub seed: u64,
+    /// TVC reference generator.
+    pub gsig: Gsig,
+    /// How to choose the TVC gains on the twin (a rig is always tuned from
+    /// measured responses).
+    pub tune: TuneMode,
+    /// Identification test length, s (the experiment's 120 s by default).
+    pub ident_duration_s: f64,
+    /// Identification test peak, m/s² (0.5 g by default).
+    pub ident_peak_m_s2: f64,
+    /// Identification band, Hz (2–100 Hz, capped at 0.45·fs).
+    pub ident_band_hz: (f64, f64),
+    /// The observer's Q (band-pass, f_b 30 Hz, ξ 0.7, high-pass 1 Hz by default).
+    pub q: QFilter,
+    /// Preview of the exact inverse, samples.
+    pub exact_preview: usize,
+    /// Tune from measured responses even on the twin (a rig always is).
+    pub measured_tuning: bool,
+    /// The conservative displacement gain of the measured tuning's first loop, 1/m.
+    pub initial_kfd: f64,
+}
+
+impl Default for DesignSettings {
+    fn default() -> Self {
+        DesignSettings {
+            seed: 1,
+            gsig: Gsig::DAMPED,
+            tune: TuneMode::Auto,
+            ident_duration_s: 120.0,
+            ident_peak_m_s2: 0.5 * G,
+            ident_band_hz: (2.0, 100.0),
+            q: QFilter::BandPass {
+                fb_hz: 30.0,
+                xi: 0.7,
+                hp_hz: 1.0,
+            },
+            exact_preview: 20,
+            measured_tuning: false,
+            initial_kfd: 50.0,
+        }
+    }
+}
+
+/// The chosen TVC and how.
+#[derive(Debug, Clone)]
+pub struct Tuned {
+    /// The configuration.
+    pub config: TvcConfig,
+    /// The model's predictions for it.
+    pub report: TuneReport,
+    /// For the design file.
+    pub summary: TuningSummary,
+}
+
+/// Step 1: tune TVC. On the twin, the paper's procedure on its linearised model; on
+/// a rig, from responses measured on it ([`crate::tuning`]).
+pub fn tune(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned, LabError> {
+    if let Some(params) = table.twin_params().filter(|_| !s.measured_tuning) {
+        let (config, report) = tune_rig(params, s.gsig, s.tune)
+            .map_err(|e| LabError::Refused(format!("tuning: {e}")))?;
+        let summary =
+            TuningSummary::from_report("twin-model", &report, Some(report.analytic), None);
+        return Ok(Tuned {
+            config,
+            report,
+            summary,
+        });
+    }
+    tune_measured(table, s)
+}
+
+/// Step 2's result: the identification test and its FRFs and fits.
+#[derive(Debug, Clone)]
+pub struct Identified {
+    /// The test's record.
+    pub record: RunRecord,
+    /// H1 from the generator's acceleration a_g to the measured acceleration.
+    pub frf: FrfEstimate,
+    /// H1 from the acceleration reference to the measured acceleration.
+    pub frf_full: FrfEstimate,
+    /// The (6,6) fit (the paper's model).
+    pub fit66: FitReport,
+    /// The best (3,6) fit with an explicit delay, if one is stable.
+    pub fit_delay: Option<FitReport>,
+    /// For the design file.
+    pub file: IdentificationFile,
+}
+
+fn estimate_frf(r: &[f64], y: &[f64], fs: f64, nperseg: usize) -> Result<FrfEstimate, LabError> {
+    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))
+        .map_err(|e| LabError::Internal(format!("H1: {e}")))?;
+    Ok(plan
+        .cross_spectra(r, y)
+        .map_err(|e| LabError::Internal(format!("H1: {e}")))?
+        .frf(fs))
+}
+
+fn fit(
+    est: &FrfEstimate,
+    nb: usize,
+    na: usize,
+    delay: usize,
+    hi: f64,
+) -> Result<FitReport, LabError> {
+    let mut o = FitOptions::new(nb, na);
+    o.delay = delay;
+    o.band_hz = Some((2.0, hi));
+    o.min_coherence = 0.5;
+    fit_frf(
+        &FrfData {
+            freqs_hz: &est.freqs,
+            h: &est.h1,
+            coherence: Some(&est.coherence),
+            segments: est.segments,
+            fs: est.fs,
+        },
+        &o,
+    )
+    .map_err(|e| LabError::Internal(format!("curve fit ({nb},{na}) with delay {delay}: {e}")))
+}
+
+/// H1 segment length: about 2 s of data (a power of two), halved for short tests
+/// so that at least 50 averages enter.
+pub fn segment_length(fs: f64, duration_s: f64) -> usize {
+    let mut n = ((2.048 * fs).log2().round().exp2() as usize).max(256);
+    while n > 256 && (2.0 * duration_s * fs / n as f64) < 50.0 {
+        n /= 2;
+    }
+    n
+}
+
+/// Step 2: the identification test through the same loop that later runs the
+/// tests (TVC alone on a random excitation), H1 and the curve fits.
+pub fn identify(
+    table: &mut dyn Table,
+    tvc: &TvcConfig,
+    s: &DesignSettings,
+) -> Result<Identified, LabError> {
+    let fs = table.fs();
+    let hi = s.ident_band_hz.1.min(0.45 * fs);
+    let lo = s.ident_band_hz.0;
+    if !(s.ident_duration_s.is_finite()
+        && s.ident_duration_s >= 10.0
+        && s.ident_duration_s <= 3600.0)
+    {
+        return Err(LabError::Settings(format!(
+            "the identification test must last 10–3600 s, got {} s",
+            s.ident_duration_s
+        )));
+    }
+    if !(s.ident_peak_m_s2.is_finite() && s.ident_peak_m_s2 > 0.0) {
+        return Err(LabError::Settings(format!(
+            "the identification peak must be positive, got {} m/s²",
+            s.ident_peak_m_s2
+        )));
+    }
+    let excitation = random(
+        fs,
+        s.ident_duration_s,
+        lo,
+        hi,
+        Level::Peak(s.ident_peak_m_s2),
+        0.5,
+        s.seed,
+    )
+    .map_err(|e| LabError::Settings(format!("identification excitation: {e}")))?;
+    let lim = table.limits();
+    let pv = preview_limits(
+        &excitation,
+        fs,
+        tvc.gsig,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )
+    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    if !pv.fits() {
+        return Err(LabError::Refused(format!(
+            "the identification excitation ({:.2} g peak) exceeds the rig's {} limit; scale it by {:.3} (for example --ident-peak {:.3})",
+            s.ident_peak_m_s2 / G,
+            pv.binding,
+            pv.scale_to_fit,
+            0.95 * pv.scale_to_fit * s.ident_peak_m_s2 / G
+        )));
+    }
+    let tvc_run = Tvc::new(*tvc).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let mut ctrl = TvcController::new(tvc_run, &excitation);
+    let record = table.play(&mut ctrl, s.seed.wrapping_add(100), "identification")?;
+    let nperseg = segment_length(fs, s.ident_duration_s);
+    // The loop seen from a_ref contains the generator's s²·Gsig, known exactly, with a
+    // double zero at DC that a 2–100 Hz fit cannot place (it lands a zero near z = 1
+    // and the inverse gets a pole there). So identify the rest: from the generator's
+    // own acceleration a_g to the measured acceleration.
+    let frf = estimate_frf(&record.a_gen, &record.accel, fs, nperseg)?;
+    let frf_full = estimate_frf(&record.reference, &record.accel, fs, nperseg)?;
+    let fit66 = fit(&frf, 6, 6, 0, hi)?;
+    let mut fit_delay: Option<FitReport> = None;
+    for d in 1..=10 {
+        if let Ok(r) = fit(&frf, 3, 6, d, hi)
+            && r.stable
+            && fit_delay
+                .as_ref()
+                .is_none_or(|b| r.rms_rel_error < b.rms_rel_error)
+        {
+            fit_delay = Some(r);
+        }
+    }
+    let mut coh: Vec<f64> = frf
+        .freqs
+        .iter()
+        .zip(&frf.coherence)
+        .filter(|(f, _)| **f >= lo && **f <= hi)
+        .map(|(_, c)| *c)
+        .collect();
+    coh.sort_by(f64::total_cmp);
+    let median_coherence = coh.get(coh.len() / 2).copied().unwrap_or(0.0);
+    let file = IdentificationFile {
+        excitation: format!(
+            "random {lo}–{hi} Hz, {:.3} g peak, {} s, seed {}",
+            s.ident_peak_m_s2 / G,
+            s.ident_duration_s,
+            s.seed
+        ),
+        duration_s: s.ident_duration_s,
+        peak_m_s2: s.ident_peak_m_s2,
+        band_hz: [lo, hi],
+        path: "input: the TVC generator's acceleration a_g (s²·Gsig of the reference, known exactly); output: the measured acceleration".into(),
+        nperseg,
+        averages: frf.segments,
+        median_coherence,
+    };
+    Ok(Identified {
+        record,
+        frf,
+        frf_full,
+        fit66,
+        fit_delay,
+        file,
+    })
+}
+
+/// Step 3's result: the inverses and observers, with what was decided.
+#[derive(Debug, Clone)]
+pub struct Inverses {
+    /// Every inverse, named by its method.
+    pub inverses: Vec<StableInverse>,
+    /// Every observer tried, with its figures.
+    pub observers: Vec<ObserverFile>,
+    /// What was decided and why.
+    pub notes: Vec<String>,
+}
+
+/// Step 3: the stable inverses of `model` and the observers around ZMETC and ZPETC,
+/// each tested for robust stability against the measured FRF a_meas/a_ref where its
+/// coherence is good. An observer that fails at the requested f_b is redesigned at
+/// 90 % of the largest passing f_b; one that cannot pass is recorded and not used.
+pub fn design_inverses(
+    model: &Zpk,
+    gsig: Gsig,
+    frf_full: &FrfEstimate,
+    s: &DesignSettings,
+) -> Result<Inverses, LabError> {
+    let fs = frf_full.fs;
+    let inv = |m: InverseMethod| {
+        design_inverse(model, m)
+            .map_err(|e| LabError::Refused(format!("{} inverse: {e}", m.name())))
+    };
+    let zmetc = inv(InverseMethod::Zmetc)?;
+    let zpetc = inv(InverseMethod::Zpetc)?;
+    let npzi = inv(InverseMethod::NpzIgnore)?;
+    let exact = inv(InverseMethod::Exact { n: s.exact_preview })?;
+    // The observer sees the whole loop from a_ref: P = P_rest · s²Gsig (exact), and
+    // is tested against the measured a_meas/a_ref where the coherence is good.
+    let p_full = model
+        .series(
+            &gsig
+                .acceleration_tf(fs)
+                .map_err(|e| LabError::Internal(format!("generator: {e}")))?,
+        )
+        .map_err(|e| LabError::Internal(format!("loop model: {e}")))?;
+    let (lo, hi) = (s.ident_band_hz.0, s.ident_band_hz.1.min(0.45 * fs));
+    let good: Vec<usize> = (0..frf_full.freqs.len())
+        .filter(|&k| {
+            let f = frf_full.freqs[k];
+            (lo..=hi).contains(&f) && frf_full.coherence[k] >= 0.8
+        })
+        .collect();
+    let gf: Vec<f64> = good.iter().map(|&k| frf_full.freqs[k]).collect();
+    let gh: Vec<C64> = good.iter().map(|&k| frf_full.h1[k]).collect();
+    let mut notes = Vec::new();
+    let mut observers = Vec::new();
+    if gf.is_empty() {
+        notes.push(
+            "no FRF bin has coherence ≥ 0.8: the observers' robust test cannot be made, so none is used"
+                .to_string(),
+        );
+    }
+    for base in [&zmetc, &zpetc] {
+        if gf.is_empty() {
+            break;
+        }
+        let name = base.method.name();
+        // q from the rest of the loop (the generator's phase lead at 1 Hz is not a delay).
+        let tau = base.low_frequency_delay(model);
+        let q_delay = (base.preview as f64 + tau).round().max(1.0) as usize;
+        let cfg = DobConfig {
+            q: s.q,
+            io_delay: 0,
+            q_delay: Some(q_delay),
+        };
+        let err = |e: sismo_core::Error| LabError::Internal(format!("observer around {name}: {e}"));
+        let mut d = DobDesign::new(&p_full, base, cfg).map_err(err)?;
+        let mut rep = d.robust_stability(&gf, &gh).map_err(err)?;
+        if !rep.passes
+            && let Some(best) = d.largest_passing_fb(&gf, &gh).map_err(err)?
+        {
+            let fb = 0.9 * best;
+            d = DobDesign::new(
+                &p_full,
+                base,
+                DobConfig {
+                    q: s.q.with_fb(fb),
+                    ..cfg
+                },
+            )
+            .map_err(err)?;
+            rep = d.robust_stability(&gf, &gh).map_err(err)?;
+            notes.push(format!(
+                "{name}: f_b = {} Hz failed the robust test; used {fb:.1} Hz (90 % of the largest passing)",
+                s.q.fb_hz()
+            ));
+        }
+        if !rep.passes {
+            notes.push(format!(
+                "{name}: no robustly stable observer; the proposed controller on {name} is not offered"
+            ));
+        }
+        let (winding, rd_min, _) = d.nominal_loop();
+        observers.push(ObserverFile {
+            inverse: name.into(),
+            q: d.config.q.into(),
+            q_zpk: ZpkFile::from_zpk(&d.q),
+            q_delay: d.q_delay,
+            io_delay: d.io_delay,
+            plant: ZpkFile::from_zpk(&d.model),
+            nominal_winding: winding,
+            nominal_return_difference_min: rd_min,
+            paper_norm: rep.paper_norm,
+            paper_at_hz: rep.paper_at_hz,
+            small_gain: rep.small_gain,
+            small_gain_at_hz: rep.small_gain_at_hz,
+            robust_test_band_hz: [lo, hi],
+            robust_test_bins: gf.len(),
+            passes: rep.passes,
+        });
+    }
+    Ok(Inverses {
+        inverses: vec![zmetc, zpetc, npzi, exact],
+        observers,
+        notes,
+    })
+}
+
+/// The design and the evidence behind it.
+#[derive(Debug, Clone)]
+pub struct DesignOutcome {
+    /// The design (save it with [`Design::save`]).
+    pub design: Design,
+    /// The tuning.
+    pub tuned: Tuned,
+    /// The identification.
+    pub identified: Identified,
+}
+
+/// The whole procedure: tune, identify, design. `progress` is told each step.
+pub fn design(
+    table: &mut dyn Table,
+    s: &DesignSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<DesignOutcome, LabError> {
+    progress("tune TVC");
+    let tuned = tune(table, s)?;
+    progress("identify the TVC-controlled table");
+    let identified = identify(table, &tuned.config, s)?;
+    let model = identified.fit66.model.to_zpk();
+    if !model.is_stable() {
+        return Err(LabError::Refused(
+            "the identified (6,6) model is unstable; the TVC loop of this table is not identifiable as is \
+             (check the identification level and the TVC gains)"
+                .into(),
+        ));
+    }
+    progress("design the inverses and the observers");
+    let inv = design_inverses(&model, tuned.config.gsig, &identified.frf_full, s)?;
+    let fs = table.fs();
+    let design = Design {
+        format: FORMAT.into(),
+        format_version: FORMAT_VERSION,
+        sismo_version: env!("CARGO_PKG_VERSION").into(),
+        seed: s.seed,
+        fs,
+        rig: table.source(),
+        tvc: TvcFile::new(&tuned.config, tuned.summary.clone()),
+        identification: identified.file.clone(),
+        model: ModelFileEntry::from_fit(&identified.fit66, 6, 6),
+        model_with_delay: identified
+            .fit_delay
+            .as_ref()
+            .map(|f| ModelFileEntry::from_fit(f, 3, 6)),
+        inverses: inv
+            .inverses
+            .iter()
+            .map(|i| InverseFile::new(i, &model))
+            .collect(),
+        observers: inv.observers,
+        notes: inv.notes,
+    };
+    Ok(DesignOutcome {
+        design,
+        tuned,
+        identified,
+    })
+}
+
+/// One controller's run on one reference.
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// The record (pre-actuation included).
+    pub record: RunRecord,
+    /// Its figures.
+    pub summary: RunSummary,
+}
+
+/// Plays `kind` from `design` on `reference` (m/s² per tick).
+pub fn run_controller(
+    table: &mut dyn Table,
+    design: &Design,
+    kind: ControllerKind,
+    reference: &[f64],
+    noise_seed: u64,
+) -> Result<RunOutcome, LabError> {
+    let fs = table.fs();
+    if (fs - design.fs).abs() > 1e-9 * fs {
+        return Err(LabError::Refused(format!(
+            "the design is for {} Hz but the table runs at {fs} Hz; redo the design on this table",
+            design.fs
+        )));
+    }
+    let mut ctrl = build(design, kind, reference)?;
+    let record = table.play(ctrl.as_mut(), noise_seed, kind.name())?;
+    let summary = summarise(&record, fs, &table.limits());
+    Ok(RunOutcome {
+        controller: kind,
+        record,
+        summary,
+    })
+}

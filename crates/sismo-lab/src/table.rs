@@ -1,0 +1,168 @@
+//! The table a procedure works on: the digital twin, run offline in lock-step, or
+//! any [`Io`] (the twin in-process, a rig over UDP) run in real time by the loop.
+
+use crate::LabError;
+use crate::design::RigSource;
+use sismo_core::plant::{LimitParams, RigParams, Twin};
+use sismo_rt::controller::Controller;
+use sismo_rt::io::Io;
+use sismo_rt::offline::{RunRecord, run_twin};
+use sismo_rt::rt::{MemorySink, RtConfig, run};
+use sismo_rt::safety::SafetyLimits;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// A table to play tests on.
+pub trait Table {
+    /// Sample rate, Hz.
+    fn fs(&self) -> f64;
+    /// The rig's declared limits (stroke, velocity, acceleration).
+    fn limits(&self) -> LimitParams;
+    /// What it is, for the design file.
+    fn source(&self) -> RigSource;
+    /// The twin's physical parameters — only when the table *is* the twin, for the
+    /// model-based TVC tuning; a rig returns `None` and is tuned from measurements.
+    fn twin_params(&self) -> Option<&RigParams>;
+    /// Plays the controller's whole run and returns the record. `noise_seed` seeds
+    /// the twin's sensor noise (a rig ignores it); `what` names the test in progress
+    /// lines.
+    fn play(
+        &mut self,
+        ctrl: &mut dyn Controller,
+        noise_seed: u64,
+        what: &str,
+    ) -> Result<RunRecord, LabError>;
+}
+
+/// The twin, offline: lock-step, as fast as the machine goes.
+#[derive(Debug, Clone)]
+pub struct TwinTable {
+    /// The rig.
+    pub params: RigParams,
+    /// The rig file, or "embedded default".
+    pub description: String,
+}
+
+impl Table for TwinTable {
+    fn fs(&self) -> f64 {
+        self.params.simulation.sample_rate_hz
+    }
+    fn limits(&self) -> LimitParams {
+        self.params.limits.clone()
+    }
+    fn source(&self) -> RigSource {
+        RigSource {
+            io: "twin".into(),
+            description: self.description.clone(),
+            params: Some(self.params.clone()),
+        }
+    }
+    fn twin_params(&self) -> Option<&RigParams> {
+        Some(&self.params)
+    }
+    fn play(
+        &mut self,
+        ctrl: &mut dyn Controller,
+        noise_seed: u64,
+        _what: &str,
+    ) -> Result<RunRecord, LabError> {
+        let mut twin = Twin::new(&self.params, noise_seed)
+            .map_err(|e| LabError::Settings(format!("rig: {e}")))?;
+        let rec = run_twin(&mut twin, ctrl);
+        if twin.diverged() {
+            return Err(LabError::Table(
+                "the twin diverged (a state became non-finite); check the rig file".into(),
+            ));
+        }
+        Ok(rec)
+    }
+}
+
+/// Any [`Io`] in real time: the loop paced by the clock under the safety
+/// supervisor (soft start, controlled abort), the record kept in memory.
+pub struct RtTable<'a> {
+    /// The boundary.
+    pub io: &'a mut dyn Io,
+    /// The rig's declared limits and sensor ranges (from its rig file; its physics
+    /// is not used).
+    pub params: RigParams,
+    /// What the io is (`udp://…`, `twin`).
+    pub io_name: String,
+    /// Ask for SCHED_FIFO, locked memory and pinning.
+    pub realtime: bool,
+    /// Print a progress line to stderr every few seconds.
+    pub progress: bool,
+    /// The operator's stop request.
+    pub stop: Arc<AtomicBool>,
+}
+
+impl Table for RtTable<'_> {
+    fn fs(&self) -> f64 {
+        self.io.fs()
+    }
+    fn limits(&self) -> LimitParams {
+        self.params.limits.clone()
+    }
+    fn source(&self) -> RigSource {
+        RigSource {
+            io: self.io_name.clone(),
+            description: format!("rig at {}", self.io_name),
+            params: None,
+        }
+    }
+    fn twin_params(&self) -> Option<&RigParams> {
+        None
+    }
+    fn play(
+        &mut self,
+        ctrl: &mut dyn Controller,
+        _noise_seed: u64,
+        what: &str,
+    ) -> Result<RunRecord, LabError> {
+        let fs = self.io.fs();
+        let limits = SafetyLimits::for_rig(&self.params);
+        let margin = limits.ramp_out_ticks + limits.hold_ticks + 2;
+        let mut sink = MemorySink::with_capacity(ctrl.ticks() + margin);
+        let total = ctrl.ticks() as f64 / fs;
+        let done = Arc::new(AtomicBool::new(false));
+        let printer = self.progress.then(|| {
+            let done = Arc::clone(&done);
+            let what = what.to_string();
+            std::thread::spawn(move || {
+                let t0 = Instant::now();
+                let mut next = 5.0;
+                while !done.load(Ordering::Relaxed) {
+                    std::thread::sleep(Duration::from_millis(100));
+                    let t = t0.elapsed().as_secs_f64();
+                    if t >= next {
+                        eprintln!("[{what}] {t:.0} s of {total:.0} s");
+                        next += 5.0;
+                    }
+                }
+            })
+        });
+        let report = run(
+            self.io,
+            ctrl,
+            RtConfig {
+                period: Duration::from_secs_f64(1.0 / fs),
+                realtime: self.realtime,
+                priority: 80,
+            },
+            &mut sink,
+            limits,
+            &self.stop,
+        );
+        done.store(true, Ordering::Relaxed);
+        if let Some(h) = printer {
+            let _ = h.join();
+        }
+        if let Some(why) = report.abort_text() {
+            return Err(LabError::Aborted(format!(
+                "{what}: controlled abort: {why}"
+            )));
+        }
+        Ok(sink.to_record(ctrl.lead()))
+    }
+}

@@ -1,0 +1,392 @@
+//! TVC tuning from responses measured on the table (a rig whose physics Sismo does
+//! not know).
+//!
+//! 1. Close a conservative displacement loop (`Kfd = initial_kfd`, no acceleration
+//!    feedback, no feedforward) and hold the table at zero.
+//! 2. Add a band-limited random dither (1 Hz to min(200 Hz, 0.4·fs)) to the valve
+//!    command: a 5 s probe at 2 % RMS, then a 20 s test whose level is set from the
+//!    probe so that the measured acceleration peaks near min(0.3 g, half the rig's
+//!    acceleration limit) and the displacement stays within a quarter of the stroke.
+//! 3. Estimate the plant per unit command with the dither as the instrument
+//!    (`P = S_dy / S_du`, unbiased by the feedback of sensor noise): the measured
+//!    acceleration and the measured displacement.
+//! 4. Fit `P_a(s) = Kv·s·e^{−sτ} / (s²/ωh² + 2ξh·s/ωh + 1)` (log-magnitude and phase,
+//!    Nelder–Mead) over the bins with coherence ≥ 0.8 between 1 Hz and
+//!    min(150 Hz, 0.3·fs), and the displacement sensor's own lag τx with
+//!    `P_x = Kv·e^{−sτx} / (s·(s²/ωh² + 2ξh·s/ωh + 1))`.
+//! 5. Run the paper's automatic tuning ([`auto_tune_scaled`]) on the loop model built
+//!    from the fitted responses ([`TvcLoopModel::from_responses`]).
+//!
+//! The delays τ and τx absorb the hold, the computation delay, the valve's lag and
+//! the sensors' filters; above the fitted band the model is an extrapolation, which
+//! the tuning's modulus margin (≥ 0.5) has to cover.
+
+use crate::LabError;
+use crate::design::{MeasuredPlant, TuningSummary};
+use crate::procedure::{DesignSettings, Tuned};
+use crate::table::Table;
+use sismo_core::C64;
+use sismo_core::control::tvc_tune::{
+    TuneReport, TvcLoopModel, VELOCITY_CROSSOVER_HZ, auto_tune_scaled,
+};
+use sismo_core::control::{Tvc, TvcConfig, TvcGains};
+use sismo_core::plant::Measurement;
+use sismo_core::signal::{G, band_limited_noise, cosine_taper};
+use sismo_core::spectral::{WelchConfig, WelchPlan};
+use sismo_rt::controller::{Controller, Tick};
+use std::f64::consts::PI;
+
+/// The displacement loop holding the table at zero while a dither is added to its
+/// valve command. [`Tick::shaped`] carries the dither actually injected (the
+/// instrument of the estimate), scaled by the soft start / abort ramp.
+struct DitherController<'a> {
+    tvc: Tvc,
+    dither: &'a [f64],
+    scale: f64,
+}
+
+impl Controller for DitherController<'_> {
+    fn name(&self) -> &str {
+        "tuning-dither"
+    }
+    fn lead(&self) -> usize {
+        0
+    }
+    fn ticks(&self) -> usize {
+        self.dither.len()
+    }
+    fn step(&mut self, k: usize, m: &Measurement) -> Tick {
+        let d = self.scale * self.dither.get(k).copied().unwrap_or(0.0);
+        let o = self.tvc.step(0.0, m.disp, m.accel);
+        let u = (o.command + d).clamp(-1.0, 1.0);
+        Tick {
+            command: u,
+            reference: 0.0,
+            shaped: d,
+            x_ref: o.x_ref,
+            a_gen: o.a_gen,
+            v_hat: o.v_hat,
+            saturated: o.saturated || u.abs() >= 1.0,
+        }
+    }
+    fn set_reference_scale(&mut self, scale: f64) {
+        self.scale = scale;
+    }
+}
+
+/// The fitted plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Plant {
+    kv: f64,
+    wh: f64,
+    xi: f64,
+    tau: f64,
+    tau_x: f64,
+}
+
+impl Plant {
+    fn core(&self, f: f64) -> C64 {
+        let s = C64::new(0.0, 2.0 * PI * f);
+        self.kv / (s * s / (self.wh * self.wh) + 2.0 * self.xi * s / self.wh + 1.0)
+    }
+    fn accel(&self, f: f64) -> C64 {
+        let s = C64::new(0.0, 2.0 * PI * f);
+        self.core(f) * s * (-s * self.tau).exp()
+    }
+    fn disp(&self, f: f64, tau: f64) -> C64 {
+        let s = C64::new(0.0, 2.0 * PI * f);
+        self.core(f) / s * (-s * tau).exp()
+    }
+}
+
+fn log_error(model: C64, meas: C64) -> f64 {
+    let r = (model / meas).ln();
+    // Phase difference wrapped to (−π, π]: r.im already is, from the principal log.
+    r.re * r.re + r.im * r.im
+}
+
+/// Nelder–Mead on `f` from `x0` with initial steps `step`.
+fn nelder_mead(f: &dyn Fn(&[f64]) -> f64, x0: &[f64], step: &[f64], iters: usize) -> Vec<f64> {
+    let n = x0.len();
+    let mut pts: Vec<Vec<f64>> = vec![x0.to_vec()];
+    for i in 0..n {
+        let mut p = x0.to_vec();
+        p[i] += step[i];
+        pts.push(p);
+    }
+    let mut vals: Vec<f64> = pts.iter().map(|p| f(p)).collect();
+    for _ in 0..iters {
+        let mut idx: Vec<usize> = (0..=n).collect();
+        idx.sort_by(|&a, &b| vals[a].total_cmp(&vals[b]));
+        pts = idx.iter().map(|&i| pts[i].clone()).collect();
+        vals = idx.iter().map(|&i| vals[i]).collect();
+        let centroid: Vec<f64> = (0..n)
+            .map(|j| pts[..n].iter().map(|p| p[j]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|j| centroid[j] + t * (pts[n][j] - centroid[j]))
+                .collect()
+        };
+        let xr = along(-1.0);
+        let fr = f(&xr);
+        if fr < vals[0] {
+            let xe = along(-2.0);
+            let fe = f(&xe);
+            if fe < fr {
+                pts[n] = xe;
+                vals[n] = fe;
+            } else {
+                pts[n] = xr;
+                vals[n] = fr;
+            }
+        } else if fr < vals[n - 1] {
+            pts[n] = xr;
+            vals[n] = fr;
+        } else {
+            let xc = along(0.5);
+            let fc = f(&xc);
+            if fc < vals[n] {
+                pts[n] = xc;
+                vals[n] = fc;
+            } else {
+                for i in 1..=n {
+                    pts[i] = (0..n)
+                        .map(|j| pts[0][j] + 0.5 * (pts[i][j] - pts[0][j]))
+                        .collect();
+                    vals[i] = f(&pts[i]);
+                }
+            }
+        }
+    }
+    let best = (0..=n)
+        .min_by(|&a, &b| vals[a].total_cmp(&vals[b]))
+        .unwrap_or(0);
+    pts[best].clone()
+}
+
+/// Fits the plant to measured responses (frequencies, accel and disp per command,
+/// coherence) and returns it with the RMS relative error of the acceleration fit.
+fn fit_plant(
+    freqs: &[f64],
+    pa: &[C64],
+    px: &[C64],
+    coh: &[f64],
+    band: (f64, f64),
+) -> Result<(Plant, f64), LabError> {
+    let bins: Vec<usize> = (0..freqs.len())
+        .filter(|&k| {
+            freqs[k] >= band.0
+                && freqs[k] <= band.1
+                && coh[k] >= 0.8
+                && pa[k].norm() > 0.0
+                && px[k].norm() > 0.0
+                && pa[k].is_finite()
+                && px[k].is_finite()
+        })
+        .collect();
+    if bins.len() < 10 {
+        return Err(LabError::Refused(format!(
+            "the tuning test gave only {} usable FRF bins (coherence ≥ 0.8 in {:.0}–{:.0} Hz); \
+             raise the dither (a quieter table or larger initial Kfd) or check the sensors",
+            bins.len(),
+            band.0,
+            band.1
+        )));
+    }
+    // Start: ωh at the peak of |P_a/s| (= |Kv·H|), Kv from its low-frequency level.
+    let core: Vec<(f64, f64)> = bins
+        .iter()
+        .map(|&k| {
+            (
+                freqs[k],
+                (pa[k] / C64::new(0.0, 2.0 * PI * freqs[k])).norm(),
+            )
+        })
+        .collect();
+    let (fpk, _) = core
+        .iter()
+        .copied()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((30.0, 1.0));
+    let mut low: Vec<f64> = core
+        .iter()
+        .filter(|(f, _)| *f <= 0.3 * fpk)
+        .map(|(_, v)| *v)
+        .collect();
+    if low.is_empty() {
+        low.push(core[0].1);
+    }
+    low.sort_by(f64::total_cmp);
+    let kv0 = low[low.len() / 2];
+    let cost_a = |x: &[f64]| -> f64 {
+        let p = Plant {
+            kv: x[0].exp(),
+            wh: x[1].exp(),
+            xi: x[2].exp(),
+            tau: x[3],
+            tau_x: 0.0,
+        };
+        bins.iter()
+            .map(|&k| log_error(p.accel(freqs[k]), pa[k]))
+            .sum::<f64>()
+    };
+    let x0 = [kv0.ln(), (2.0 * PI * fpk).ln(), 0.2f64.ln(), 2e-3];
+    let mut x = nelder_mead(&cost_a, &x0, &[0.2, 0.2, 0.5, 1e-3], 600);
+    x = nelder_mead(&cost_a, &x, &[0.05, 0.05, 0.2, 2e-4], 600);
+    let mut p = Plant {
+        kv: x[0].exp(),
+        wh: x[1].exp(),
+        xi: x[2].exp(),
+        tau: x[3],
+        tau_x: 0.0,
+    };
+    let cost_x = |t: &[f64]| -> f64 {
+        bins.iter()
+            .map(|&k| log_error(p.disp(freqs[k], t[0]), px[k]))
+            .sum::<f64>()
+    };
+    let tx = nelder_mead(&cost_x, &[p.tau], &[1e-3], 200);
+    p.tau_x = tx[0];
+    let rel: f64 = (bins
+        .iter()
+        .map(|&k| ((p.accel(freqs[k]) - pa[k]) / pa[k]).norm_sqr())
+        .sum::<f64>()
+        / bins.len() as f64)
+        .sqrt();
+    let plausible = p.kv.is_finite()
+        && p.kv > 0.0
+        && p.wh.is_finite()
+        && p.wh > 0.0
+        && p.xi.is_finite()
+        && p.xi > 0.0
+        && p.tau.is_finite()
+        && p.tau_x.is_finite();
+    if !plausible {
+        return Err(LabError::Internal(
+            "the plant fit of the tuning test did not converge to a physical model".into(),
+        ));
+    }
+    Ok((p, rel))
+}
+
+fn initial_loop(s: &DesignSettings, fs: f64) -> TvcConfig {
+    TvcConfig {
+        gains: TvcGains {
+            kfd: s.initial_kfd,
+            kfv: 0.0,
+            kfa: 0.0,
+            krd: 1.0,
+            krv: 0.0,
+            kra: 0.0,
+        },
+        gsig: s.gsig,
+        velocity_crossover_hz: VELOCITY_CROSSOVER_HZ,
+        fs,
+    }
+}
+
+fn dither(fs: f64, seconds: f64, rms: f64, seed: u64) -> Result<Vec<f64>, LabError> {
+    let n = (seconds * fs).round() as usize;
+    let mut d = band_limited_noise(n, fs, 1.0, 200.0_f64.min(0.4 * fs), seed)
+        .map_err(|e| LabError::Internal(format!("dither: {e}")))?;
+    d.iter_mut().for_each(|v| *v *= rms);
+    cosine_taper(&mut d, (0.5 * fs) as usize);
+    Ok(d)
+}
+
+fn play_dither(
+    table: &mut dyn Table,
+    cfg: TvcConfig,
+    d: &[f64],
+    seed: u64,
+    what: &str,
+) -> Result<sismo_rt::offline::RunRecord, LabError> {
+    let tvc = Tvc::new(cfg).map_err(|e| LabError::Settings(format!("initial loop: {e}")))?;
+    let mut ctrl = DitherController {
+        tvc,
+        dither: d,
+        scale: 1.0,
+    };
+    table.play(&mut ctrl, seed, what)
+}
+
+/// Step 1 on a rig: see the module docs.
+pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned, LabError> {
+    let fs = table.fs();
+    if !(s.initial_kfd.is_finite() && s.initial_kfd > 0.0) {
+        return Err(LabError::Settings(format!(
+            "the initial displacement gain must be positive, got {} 1/m",
+            s.initial_kfd
+        )));
+    }
+    let cfg0 = initial_loop(s, fs);
+    let lim = table.limits();
+    let probe_rms = 0.02;
+    let probe = dither(fs, 5.0, probe_rms, s.seed.wrapping_add(300))?;
+    let rec = play_dither(
+        table,
+        cfg0,
+        &probe,
+        s.seed.wrapping_add(301),
+        "tuning probe",
+    )?;
+    let peak = |v: &[f64]| v.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let (pk_a, pk_x) = (peak(&rec.accel), peak(&rec.disp));
+    let target_a = (0.3 * G).min(0.5 * lim.accel_m_s2);
+    let mut k = if pk_a > 0.0 { target_a / pk_a } else { 1.0 };
+    if pk_x > 0.0 {
+        k = k.min(0.25 * lim.stroke_m / pk_x);
+    }
+    let rms = (probe_rms * k).clamp(0.005, 0.2);
+    let test = dither(fs, 20.0, rms, s.seed.wrapping_add(302))?;
+    let rec = play_dither(table, cfg0, &test, s.seed.wrapping_add(303), "tuning test")?;
+    let nperseg = crate::procedure::segment_length(fs, 20.0);
+    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))
+        .map_err(|e| LabError::Internal(format!("tuning FRF: {e}")))?;
+    let mut est = |y: &[f64]| {
+        plan.cross_spectra(&rec.shaped, y)
+            .map(|c| c.frf(fs))
+            .map_err(|e| LabError::Internal(format!("tuning FRF: {e}")))
+    };
+    let du = est(&rec.command)?;
+    let da = est(&rec.accel)?;
+    let dx = est(&rec.disp)?;
+    let pa: Vec<C64> = da.h1.iter().zip(&du.h1).map(|(a, u)| a / u).collect();
+    let px: Vec<C64> = dx.h1.iter().zip(&du.h1).map(|(x, u)| x / u).collect();
+    let coh: Vec<f64> = da
+        .coherence
+        .iter()
+        .zip(&du.coherence)
+        .map(|(a, b)| a.min(*b))
+        .collect();
+    let (plant, rel) = fit_plant(&da.freqs, &pa, &px, &coh, (1.0, 150.0_f64.min(0.3 * fs)))?;
+    let model = TvcLoopModel::from_responses(fs, s.gsig, VELOCITY_CROSSOVER_HZ, |f| {
+        (
+            plant.disp(f, plant.tau_x),
+            plant.accel(f),
+            plant.disp(f, plant.tau),
+        )
+    })
+    .map_err(|e| LabError::Internal(format!("loop model: {e}")))?;
+    let report: TuneReport = auto_tune_scaled(&model, plant.wh, plant.xi, plant.kv, 0.5, 60.0)
+        .map_err(|e| LabError::Refused(format!("tuning from measurements: {e}")))?;
+    let config = TvcConfig {
+        gains: report.gains,
+        ..cfg0
+    };
+    let measured = MeasuredPlant {
+        kv: plant.kv,
+        fh_hz: plant.wh / (2.0 * PI),
+        xi_h: plant.xi,
+        delay_s: plant.tau,
+        rms_rel_error: rel,
+    };
+    let summary =
+        TuningSummary::from_report("measured", &report, Some(report.analytic), Some(measured));
+    Ok(Tuned {
+        config,
+        report,
+        summary,
+    })
+}

@@ -1,0 +1,130 @@
+//! Allocation-freedom of what runs each tick: every controller's step, and the real
+//! loop `sismo_rt::rt::run` itself — with the in-process twin and with the UDP
+//! boundary — not a copy of its body.
+//!
+//! The checking allocator counts allocations made on this thread inside
+//! `assert_no_alloc`. `rt::run` allocates while it sets up (statistics, the
+//! real-time request), so its test compares a run of N ticks with one of 2N: any
+//! allocation per tick makes the second count larger.
+
+mod common;
+
+use assert_no_alloc::{AllocDisabler, assert_no_alloc, reset_violation_count, violation_count};
+use sismo_core::plant::{RigParams, Twin};
+use sismo_lab::controllers::{ControllerKind, available, build};
+use sismo_rt::controller::Controller;
+use sismo_rt::io::{Io, TwinIo};
+use sismo_rt::rt::{MemorySink, RtConfig, run};
+use sismo_rt::safety::SafetyLimits;
+use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
+use std::net::UdpSocket;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+#[global_allocator]
+static ALLOC: AllocDisabler = AllocDisabler;
+
+fn reference(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| 2.0 * (0.05 * k as f64).sin() + (0.31 * k as f64).cos())
+        .collect()
+}
+
+fn allocations_of_rt_run(
+    io: &mut dyn Io,
+    ctrl: &mut dyn Controller,
+    params: &RigParams,
+    ticks: usize,
+) -> u32 {
+    let mut sink = MemorySink::with_capacity(ticks + 2000);
+    let stop = AtomicBool::new(false);
+    let cfg = RtConfig {
+        period: Duration::from_secs_f64(1.0 / params.simulation.sample_rate_hz),
+        realtime: false,
+        priority: 80,
+    };
+    let mut limits = SafetyLimits::for_rig(params);
+    // No soft start: the test is about allocations, and short runs.
+    limits.ramp_in_ticks = 0;
+    reset_violation_count();
+    let report = assert_no_alloc(|| run(io, ctrl, cfg, &mut sink, limits, &stop));
+    assert!(report.abort.is_none(), "{:?}", report.abort_text());
+    assert_eq!(report.ticks, ticks);
+    violation_count()
+}
+
+#[test]
+fn every_controller_step_and_the_real_loop_allocate_nothing() {
+    let (params, design) = common::quick_design();
+    let r = reference(3000);
+    let kinds = available(&design);
+    assert_eq!(kinds.len(), ControllerKind::ALL.len(), "{kinds:?}");
+
+    // Each controller's step against the twin.
+    for kind in &kinds {
+        let mut ctrl = build(&design, *kind, &r).unwrap();
+        let mut twin = Twin::new(&params, 3).unwrap();
+        let mut m = twin.step(0.0);
+        let mut acc = 0.0;
+        reset_violation_count();
+        assert_no_alloc(|| {
+            for k in 0..ctrl.ticks() {
+                ctrl.set_reference_scale((k as f64 / 500.0).min(1.0));
+                let t = ctrl.step(k, &m);
+                acc += t.command;
+                m = twin.step(t.command);
+            }
+            // Bad numbers neither panic nor allocate.
+            let bad = sismo_core::plant::Measurement {
+                accel: f64::NAN,
+                disp: f64::INFINITY,
+                ..m
+            };
+            acc += ctrl.step(0, &bad).command;
+        });
+        assert_eq!(violation_count(), 0, "{kind} allocated in its step");
+        assert!(acc.is_finite(), "{kind}");
+    }
+
+    // rt::run itself with the in-process twin, for the paper's proposed controller
+    // and for TVC.
+    for kind in [ControllerKind::Proposed, ControllerKind::Tvc] {
+        let count = |n: usize| {
+            let rr = reference(n);
+            let mut ctrl = build(&design, kind, &rr).unwrap();
+            let ticks = ctrl.ticks();
+            let mut io = TwinIo {
+                twin: Twin::new(&params, 3).unwrap(),
+            };
+            allocations_of_rt_run(&mut io, ctrl.as_mut(), &params, ticks)
+        };
+        let (short, long) = (count(300), count(600));
+        assert_eq!(
+            short, long,
+            "rt::run with {kind} on the twin allocates per tick ({short} allocations for 300 ticks, {long} for 600)"
+        );
+    }
+
+    // rt::run over the UDP boundary against the twin served on loopback.
+    let count_udp = |n: usize| {
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = sock.local_addr().unwrap();
+        let p2 = params.clone();
+        let server = std::thread::spawn(move || {
+            serve_twin(&sock, &p2, 3, Faults::default(), Duration::from_secs(2)).unwrap()
+        });
+        let mut io = UdpIo::connect(addr, 7, Some(1000.0), LinkBudget::default()).unwrap();
+        let rr = reference(n);
+        let mut ctrl = build(&design, ControllerKind::Proposed, &rr).unwrap();
+        let ticks = ctrl.ticks();
+        let c = allocations_of_rt_run(&mut io, ctrl.as_mut(), &params, ticks);
+        io.bye();
+        server.join().unwrap();
+        c
+    };
+    let (short, long) = (count_udp(300), count_udp(600));
+    assert_eq!(
+        short, long,
+        "rt::run over UDP allocates per tick ({short} for 300 ticks, {long} for 600)"
+    );
+}

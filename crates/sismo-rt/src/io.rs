@@ -1,0 +1,56 @@
+//! The boundary to a rig: one exchange per tick (command out, sensors in), and the
+//! in-process twin behind it.
+//!
+//! Its own module so that the loop, the safety supervisor and the UDP backend all
+//! depend on it and not on one another.
+
+use sismo_core::plant::{Measurement, Twin};
+
+/// Why an exchange with the rig failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum IoFault {
+    /// Answers lost beyond the link budget (consecutive or overall).
+    #[error("I/O timeout: more answers lost than the link budget allows")]
+    Timeout,
+    /// The rig side is gone.
+    #[error("the rig disconnected")]
+    Disconnected,
+    /// Duplicate, late, malformed or foreign datagrams beyond the link budget.
+    #[error("link quality: more duplicate, late or malformed datagrams than the budget allows")]
+    LinkQuality,
+}
+
+/// The boundary to a rig: one exchange per tick (command out, sensors in).
+///
+/// Fields of [`Measurement`] the rig cannot see (the true platform motion, the
+/// pressures of a rig without transducers) are NaN; `accel` and `disp` are always
+/// the sensors the controller closes its loop on.
+pub trait Io {
+    /// Applies `command` (normalised valve command, ±1 = ± rated current) and
+    /// returns this tick's sensors. Allocation-free.
+    fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault>;
+    /// A short name for logs.
+    fn name(&self) -> &'static str;
+    /// The sample rate the rig runs at, Hz.
+    fn fs(&self) -> f64;
+}
+
+/// The in-process twin, in lock-step with the loop.
+#[derive(Debug)]
+pub struct TwinIo {
+    /// The twin.
+    pub twin: Twin,
+}
+
+impl Io for TwinIo {
+    #[inline]
+    fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
+        Ok(self.twin.step(command))
+    }
+    fn name(&self) -> &'static str {
+        "twin"
+    }
+    fn fs(&self) -> f64 {
+        1.0 / self.twin.period()
+    }
+}

@@ -1,0 +1,272 @@
+//! `sismo design`: the paper's §4 procedure on a table, saved as a design file.
+
+use super::run::{parse_gsig, parse_tune};
+use crate::reference_io::G;
+use crate::rig_io::load_rig;
+use crate::{lab, user};
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use sismo_core::control::QFilter;
+use sismo_core::plant::RigParams;
+use sismo_lab::controllers::available;
+use sismo_lab::design::Design;
+use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
+use sismo_lab::table::{RtTable, TwinTable};
+use sismo_rt::udp::{LinkBudget, UdpIo};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Design every controller for a table and save it as a design file.
+///
+/// Runs the founding paper's §4 on the table it is given: tune three-variable
+/// control (on the twin from its linearised model; on a rig from responses measured
+/// on it, with a conservative displacement loop and a valve dither), run the
+/// identification test through the same loop that later runs the tests (random,
+/// 2–100 Hz), estimate H1 and fit a (6,6) model (and a (3,6) model with a delay),
+/// design every stable inverse (zmetc, zpetc, npzi, preview) and the disturbance
+/// observers with their robust margin against the measured FRF.
+///
+/// The design file (JSON, documented in the sismo-lab crate's `design` module)
+/// holds everything a controller needs; `sismo run`, `sismo rt` and the
+/// experiment replay it:
+///
+///   sismo design --out design.json
+///   sismo run --design design.json --controller proposed --reference elcentro --time-scale 0.5 --out runs/p
+///   sismo rt --design design.json --controller ffinv-zpetc --io udp://192.0.2.10:47000 --reference elcentro --out runs/rig
+///
+/// Over UDP every test runs in real time on the rig (the identification takes
+/// --ident-duration seconds, with a progress line); the rig file then supplies only
+/// the table's limits and sensor ranges.
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// The table: twin (the digital twin, offline) or udp://HOST:PORT (a rig, or
+    /// `sismo twin --listen`, in real time).
+    #[arg(long, value_name = "SCHEME", default_value = "twin")]
+    pub io: String,
+    /// Rig file [default: the embedded twin of the paper's table]. Over UDP only its
+    /// limits and sensor ranges are used.
+    #[arg(long, value_name = "FILE.toml")]
+    pub rig: Option<PathBuf>,
+    /// Seed of the identification excitation (and of the twin's noise during it).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Length of the identification test, s.
+    #[arg(long, value_name = "S", default_value_t = 120.0)]
+    pub ident_duration: f64,
+    /// Peak of the identification test, g.
+    #[arg(long, value_name = "G", default_value_t = 0.5)]
+    pub ident_peak: f64,
+    /// TVC reference generator: damped, paper or VG,DG (see `sismo run --help`).
+    #[arg(long, value_name = "KIND", default_value = "damped")]
+    pub gsig: String,
+    /// TVC gains on the twin: auto (the paper's procedure on the linearised twin) or
+    /// analytic (eq. 6–7).
+    #[arg(long, value_name = "MODE", default_value = "auto")]
+    pub tvc: String,
+    /// Tune TVC from measured responses even on the twin (a rig always is).
+    #[arg(long)]
+    pub measured_tuning: bool,
+    /// Bandwidth f_b of the observer's Q, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    pub fb: f64,
+    /// High-pass corner of the observer's band-pass Q, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    pub hp: f64,
+    /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Where to write the design.
+    #[arg(long, value_name = "FILE.json", default_value = "design.json")]
+    pub out: PathBuf,
+}
+
+/// The backend of `--io`.
+pub enum Backend {
+    /// The twin.
+    Twin,
+    /// A rig over UDP.
+    Udp(std::net::SocketAddr),
+}
+
+/// Parses `--io`.
+pub fn parse_io(s: &str) -> Result<Backend> {
+    if s == "twin" {
+        return Ok(Backend::Twin);
+    }
+    if let Some(rest) = s.strip_prefix("udp://") {
+        let addr = rest.parse().map_err(|_| {
+            user(format!(
+                "--io '{s}': '{rest}' is not an address such as 127.0.0.1:47000"
+            ))
+        })?;
+        return Ok(Backend::Udp(addr));
+    }
+    Err(user(format!(
+        "--io '{s}' is not available: use twin or udp://HOST:PORT"
+    )))
+}
+
+/// A fresh session id for a UDP link.
+pub fn session_id() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(1)
+        ^ ((std::process::id() as u64) << 32)
+}
+
+/// Opens a UDP link to a rig.
+pub fn connect_udp(
+    addr: std::net::SocketAddr,
+    fs: Option<f64>,
+    budget: LinkBudget,
+    what: &str,
+) -> Result<UdpIo> {
+    UdpIo::connect(addr, session_id(), fs, budget).map_err(|e| user(format!("{what}: {e}")))
+}
+
+/// Settings from the command line.
+pub fn settings(a: &Args) -> Result<DesignSettings> {
+    if !(a.ident_peak.is_finite() && a.ident_peak > 0.0 && a.ident_peak <= 5.0) {
+        return Err(user(format!(
+            "--ident-peak must lie in (0, 5] g, got {}",
+            a.ident_peak
+        )));
+    }
+    if !(a.ident_duration.is_finite() && (10.0..=3600.0).contains(&a.ident_duration)) {
+        return Err(user(format!(
+            "--ident-duration must lie in [10, 3600] s, got {}",
+            a.ident_duration
+        )));
+    }
+    Ok(DesignSettings {
+        seed: a.seed,
+        gsig: parse_gsig(&a.gsig)?,
+        tune: parse_tune(&a.tvc)?,
+        ident_duration_s: a.ident_duration,
+        ident_peak_m_s2: a.ident_peak * G,
+        q: QFilter::BandPass {
+            fb_hz: a.fb,
+            xi: 0.7,
+            hp_hz: a.hp,
+        },
+        measured_tuning: a.measured_tuning,
+        ..DesignSettings::default()
+    })
+}
+
+fn step_printer() -> impl FnMut(&str) {
+    let t0 = std::time::Instant::now();
+    move |s: &str| eprintln!("[design {:5.1} s] {s}", t0.elapsed().as_secs_f64())
+}
+
+/// Designs on the twin of `params`.
+pub fn design_on_twin(
+    params: &RigParams,
+    description: &str,
+    s: &DesignSettings,
+) -> Result<DesignOutcome> {
+    let mut table = TwinTable {
+        params: params.clone(),
+        description: description.to_string(),
+    };
+    design(&mut table, s, &mut step_printer()).map_err(lab)
+}
+
+/// Reads `--design FILE`.
+pub fn load_design(path: &Path) -> Result<Design> {
+    Design::load(path).map_err(lab)
+}
+
+/// The rig's description for reports.
+pub fn rig_description(rig: Option<&Path>) -> String {
+    rig.map(|p| p.display().to_string())
+        .unwrap_or_else(|| "embedded default".into())
+}
+
+/// Prints what a design holds, in a few lines.
+pub fn print_design(d: &Design) {
+    let g = &d.tvc.gains;
+    println!(
+        "TVC ({}): Kfd {:.1} 1/m, Kfa {:.5} s²/m, Krv {:.5} s, Kra {:.3e} s²; modulus margin {:.2}",
+        d.tvc.tuning.method, g.kfd, g.kfa, g.krv, g.kra, d.tvc.tuning.modulus_margin
+    );
+    println!(
+        "identified (6,6): FRF error {:.2} % rms over {:.0}–{:.0} Hz, {} averages",
+        100.0 * d.model.rms_rel_error,
+        d.model.band_used_hz[0],
+        d.model.band_used_hz[1],
+        d.identification.averages
+    );
+    for o in &d.observers {
+        println!(
+            "observer on {}: f_b {:.1} Hz, small gain {:.3} → {}",
+            o.inverse,
+            o.q.fb_hz,
+            o.small_gain,
+            if o.passes {
+                "robustly stable"
+            } else {
+                "refused"
+            }
+        );
+    }
+    for n in &d.notes {
+        println!("note: {n}");
+    }
+    println!(
+        "controllers: {}",
+        available(d)
+            .iter()
+            .map(|k| k.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let s = settings(&a)?;
+    let backend = parse_io(&a.io)?;
+    let params = load_rig(a.rig.as_deref())?;
+    if let Some(dir) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| user(format!("cannot create {}: {e}", dir.display())))?;
+    }
+    let outcome = match backend {
+        Backend::Twin => design_on_twin(&params, &rig_description(a.rig.as_deref()), &s)?,
+        Backend::Udp(addr) => {
+            let mut io = connect_udp(addr, None, LinkBudget::default(), &format!("--io {}", a.io))?;
+            eprintln!(
+                "designing on the rig at {addr} ({} Hz) in real time: about {:.0} s of tests",
+                sismo_rt::io::Io::fs(&io),
+                a.ident_duration + 30.0
+            );
+            let stop = Arc::new(AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, Arc::clone(&stop))
+                    .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
+            }
+            // The rig's own rate rules the tick counts of the safety ramps.
+            let mut params = params.clone();
+            params.simulation.sample_rate_hz = sismo_rt::io::Io::fs(&io);
+            let result = {
+                let mut table = RtTable {
+                    io: &mut io,
+                    params: params.clone(),
+                    io_name: a.io.clone(),
+                    realtime: a.realtime,
+                    progress: true,
+                    stop,
+                };
+                design(&mut table, &s, &mut step_printer()).map_err(lab)
+            };
+            io.bye();
+            result?
+        }
+    };
+    outcome.design.save(&a.out).map_err(lab)?;
+    print_design(&outcome.design);
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
