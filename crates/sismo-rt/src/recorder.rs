@@ -17,7 +17,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Most channels a sample can carry.
-pub const MAX_CHANNELS: usize = 16;
+pub const MAX_CHANNELS: usize = 24;
 
 /// One recorded tick: `values[..n]` in the order of the header.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -45,12 +45,16 @@ fn quick_experiment_writes_a_complete_report() {
         assert!(idx.is_finite() && idx > 0.0);
         assert!(exp.join(x["csv"].as_str().unwrap()).exists());
     }
-    let id = &r["identified"];
+    let id = &r["design"]["model"];
     assert_eq!(id["num"].as_array().unwrap().len(), 7);
     assert_eq!(id["den"].as_array().unwrap().len(), 7);
     assert!(id["nmp_zeros"].is_array());
-    assert!(r["tvc"]["kfd"].as_f64().unwrap() > 0.0);
-    assert!(r["dob"]["zmetc"]["small_gain"].is_number());
+    assert!(r["design"]["tvc"]["gains"]["kfd"].as_f64().unwrap() > 0.0);
+    assert!(r["design"]["observers"][0]["small_gain"].is_number());
+    // The design it used is written beside the report, and is the same.
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(exp.join("design.json")).unwrap()).unwrap();
+    assert_eq!(saved, r["design"]);
     assert!(r["paper"]["rms_index"]["random"]["proposed"].is_number());
     // TVC + feedforward inverse beats TVC alone on both references.
     let index = |reference: &str, controller: &str| {
@@ -98,7 +102,7 @@ fn an_unwritable_output_folder_is_refused_before_any_work() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("cannot create output folder"), "{err}");
-    assert!(!err.contains("[1 tune TVC]"), "work started: {err}");
+    assert!(!err.contains("tune TVC"), "work started: {err}");
 }
 
 #[test]
@@ -115,9 +119,9 @@ fn gains_that_make_tvc_unstable_stop_the_experiment_at_the_tuning_step() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("tuning step") && err.contains("Kfd") && err.contains("modulus margin"),
+        err.contains("tuning") && err.contains("Kfd") && err.contains("modulus margin"),
         "{err}"
     );
     assert!(!d.join("exp/report.json").exists());
-    assert!(!err.contains("[2 identify]"));
+    assert!(!err.contains("identify the TVC-controlled table"), "{err}");
 }

@@ -35,7 +35,7 @@ fn rt_run_records_every_tick_with_timing() {
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/meta.json")).unwrap())
             .unwrap();
-    assert!(meta["tvc"]["kfd"].as_f64().unwrap() > 0.0);
+    assert!(meta["tvc"]["gains"]["kfd"].as_f64().unwrap() > 0.0);
     assert!(meta["sismo_version"].is_string());
 }
 
@@ -62,7 +62,7 @@ fn recording_survives_sigkill_up_to_the_last_flush() {
     let mut out = BufReader::new(child.stdout.take().unwrap());
     let mut line = String::new();
     out.read_line(&mut line).unwrap();
-    assert!(line.starts_with("recording"), "{line}");
+    assert!(line.starts_with("tvc: recording"), "{line}");
     let t0 = Instant::now();
     std::thread::sleep(Duration::from_millis(1500));
     child.kill().unwrap(); // SIGKILL on Unix

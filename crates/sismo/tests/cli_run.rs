@@ -75,7 +75,7 @@ fn run_tvc_on_a_random_reference_writes_csv_and_summary() {
     }
     let idx = s["rms_index"].as_f64().unwrap();
     assert!(idx > 0.1 && idx < 3.0, "rms_index {idx}");
-    assert!(s["tvc"]["stable"].as_bool().unwrap());
+    assert!(s["tvc"]["tuning"]["modulus_margin"].as_f64().unwrap() >= 0.5);
     // No NaN anywhere in the record.
     assert!(!csv.contains("NaN") && !csv.contains("nan"));
 }
@@ -168,8 +168,8 @@ fn a_custom_generator_is_used_and_reported() {
     assert!(o.status.success(), "{}", err(&o));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("g/summary.json")).unwrap()).unwrap();
-    assert_eq!(s["tvc"]["gsig"]["vg"], 3.77);
-    assert_eq!(s["tvc"]["gsig"]["dg"], 9.86);
+    assert_eq!(s["tvc"]["gsig_vg"], 3.77);
+    assert_eq!(s["tvc"]["gsig_dg"], 9.86);
 }
 
 #[test]

@@ -1,7 +1,9 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
 use super::design::{Backend, connect_udp, load_design, parse_io};
-use super::run::{checked_reference, design_for, prepare_out_dir, rig_for, summary_json};
+use super::run::{
+    checked_reference, design_for, parse_gsig, prepare_out_dir, rig_for, summary_json,
+};
 use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
 use crate::{lab, user};
@@ -84,13 +86,20 @@ pub fn run_cmd(a: Args) -> Result<()> {
             a.timeout_ms
         )));
     }
-    let kind = ControllerKind::parse(&a.controller).map_err(lab)?;
+    let kind = ControllerKind::parse(&a.controller)
+        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
     prepare_out_dir(&a.out)?;
     let pre = match &a.design {
         Some(p) => Some(load_design(p)?),
         None => None,
     };
     let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
+    // The reference is checked before any design work.
+    let gsig = match &pre {
+        Some(d) => d.tvc.gsig(),
+        None => parse_gsig(a.gsig.as_deref().unwrap_or("damped"))?,
+    };
+    let (reference, _) = checked_reference(&params, &a.reference, gsig)?;
     let (design, design_desc) = design_for(
         pre,
         a.design.as_deref(),
@@ -101,7 +110,6 @@ pub fn run_cmd(a: Args) -> Result<()> {
         &a.out,
     )?;
     let fs = design.fs;
-    let (reference, _) = checked_reference(&params, &a.reference, design.tvc.gsig())?;
     let mut ctrl = build(&design, kind, &reference.values).map_err(lab)?;
     // Open the I/O before any file is written: a rig that is not there is refused
     // before start.

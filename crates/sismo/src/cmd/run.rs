@@ -267,13 +267,20 @@ pub fn summary_json(s: &RunSummary) -> Result<serde_json::Value> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let kind = ControllerKind::parse(&a.controller).map_err(lab)?;
+    let kind = ControllerKind::parse(&a.controller)
+        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
     prepare_out_dir(&a.out)?;
     let pre = match &a.design {
         Some(p) => Some(load_design(p)?),
         None => None,
     };
     let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
+    // The reference is checked before any design work.
+    let gsig = match &pre {
+        Some(d) => d.tvc.gsig(),
+        None => parse_gsig(a.gsig.as_deref().unwrap_or("damped"))?,
+    };
+    let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
     let (design, design_desc) = design_for(
         pre,
         a.design.as_deref(),
@@ -290,8 +297,6 @@ pub fn run(a: Args) -> Result<()> {
             design.fs
         )));
     }
-    let gsig = design.tvc.gsig();
-    let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
     let lim = &params.limits;
     println!("reference: {}", reference.description);
     println!(
@@ -313,6 +318,7 @@ pub fn run(a: Args) -> Result<()> {
     summary["controller"] = json!(kind.name());
     summary["reference"] = json!(reference.description);
     summary["design"] = json!(design_desc);
+    summary["tvc"] = json!(design.tvc);
     summary["limits_preview"] = json!({
         "peak_disp_m": pv.peak_disp_m, "peak_vel_m_s": pv.peak_vel_m_s,
         "peak_accel_m_s2": pv.peak_accel_m_s2, "scale_to_fit": pv.scale_to_fit, "binding": pv.binding,
