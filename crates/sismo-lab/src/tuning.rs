@@ -5,13 +5,16 @@
 //!    feedback, no feedforward) and hold the table at zero.
 //! 2. Add a band-limited random dither (1 Hz to min(200 Hz, 0.4·fs)) to the valve
 //!    command: a 5 s probe at 2 % RMS, then a 20 s test whose level is set from the
-//!    probe so that the measured acceleration peaks near min(0.3 g, half the rig's
-//!    acceleration limit) and the displacement stays within a quarter of the stroke.
+//!    probe so that the measured acceleration peaks near min(1 g, half the rig's
+//!    acceleration limit) and the displacement stays within a quarter of the stroke
+//!    (1–20 % RMS). Below about 1 % the table's friction and the valve's dead zone,
+//!    not its linear dynamics, dominate the response (coherence < 0.7 at 40 Hz on
+//!    the default twin at 0.5 %, 0.93 at 1 %).
 //! 3. Estimate the plant per unit command with the dither as the instrument
 //!    (`P = S_dy / S_du`, unbiased by the feedback of sensor noise): the measured
 //!    acceleration and the measured displacement.
 //! 4. Fit `P_a(s) = Kv·s·e^{−sτ} / (s²/ωh² + 2ξh·s/ωh + 1)` (log-magnitude and phase,
-//!    Nelder–Mead) over the bins with coherence ≥ 0.8 between 1 Hz and
+//!    Nelder–Mead) over the bins with coherence ≥ 0.6 between 1 Hz and
 //!    min(150 Hz, 0.3·fs), and the displacement sensor's own lag τx with
 //!    `P_x = Kv·e^{−sτx} / (s·(s²/ωh² + 2ξh·s/ωh + 1))`.
 //! 5. Run the paper's automatic tuning ([`auto_tune_scaled`]) on the loop model built
@@ -178,7 +181,7 @@ fn fit_plant(
         .filter(|&k| {
             freqs[k] >= band.0
                 && freqs[k] <= band.1
-                && coh[k] >= 0.8
+                && coh[k] >= 0.6
                 && pa[k].norm() > 0.0
                 && px[k].norm() > 0.0
                 && pa[k].is_finite()
@@ -187,7 +190,7 @@ fn fit_plant(
         .collect();
     if bins.len() < 10 {
         return Err(LabError::Refused(format!(
-            "the tuning test gave only {} usable FRF bins (coherence ≥ 0.8 in {:.0}–{:.0} Hz); \
+            "the tuning test gave only {} usable FRF bins (coherence ≥ 0.6 in {:.0}–{:.0} Hz); \
              raise the dither (a quieter table or larger initial Kfd) or check the sensors",
             bins.len(),
             band.0,
@@ -333,12 +336,12 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
     )?;
     let peak = |v: &[f64]| v.iter().map(|x| x.abs()).fold(0.0, f64::max);
     let (pk_a, pk_x) = (peak(&rec.accel), peak(&rec.disp));
-    let target_a = (0.3 * G).min(0.5 * lim.accel_m_s2);
+    let target_a = (1.0 * G).min(0.5 * lim.accel_m_s2);
     let mut k = if pk_a > 0.0 { target_a / pk_a } else { 1.0 };
     if pk_x > 0.0 {
         k = k.min(0.25 * lim.stroke_m / pk_x);
     }
-    let rms = (probe_rms * k).clamp(0.005, 0.2);
+    let rms = (probe_rms * k).clamp(0.01, 0.2);
     let test = dither(fs, 20.0, rms, s.seed.wrapping_add(302))?;
     let rec = play_dither(table, cfg0, &test, s.seed.wrapping_add(303), "tuning test")?;
     let nperseg = crate::procedure::segment_length(fs, 20.0);
