@@ -1,0 +1,166 @@
+//! The design file: a saved design replays bit for bit, a bad one is refused with
+//! the reason, and the measured tuning finds the twin's oil column without reading
+//! its parameters.
+
+mod common;
+
+use sismo_core::plant::{RigParams, linearise};
+use sismo_lab::LabError;
+use sismo_lab::controllers::{ControllerKind, available};
+use sismo_lab::design::Design;
+use sismo_lab::procedure::{DesignSettings, design, run_controller};
+use sismo_lab::table::{Table, TwinTable};
+
+fn reference() -> Vec<f64> {
+    (0..4000)
+        .map(|k| {
+            let t = k as f64 / 1000.0;
+            let env = (t / 0.5).min(1.0) * ((4.0 - t) / 0.5).clamp(0.0, 1.0);
+            env * (3.0 * (2.0 * std::f64::consts::PI * 7.0 * t).sin()
+                + 2.0 * (2.0 * std::f64::consts::PI * 23.0 * t).sin())
+        })
+        .collect()
+}
+
+#[test]
+fn a_saved_design_replays_bit_for_bit_on_every_controller() {
+    let (params, d) = common::quick_design();
+    let dir = tempfile_dir("replay");
+    let path = dir.join("design.json");
+    d.save(&path).unwrap();
+    let back = Design::load(&path).unwrap();
+    assert_eq!(back, d, "the file must read back to the same numbers");
+    let r = reference();
+    let mut table = TwinTable {
+        params,
+        description: "embedded default".into(),
+    };
+    for kind in available(&d) {
+        let a = run_controller(&mut table, &d, kind, &r, 7).unwrap();
+        let b = run_controller(&mut table, &back, kind, &r, 7).unwrap();
+        assert_eq!(a.record, b.record, "{kind}");
+        assert!(a.summary.rms_index.unwrap().is_finite());
+        // The feedforward's preview is the pre-actuation of the run.
+        let want = kind
+            .inverse()
+            .map(|i| d.inverse(i).unwrap().preview)
+            .unwrap_or(0);
+        assert_eq!(a.record.lead, want, "{kind}");
+        assert_eq!(a.record.t.len(), r.len() + want);
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn tempfile_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("sismo-lab-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn a_bad_design_file_is_refused_with_the_reason() {
+    let (_, d) = common::quick_design();
+    let dir = tempfile_dir("bad");
+    let good = serde_json::to_value(&d).unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+        (
+            "format",
+            Box::new(|v| v["format"] = "something-else".into()),
+            "not a Sismo design file",
+        ),
+        (
+            "version",
+            Box::new(|v| v["format_version"] = 99.into()),
+            "format_version 99",
+        ),
+        ("fs", Box::new(|v| v["fs"] = (-1.0).into()), "fs must lie"),
+        (
+            "gain",
+            Box::new(|v| v["tvc"]["gains"]["kfd"] = (-5.0).into()),
+            "kfd",
+        ),
+        (
+            "unstable inverse",
+            Box::new(|v| v["inverses"][0]["filter"]["poles"][0] = serde_json::json!([1.5, 0.0])),
+            "outside the unit circle",
+        ),
+        (
+            "missing key",
+            Box::new(|v| {
+                v.as_object_mut().unwrap().remove("tvc");
+            }),
+            "missing field `tvc`",
+        ),
+    ];
+    for (name, edit, needle) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        let p = dir.join(format!("{}.json", name.replace(' ', "_")));
+        std::fs::write(&p, serde_json::to_string(&v).unwrap()).unwrap();
+        match Design::load(&p) {
+            Err(e @ LabError::Design(_)) => {
+                let msg = e.to_string();
+                assert!(msg.contains(needle), "{name}: {msg}");
+                assert!(msg.contains(&p.display().to_string()), "{name}: {msg}");
+            }
+            other => panic!("{name}: expected a design error, got {other:?}"),
+        }
+    }
+    // A controller the design cannot offer is refused, not run.
+    let mut v = good.clone();
+    for o in v["observers"].as_array_mut().unwrap() {
+        o["passes"] = false.into();
+    }
+    let no_dob: Design = serde_json::from_value(v).unwrap();
+    let r = reference();
+    match sismo_lab::controllers::build(&no_dob, ControllerKind::Proposed, &r) {
+        Err(LabError::Refused(m)) => assert!(m.contains("robustly stable observer"), "{m}"),
+        Err(e) => panic!("wrong error {e}"),
+        Ok(_) => panic!("a proposed controller without an observer was built"),
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn measured_tuning_finds_the_oil_column_and_a_stable_loop() {
+    // The table is the twin, but the tuning is told to measure: it only plays tests.
+    let params = RigParams::default();
+    let mut table = TwinTable {
+        params: params.clone(),
+        description: "embedded default".into(),
+    };
+    let s = DesignSettings {
+        ident_duration_s: 40.0,
+        measured_tuning: true,
+        ..DesignSettings::default()
+    };
+    let out = design(&mut table, &s, &mut |_| {}).unwrap();
+    let m = out
+        .design
+        .tvc
+        .tuning
+        .measured
+        .expect("measured plant figures");
+    assert_eq!(out.design.tvc.tuning.method, "measured");
+    let lin = linearise(&params, 0.0, 0.0, false).unwrap();
+    let fh = lin.omega_h / (2.0 * std::f64::consts::PI);
+    assert!(
+        (m.fh_hz - fh).abs() < 0.1 * fh,
+        "fitted oil column {:.1} Hz vs the twin's {fh:.1} Hz",
+        m.fh_hz
+    );
+    assert!(
+        (m.kv - lin.kv).abs() < 0.3 * lin.kv,
+        "Kv {} vs {}",
+        m.kv,
+        lin.kv
+    );
+    assert!(out.design.tvc.tuning.modulus_margin >= 0.5);
+    // The loop it chose runs, and the feedforward built on it beats TVC alone.
+    let r = reference();
+    let tvc = run_controller(&mut table, &out.design, ControllerKind::Tvc, &r, 7).unwrap();
+    let ff = run_controller(&mut table, &out.design, ControllerKind::FfinvZpetc, &r, 7).unwrap();
+    let (it, iff) = (tvc.summary.rms_index.unwrap(), ff.summary.rms_index.unwrap());
+    assert!(it < 2.0 && iff < it, "tvc {it}, ffinv-zpetc {iff}");
+    assert!(table.fs() == 1000.0);
+}
