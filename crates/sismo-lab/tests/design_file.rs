@@ -160,7 +160,10 @@ fn measured_tuning_finds_the_oil_column_and_a_stable_loop() {
     let r = reference();
     let tvc = run_controller(&mut table, &out.design, ControllerKind::Tvc, &r, 7).unwrap();
     let ff = run_controller(&mut table, &out.design, ControllerKind::FfinvZpetc, &r, 7).unwrap();
-    let (it, iff) = (tvc.summary.rms_index.unwrap(), ff.summary.rms_index.unwrap());
+    let (it, iff) = (
+        tvc.summary.rms_index.unwrap(),
+        ff.summary.rms_index.unwrap(),
+    );
     assert!(it < 2.0 && iff < it, "tvc {it}, ffinv-zpetc {iff}");
     assert!(table.fs() == 1000.0);
 }

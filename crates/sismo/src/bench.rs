@@ -9,14 +9,16 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::{TuneMode, tune_rig};
-use sismo_core::control::{DobConfig, DobDesign, FeedforwardDob, Gsig, QFilter, Tvc};
+use sismo_core::control::{Gsig, Tvc};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::ident::{FitOptions, FrfData, fit_frf};
-use sismo_core::inverse::{InverseMethod, design};
 use sismo_core::paper;
-use sismo_core::plant::{RigParams, Twin};
+use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::{Gaussian, Level, band_limited_noise, random};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
+use sismo_lab::controllers::{ControllerKind, build};
+use sismo_lab::procedure::{DesignSettings, design};
+use sismo_lab::table::TwinTable;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
@@ -63,10 +65,16 @@ fn items() -> Vec<Item> {
             setup: setup_twin,
         },
         Item {
-            name: "ctrl_step_ffinv_dob",
-            what: "one online step: 6th-order ZMETC feedforward + DOB (band-pass Q, the same inverse, q = 4) + TVC law",
+            name: "ctrl_step_proposed",
+            what: "one tick of the proposed controller built from the default design, through the Controller interface: fused ZMETC feedforward + DOB + TVC law",
             per_call: CTRL_STEPS,
-            setup: setup_ctrl,
+            setup: setup_ctrl_proposed,
+        },
+        Item {
+            name: "ctrl_step_tvc",
+            what: "one tick of TVC built from the default design, through the Controller interface",
+            per_call: CTRL_STEPS,
+            setup: setup_ctrl_tvc,
         },
     ]
 }
@@ -132,38 +140,43 @@ fn setup_twin() -> Box<dyn FnMut()> {
 
 const CTRL_STEPS: u64 = 1000;
 
-fn setup_ctrl() -> Box<dyn FnMut()> {
-    let p = paper::eq25().to_zpk();
-    let inv = design(&p, InverseMethod::Zmetc).expect("eq. 25 is invertible");
-    let d = DobDesign::new(
-        &p,
-        &inv,
-        DobConfig {
-            q: QFilter::BandPass {
-                fb_hz: 30.0,
-                xi: 0.7,
-                hp_hz: 0.5,
-            },
-            io_delay: 1,
-            q_delay: None,
-        },
-    )
-    .expect("valid design");
-    let mut step = FeedforwardDob::new(&d).expect("valid observer");
-    let (cfg, _) = tune_rig(&RigParams::default(), Gsig::DAMPED, TuneMode::Auto).expect("tunes");
-    let mut tvc = Tvc::new(cfg).expect("valid TVC");
+/// A controller of the default design (`sismo design` on the embedded twin), stepped
+/// through `dyn Controller` on recorded-like measurements.
+fn setup_ctrl_kind(kind: ControllerKind) -> Box<dyn FnMut()> {
+    let mut table = TwinTable {
+        params: RigParams::default(),
+        description: "embedded default".into(),
+    };
+    let d = design(&mut table, &DesignSettings::default(), &mut |_| {})
+        .expect("the default twin designs")
+        .design;
     let r = band_limited_noise(CTRL_STEPS as usize, 1000.0, 2.0, 45.0, 9).expect("valid band");
-    let y: Vec<f64> = r.iter().map(|v| 0.9 * v).collect();
-    let x: Vec<f64> = r.iter().map(|v| -1e-3 * v).collect();
+    let m: Vec<Measurement> = r
+        .iter()
+        .map(|v| Measurement {
+            accel: 0.9 * v,
+            disp: -1e-3 * v,
+            ..Measurement::default()
+        })
+        .collect();
+    // The controller borrows its reference for the whole benchmark.
+    let r: &'static [f64] = Box::leak(r.into_boxed_slice());
+    let mut ctrl = build(&d, kind, r).expect("the default design offers it");
     Box::new(move || {
         let mut acc = 0.0;
-        for ((rk, yk), xk) in r.iter().zip(&y).zip(&x) {
-            let u = step.step(black_box(*rk), black_box(*yk));
-            let o = tvc.step(u, black_box(*xk), *yk);
-            acc += o.command;
+        for (k, mk) in m.iter().enumerate() {
+            acc += ctrl.step(black_box(k), black_box(mk)).command;
         }
         black_box(acc);
     })
+}
+
+fn setup_ctrl_proposed() -> Box<dyn FnMut()> {
+    setup_ctrl_kind(ControllerKind::Proposed)
+}
+
+fn setup_ctrl_tvc() -> Box<dyn FnMut()> {
+    setup_ctrl_kind(ControllerKind::Tvc)
 }
 
 struct Stats {

@@ -3,7 +3,8 @@
 
 use super::design::rig_description;
 use super::run::{
-    checked_reference, parse_gsig, parse_tune, prepare_out_dir, summary_json, write_run_csv,
+    checked_reference, limits_exceeded, parse_gsig, parse_tune, prepare_out_dir, summary_json,
+    write_run_csv,
 };
 use crate::model_io::write_text;
 use crate::plots::{self, BodeCurve, Line};
@@ -516,6 +517,7 @@ pub fn run(a: Args) -> Result<()> {
             v["reference"] = json!(r.reference);
             v["controller"] = json!(r.controller);
             v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
+            v["limits_exceeded"] = json!(limits_exceeded(&r.summary, &params.limits));
             Ok(v)
         })
         .collect::<Result<_>>()?;
@@ -538,6 +540,11 @@ pub fn run(a: Args) -> Result<()> {
         .collect();
     let mut notes = d.notes.clone();
     notes.extend(skipped);
+    for r in &results {
+        for e in limits_exceeded(&r.summary, &params.limits) {
+            notes.push(format!("{} / {}: {e}", r.reference, r.controller));
+        }
+    }
     let report = json!({
         "sismo_version": env!("CARGO_PKG_VERSION"),
         "rig": rig_desc,

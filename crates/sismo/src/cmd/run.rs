@@ -261,6 +261,33 @@ pub fn design_for(
     Ok((d, saved.display().to_string()))
 }
 
+/// The rig limits a run's motion went beyond, in words (empty when it stayed inside).
+pub fn limits_exceeded(s: &RunSummary, lim: &sismo_core::plant::LimitParams) -> Vec<String> {
+    let mut v = Vec::new();
+    let mut check = |what: &str, peak: Option<f64>, limit: f64, unit: &str| {
+        if let Some(p) = peak.filter(|p| *p > limit) {
+            v.push(format!(
+                "the table's {what} reached {p:.3} {unit}, {:.2}× the rig's limit of {limit} {unit}",
+                p / limit
+            ));
+        }
+    };
+    check(
+        "velocity",
+        s.peak_velocity_m_per_s,
+        lim.velocity_m_per_s,
+        "m/s",
+    );
+    check("displacement", s.peak_displacement_m, lim.stroke_m, "m");
+    check(
+        "acceleration",
+        s.peak_table_accel_g.map(|g| g * G),
+        lim.accel_m_s2,
+        "m/s²",
+    );
+    v
+}
+
 /// The summary of a run as JSON, with what it was.
 pub fn summary_json(s: &RunSummary) -> Result<serde_json::Value> {
     Ok(serde_json::to_value(s)?)
@@ -323,6 +350,13 @@ pub fn run(a: Args) -> Result<()> {
         "peak_disp_m": pv.peak_disp_m, "peak_vel_m_s": pv.peak_vel_m_s,
         "peak_accel_m_s2": pv.peak_accel_m_s2, "scale_to_fit": pv.scale_to_fit, "binding": pv.binding,
     });
+    let exceeded = limits_exceeded(&out.summary, lim);
+    for e in &exceeded {
+        eprintln!(
+            "warning: {e} (on a real table the safety supervisor aborts beyond 1.25× velocity, 1.05× stroke, 1.5× acceleration)"
+        );
+    }
+    summary["limits_exceeded"] = json!(exceeded);
     summary["rig"] = json!(rig_desc);
     summary["noise_seed"] = json!(a.noise_seed);
     summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));

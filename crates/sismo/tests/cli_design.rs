@@ -1,0 +1,236 @@
+//! The lab workflow through the real binary: `sismo design` → `sismo run` /
+//! `sismo rt` with every controller, offline, in real time on the twin and over UDP
+//! against `sismo twin --listen`; a design made over UDP.
+
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+
+fn sismo(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(o: &Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what}: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// A twin server on a free loopback port.
+fn twin(dir: &Path) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["twin", "--listen", "127.0.0.1:0", "--idle-timeout", "5"])
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap()
+        .to_string();
+    (child, addr)
+}
+
+const EQ: [&str; 6] = [
+    "--reference",
+    "elcentro",
+    "--time-scale",
+    "0.5",
+    "--peak",
+    "0.5",
+];
+
+#[test]
+fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    ok(&sismo(&["experiment", "--out", "exp"], d), "experiment");
+    ok(&sismo(&["design", "--out", "d.json"], d), "design");
+    // The experiment's design is the one `sismo design` makes.
+    assert_eq!(json(&d.join("d.json")), json(&d.join("exp/design.json")));
+    let report = json(&d.join("exp/report.json"));
+    let runs = report["runs"].as_array().unwrap();
+    let controllers = [
+        "tvc",
+        "ffinv",
+        "ffinv-zpetc",
+        "ffinv-preview",
+        "proposed",
+        "proposed-zpetc",
+    ];
+    for c in controllers {
+        let want = runs
+            .iter()
+            .find(|r| r["reference"] == "earthquake" && r["controller"] == c)
+            .and_then(|r| r["rms_index"].as_f64())
+            .unwrap_or_else(|| panic!("the experiment has no earthquake/{c} row"));
+        let out = format!("run-{c}");
+        let mut args = vec!["run", "--design", "d.json", "--controller", c];
+        args.extend_from_slice(&EQ);
+        args.extend_from_slice(&["--out", &out]);
+        ok(&sismo(&args, d), c);
+        let s = json(&d.join(&out).join("summary.json"));
+        let got = s["rms_index"].as_f64().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-9,
+            "{c}: sismo run {got} vs experiment {want}"
+        );
+        assert_eq!(s["controller"], c);
+        assert_eq!(s["design"], "d.json");
+        assert!(s["limits_exceeded"].is_array());
+    }
+    // Without --design, run designs on the twin first and keeps the design.
+    let mut args = vec!["run", "--controller", "proposed"];
+    args.extend_from_slice(&EQ);
+    args.extend_from_slice(&["--out", "auto"]);
+    let o = sismo(&args, d);
+    ok(&o, "run without a design");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("designing on the twin"));
+    assert_eq!(json(&d.join("auto/design.json")), json(&d.join("d.json")));
+    // A design fixes the generator: --gsig with --design is refused.
+    let o = sismo(
+        &["run", "--design", "d.json", "--gsig", "paper", "--out", "g"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--gsig"));
+    // A design file that is not one: exit 2, the file named.
+    std::fs::write(d.join("bad.json"), "{\"format\": \"sismo-design\"}").unwrap();
+    let o = sismo(&["run", "--design", "bad.json", "--out", "b"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.json"));
+}
+
+/// El Centro at 0.4 g: at 0.5 g the proposed controller's observer drives this twin
+/// to 0.43 m/s, beyond its 0.34 m/s limit and the supervisor's 1.25× abort band
+/// (the offline run reports it under `limits_exceeded`).
+const EQ04: [&str; 6] = [
+    "--reference",
+    "elcentro",
+    "--time-scale",
+    "0.5",
+    "--peak",
+    "0.4",
+];
+
+#[test]
+fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    ok(
+        &sismo(&["design", "--ident-duration", "40", "--out", "d.json"], d),
+        "design",
+    );
+    let mut args = vec!["run", "--design", "d.json", "--controller", "proposed"];
+    args.extend_from_slice(&EQ04);
+    args.extend_from_slice(&["--out", "offline"]);
+    ok(&sismo(&args, d), "offline run");
+    let offline = json(&d.join("offline/summary.json"))["rms_index"]
+        .as_f64()
+        .unwrap();
+    let (mut server, addr) = twin(d);
+    let io = format!("udp://{addr}");
+    let mut args = vec![
+        "rt",
+        "--design",
+        "d.json",
+        "--controller",
+        "proposed",
+        "--io",
+        &io,
+    ];
+    args.extend_from_slice(&EQ04);
+    args.extend_from_slice(&["--out", "hil"]);
+    ok(&sismo(&args, d), "rt over udp");
+    server.wait().unwrap();
+    let s = json(&d.join("hil/summary.json"));
+    let online = s["rms_index"].as_f64().unwrap();
+    assert!(
+        (online - offline).abs() <= 0.25 * offline,
+        "rt over UDP {online} vs offline {offline}"
+    );
+    // The twin over UDP reports the platform's motion: the true index is there.
+    assert!(s["rms_index_true_accel"].as_f64().unwrap() > 0.0);
+    assert!(s["aborted"].is_null());
+    assert_eq!(s["controller"], "proposed");
+    assert_eq!(s["link"]["lost"], 0);
+    // The same controller in real time on the in-process twin.
+    let args = [
+        "rt",
+        "--design",
+        "d.json",
+        "--controller",
+        "ffinv-zpetc",
+        "--io",
+        "twin",
+        "--reference",
+        "random",
+        "--duration",
+        "3",
+        "--out",
+        "local",
+    ];
+    ok(&sismo(&args, d), "rt on the twin");
+    let s = json(&d.join("local/summary.json"));
+    assert!(s["rms_index"].as_f64().unwrap() < 1.0);
+    assert!(s["pre_actuation_samples"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (mut server, addr) = twin(d);
+    let io = format!("udp://{addr}");
+    let o = sismo(
+        &[
+            "design",
+            "--io",
+            &io,
+            "--ident-duration",
+            "30",
+            "--out",
+            "d2.json",
+        ],
+        d,
+    );
+    ok(&o, "design over udp");
+    server.wait().unwrap();
+    let design = json(&d.join("d2.json"));
+    // Tuned from measurements: the rig's parameters were never seen.
+    assert_eq!(design["tvc"]["tuning"]["method"], "measured");
+    assert!(design["rig"]["params"].is_null());
+    assert_eq!(design["rig"]["io"], io.as_str());
+    let mut idx = std::collections::HashMap::new();
+    for c in ["tvc", "ffinv"] {
+        let out = format!("r-{c}");
+        let mut args = vec!["run", "--design", "d2.json", "--controller", c];
+        args.extend_from_slice(&EQ);
+        args.extend_from_slice(&["--out", &out]);
+        ok(&sismo(&args, d), c);
+        idx.insert(
+            c,
+            json(&d.join(&out).join("summary.json"))["rms_index"]
+                .as_f64()
+                .unwrap(),
+        );
+    }
+    assert!(idx["ffinv"] < idx["tvc"], "{idx:?}");
+}
