@@ -62,7 +62,8 @@ fn a_bad_design_file_is_refused_with_the_reason() {
     let (_, d) = common::quick_design();
     let dir = tempfile_dir("bad");
     let good = serde_json::to_value(&d).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(&str, Edit, &str)> = vec![
         (
             "format",
             Box::new(|v| v["format"] = "something-else".into()),
