@@ -56,6 +56,16 @@ pub enum Error {
 }
 
 impl Error {
+    /// True when the caller's input caused it (bad argument, non-finite or too short
+    /// data); false for numerical failures (no convergence, rank loss), which are not
+    /// the user's to fix.
+    pub fn is_user_error(&self) -> bool {
+        !matches!(
+            self,
+            Error::NoConvergence { .. } | Error::Underdetermined { .. }
+        )
+    }
+
     /// Shorthand for [`Error::InvalidArgument`].
     pub fn invalid(name: &'static str, reason: impl Into<String>) -> Self {
         Error::InvalidArgument {

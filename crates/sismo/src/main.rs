@@ -1,8 +1,10 @@
 //! `sismo`: acceleration-tracking control for electro-hydraulic shake tables.
 //!
 //! The binary is glue: every computation lives in `sismo-core` (numerics),
-//! `sismo-rt` (time and I/O) or `sismo-lab` (the procedures). Exit codes: 0 success, 2 bad input or a refused
-//! request (the message says what, where and what to do), 1 anything else.
+//! `sismo-rt` (time and I/O) or `sismo-lab` (the procedures). Exit codes: 0
+//! success, 2 bad input or a refused request (the message says what, where and
+//! what to do), 1 anything else (a controlled abort, a numerical step that did not
+//! converge, an I/O failure of the machine).
 
 mod bench;
 mod cmd;
@@ -112,7 +114,9 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             let is_user = e.chain().any(|c| {
                 c.downcast_ref::<UserError>().is_some()
-                    || c.downcast_ref::<sismo_core::Error>().is_some()
+                    || c
+                        .downcast_ref::<sismo_core::Error>()
+                        .is_some_and(|e| e.is_user_error())
             });
             ExitCode::from(if is_user { 2 } else { 1 })
         }
