@@ -488,3 +488,43 @@ pub fn run_controller(
         summary,
     })
 }
+
+/// One run of a comparison.
+#[derive(Debug, Clone)]
+pub struct ComparedRun {
+    /// The reference's name in the comparison.
+    pub reference: String,
+    /// The run.
+    pub outcome: RunOutcome,
+}
+
+/// Step 4: every controller of `controllers` that the design offers, on every
+/// reference (name, m/s² per tick), each with the twin's noise seeded by
+/// `noise_seed`. Controllers the design does not offer are listed in `skipped`
+/// with the reason instead of failing the comparison.
+pub fn compare(
+    table: &mut dyn Table,
+    design: &Design,
+    references: &[(&str, &[f64])],
+    controllers: &[ControllerKind],
+    noise_seed: u64,
+) -> Result<(Vec<ComparedRun>, Vec<String>), LabError> {
+    let offered = crate::controllers::available(design);
+    let mut runs = Vec::new();
+    let mut skipped = Vec::new();
+    for (name, r) in references {
+        for &c in controllers {
+            if !offered.contains(&c) {
+                skipped.push(format!(
+                    "{name}: {c} is not offered by the design (no robustly stable observer; see its notes)"
+                ));
+                continue;
+            }
+            runs.push(ComparedRun {
+                reference: name.to_string(),
+                outcome: run_controller(table, design, c, r, noise_seed)?,
+            });
+        }
+    }
+    Ok((runs, skipped))
+}

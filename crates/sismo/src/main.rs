@@ -114,8 +114,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             let is_user = e.chain().any(|c| {
                 c.downcast_ref::<UserError>().is_some()
-                    || c
-                        .downcast_ref::<sismo_core::Error>()
+                    || c.downcast_ref::<sismo_core::Error>()
                         .is_some_and(|e| e.is_user_error())
             });
             ExitCode::from(if is_user { 2 } else { 1 })

@@ -19,8 +19,8 @@ use sismo_core::control::QFilter;
 use sismo_core::control::TvcGains;
 use sismo_core::control::tvc_tune::TvcLoopModel;
 use sismo_core::plant::linearise;
-use sismo_lab::controllers::{ControllerKind, available};
-use sismo_lab::procedure::{DesignSettings, RunOutcome, design, run_controller};
+use sismo_lab::controllers::ControllerKind;
+use sismo_lab::procedure::{DesignSettings, RunOutcome, compare, design};
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
 use std::path::{Path, PathBuf};
@@ -408,11 +408,11 @@ pub fn run(a: Args) -> Result<()> {
     };
     let (r_random, _) = checked_reference(&params, &random_args, gsig)?;
     let (r_eq, _) = checked_reference(&params, &record_args, gsig)?;
-    let offered = available(d);
-    let mut results: Vec<RunResult> = Vec::new();
-    let mut skipped = Vec::new();
-    for (rname, r) in [("random", &r_random), ("earthquake", &r_eq)] {
-        for c in [
+    let (compared, skipped) = compare(
+        &mut table,
+        d,
+        &[("random", &r_random.values), ("earthquake", &r_eq.values)],
+        &[
             ControllerKind::Tvc,
             ControllerKind::Ffinv,
             ControllerKind::Proposed,
@@ -420,25 +420,30 @@ pub fn run(a: Args) -> Result<()> {
             ControllerKind::ProposedZpetc,
             ControllerKind::FfinvPreview,
             ControllerKind::FfinvNpzi,
-        ] {
-            if !offered.contains(&c) {
-                skipped.push(format!(
-                    "{rname}: {c} is not offered by the design (see its notes)"
-                ));
-                continue;
-            }
-            let RunOutcome {
-                record, summary, ..
-            } = run_controller(&mut table, d, c, &r.values, a.noise_seed).map_err(lab)?;
-            write_run_csv(&runs_dir.join(format!("{rname}-{c}.csv")), &record)?;
-            results.push(RunResult {
-                reference: rname,
-                controller: c.name().to_string(),
-                lead: record.lead,
-                rec: record,
-                summary,
-            });
-        }
+        ],
+        a.noise_seed,
+    )
+    .map_err(lab)?;
+    let mut results: Vec<RunResult> = Vec::new();
+    for c in compared {
+        let RunOutcome {
+            controller,
+            record,
+            summary,
+        } = c.outcome;
+        let rname = if c.reference == "random" {
+            "random"
+        } else {
+            "earthquake"
+        };
+        write_run_csv(&runs_dir.join(format!("{rname}-{controller}.csv")), &record)?;
+        results.push(RunResult {
+            reference: rname,
+            controller: controller.name().to_string(),
+            lead: record.lead,
+            rec: record,
+            summary,
+        });
     }
     // Time histories: a 1 s window in the middle, reference and each main controller.
     for rname in ["random", "earthquake"] {
