@@ -56,14 +56,11 @@ pub enum Error {
 }
 
 impl Error {
-    /// True when the caller's input caused it (bad argument, non-finite or too short
-    /// data); false for numerical failures (no convergence, rank loss), which are not
-    /// the user's to fix.
+    /// True when the caller's input caused it (a bad argument, non-finite or too
+    /// short data, orders the data cannot support); false when an iterative
+    /// algorithm did not converge, which is not the user's to fix.
     pub fn is_user_error(&self) -> bool {
-        !matches!(
-            self,
-            Error::NoConvergence { .. } | Error::Underdetermined { .. }
-        )
+        !matches!(self, Error::NoConvergence { .. })
     }
 
     /// Shorthand for [`Error::InvalidArgument`].
