@@ -631,10 +631,8 @@ impl Design {
             .map_err(|e| LabError::Io(format!("cannot read {}: {e}", path.display())))?;
         let d: Design = serde_json::from_str(&text).map_err(|e| {
             LabError::Design(format!(
-                "{}: line {}, column {}: {e} (a design file is written by `sismo design`)",
-                path.display(),
-                e.line(),
-                e.column()
+                "{}: {e} (a design file is written by `sismo design`)",
+                path.display()
             ))
         })?;
         d.validate()
