@@ -14,7 +14,7 @@ use crate::LabError;
 use crate::design::Design;
 use sismo_core::control::{FeedforwardDob, Tvc};
 use sismo_core::inverse::CausalInverse;
-use sismo_rt::controller::{Controller, FeedforwardController, ProposedController, TvcController};
+use sismo_rt::controller::{Controller, Feedforward, Proposed, TvcController};
 
 /// A controller of a design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -117,6 +117,7 @@ pub fn build<'a>(
         return Ok(Box::new(TvcController::new(tvc, reference)));
     };
     let inv = design.inverse(inv_name)?;
+    let preview = inv.preview;
     if kind.has_observer() {
         let Some(dob) = design.observer(inv_name)? else {
             return Err(LabError::Refused(format!(
@@ -124,23 +125,23 @@ pub fn build<'a>(
                  '{kind}' is not available (see the design's notes); use the feedforward alone"
             )));
         };
-        let outer =
+        let step =
             FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
-        return Ok(Box::new(ProposedController::new(
+        let outer = Proposed { step, preview };
+        return Ok(Box::new(TvcController::with_outer(
             kind.name(),
             tvc,
             outer,
-            inv.preview,
             reference,
         )));
     }
-    let causal =
+    let inverse =
         CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
-    Ok(Box::new(FeedforwardController::new(
+    let outer = Feedforward { inverse, preview };
+    Ok(Box::new(TvcController::with_outer(
         kind.name(),
         tvc,
-        causal,
-        inv.preview,
+        outer,
         reference,
     )))
 }

@@ -275,14 +275,7 @@ fn fit_plant(
 
 fn initial_loop(s: &DesignSettings, fs: f64) -> TvcConfig {
     TvcConfig {
-        gains: TvcGains {
-            kfd: s.initial_kfd,
-            kfv: 0.0,
-            kfa: 0.0,
-            krd: 1.0,
-            krv: 0.0,
-            kra: 0.0,
-        },
+        gains: TvcGains::displacement_loop(s.initial_kfd),
         gsig: s.gsig,
         velocity_crossover_hz: VELOCITY_CROSSOVER_HZ,
         fs,

@@ -59,193 +59,144 @@ pub trait Controller {
     fn set_reference_scale(&mut self, scale: f64);
 }
 
-/// The reference the controller reads: the whole record, known in advance.
-#[derive(Debug, Clone, Copy)]
-struct Ahead<'a> {
-    values: &'a [f64],
-    lead: usize,
+/// The outer loop in front of the TVC: turns the reference sample read ahead (already
+/// scaled) and this tick's measurement into the TVC's acceleration reference.
+/// Allocation-free; a non-finite input must give a finite or zero output.
+pub trait OuterLoop {
+    /// Samples of the reference it reads ahead (its preview).
+    fn preview(&self) -> usize;
+    /// One tick.
+    fn shape(&mut self, r: f64, m: &Measurement) -> f64;
+}
+
+/// No outer loop: the reference goes straight to the TVC.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Direct;
+
+impl OuterLoop for Direct {
+    fn preview(&self) -> usize {
+        0
+    }
+    #[inline]
+    fn shape(&mut self, r: f64, _m: &Measurement) -> f64 {
+        r
+    }
+}
+
+/// A feedforward inverse: `a_ref = C·r`, C a stable inverse run causally on the
+/// reference read `preview` samples ahead.
+#[derive(Debug, Clone)]
+pub struct Feedforward {
+    /// The causal part of the inverse.
+    pub inverse: CausalInverse,
+    /// Its preview, samples.
+    pub preview: usize,
+}
+
+impl OuterLoop for Feedforward {
+    fn preview(&self) -> usize {
+        self.preview
+    }
+    #[inline]
+    fn shape(&mut self, r: f64, _m: &Measurement) -> f64 {
+        self.inverse.step(r)
+    }
+}
+
+/// The paper's proposed scheme: the fused feedforward inverse + disturbance observer
+/// step (`u = C·r − Q·(C·y − z^{-q}·u)`, Fig. 3 with C = F), y this tick's measured
+/// acceleration.
+#[derive(Debug, Clone)]
+pub struct Proposed {
+    /// The fused step.
+    pub step: FeedforwardDob,
+    /// The inverse's preview, samples.
+    pub preview: usize,
+}
+
+impl OuterLoop for Proposed {
+    fn preview(&self) -> usize {
+        self.preview
+    }
+    #[inline]
+    fn shape(&mut self, r: f64, m: &Measurement) -> f64 {
+        self.step.step(r, m.accel)
+    }
+}
+
+/// Three-variable control behind an outer loop, on a reference known in advance:
+/// `TvcController<Direct>` is TVC alone, `<Feedforward>` the feedforward inverse,
+/// `<Proposed>` the paper's proposed scheme.
+#[derive(Debug, Clone)]
+pub struct TvcController<'a, O: OuterLoop = Direct> {
+    name: &'static str,
+    tvc: Tvc,
+    outer: O,
+    reference: &'a [f64],
     scale: f64,
 }
 
-impl Ahead<'_> {
-    /// Reference sample `k` (read ahead by the feedforward), scaled; zero past the end.
-    #[inline]
-    fn read(&self, k: usize) -> f64 {
-        self.scale * self.values.get(k).copied().unwrap_or(0.0)
-    }
-    /// The full-scale reference the motion at tick `k` should match.
-    #[inline]
-    fn target(&self, k: usize) -> f64 {
-        k.checked_sub(self.lead)
-            .and_then(|j| self.values.get(j))
-            .copied()
-            .unwrap_or(0.0)
-    }
-    fn ticks(&self) -> usize {
-        self.lead + self.values.len()
-    }
-}
-
-#[inline]
-fn tick(o: TvcOutput, reference: f64, shaped: f64) -> Tick {
-    Tick {
-        command: o.command,
-        reference,
-        shaped,
-        x_ref: o.x_ref,
-        a_gen: o.a_gen,
-        v_hat: o.v_hat,
-        saturated: o.saturated,
-    }
-}
-
-/// Three-variable control alone: the reference goes straight to the TVC.
-#[derive(Debug, Clone)]
-pub struct TvcController<'a> {
-    tvc: Tvc,
-    r: Ahead<'a>,
-}
-
-impl<'a> TvcController<'a> {
-    /// TVC on `reference` (m/s² per tick) at full scale.
+impl<'a> TvcController<'a, Direct> {
+    /// TVC alone on `reference` (m/s² per tick) at full scale.
+    ///
+    /// ```
+    /// use sismo_core::control::{Gsig, Tvc, TvcConfig, TvcGains};
+    /// use sismo_rt::controller::{Controller, TvcController};
+    /// let tvc = Tvc::new(TvcConfig { gains: TvcGains::displacement_loop(50.0), gsig: Gsig::DAMPED,
+    ///     velocity_crossover_hz: 5.0, fs: 1000.0 }).unwrap();
+    /// let c = TvcController::new(tvc, &[0.0; 100]);
+    /// assert_eq!((c.lead(), c.ticks()), (0, 100));
+    /// ```
     pub fn new(tvc: Tvc, reference: &'a [f64]) -> Self {
+        TvcController::with_outer("tvc", tvc, Direct, reference)
+    }
+}
+
+impl<'a, O: OuterLoop> TvcController<'a, O> {
+    /// `outer` in front of the TVC, on `reference`, named `name` in reports.
+    pub fn with_outer(name: &'static str, tvc: Tvc, outer: O, reference: &'a [f64]) -> Self {
         TvcController {
-            tvc,
-            r: Ahead {
-                values: reference,
-                lead: 0,
-                scale: 1.0,
-            },
-        }
-    }
-}
-
-impl Controller for TvcController<'_> {
-    fn name(&self) -> &str {
-        "tvc"
-    }
-    fn lead(&self) -> usize {
-        0
-    }
-    fn ticks(&self) -> usize {
-        self.r.ticks()
-    }
-    #[inline]
-    fn step(&mut self, k: usize, m: &Measurement) -> Tick {
-        let r = self.r.read(k);
-        tick(self.tvc.step(r, m.disp, m.accel), self.r.target(k), r)
-    }
-    fn set_reference_scale(&mut self, scale: f64) {
-        self.r.scale = scale;
-    }
-}
-
-/// TVC behind a feedforward inverse: `a_ref = C·r`, C a stable inverse run causally
-/// on the reference read `preview` samples ahead.
-#[derive(Debug, Clone)]
-pub struct FeedforwardController<'a> {
-    name: &'static str,
-    tvc: Tvc,
-    inverse: CausalInverse,
-    r: Ahead<'a>,
-}
-
-impl<'a> FeedforwardController<'a> {
-    /// The inverse (with its `preview`) in front of the TVC, on `reference`.
-    pub fn new(
-        name: &'static str,
-        tvc: Tvc,
-        inverse: CausalInverse,
-        preview: usize,
-        reference: &'a [f64],
-    ) -> Self {
-        FeedforwardController {
-            name,
-            tvc,
-            inverse,
-            r: Ahead {
-                values: reference,
-                lead: preview,
-                scale: 1.0,
-            },
-        }
-    }
-}
-
-impl Controller for FeedforwardController<'_> {
-    fn name(&self) -> &str {
-        self.name
-    }
-    fn lead(&self) -> usize {
-        self.r.lead
-    }
-    fn ticks(&self) -> usize {
-        self.r.ticks()
-    }
-    #[inline]
-    fn step(&mut self, k: usize, m: &Measurement) -> Tick {
-        let u = self.inverse.step(self.r.read(k));
-        tick(self.tvc.step(u, m.disp, m.accel), self.r.target(k), u)
-    }
-    fn set_reference_scale(&mut self, scale: f64) {
-        self.r.scale = scale;
-    }
-}
-
-/// The paper's proposed scheme online: the fused feedforward inverse + disturbance
-/// observer step (`u = C·r − Q·(C·y − z^{-q}·u)`, Fig. 3 with C = F) in front of the
-/// TVC, with y this tick's measured acceleration.
-#[derive(Debug, Clone)]
-pub struct ProposedController<'a> {
-    name: &'static str,
-    tvc: Tvc,
-    outer: FeedforwardDob,
-    r: Ahead<'a>,
-}
-
-impl<'a> ProposedController<'a> {
-    /// The fused step (its inverse has `preview` samples) in front of the TVC.
-    pub fn new(
-        name: &'static str,
-        tvc: Tvc,
-        outer: FeedforwardDob,
-        preview: usize,
-        reference: &'a [f64],
-    ) -> Self {
-        ProposedController {
             name,
             tvc,
             outer,
-            r: Ahead {
-                values: reference,
-                lead: preview,
-                scale: 1.0,
-            },
+            reference,
+            scale: 1.0,
         }
-    }
-
-    /// The observer's latest disturbance estimate, m/s².
-    pub fn estimate(&self) -> f64 {
-        self.outer.estimate()
     }
 }
 
-impl Controller for ProposedController<'_> {
+impl<O: OuterLoop> Controller for TvcController<'_, O> {
     fn name(&self) -> &str {
         self.name
     }
     fn lead(&self) -> usize {
-        self.r.lead
+        self.outer.preview()
     }
     fn ticks(&self) -> usize {
-        self.r.ticks()
+        self.outer.preview() + self.reference.len()
     }
     #[inline]
     fn step(&mut self, k: usize, m: &Measurement) -> Tick {
-        let u = self.outer.step(self.r.read(k), m.accel);
-        tick(self.tvc.step(u, m.disp, m.accel), self.r.target(k), u)
+        // Reference sample k is read ahead; the motion belongs to sample k − lead.
+        let r = self.scale * self.reference.get(k).copied().unwrap_or(0.0);
+        let target = k
+            .checked_sub(self.outer.preview())
+            .and_then(|j| self.reference.get(j))
+            .copied()
+            .unwrap_or(0.0);
+        let u = self.outer.shape(r, m);
+        let o: TvcOutput = self.tvc.step(u, m.disp, m.accel);
+        Tick {
+            command: o.command,
+            reference: target,
+            shaped: u,
+            x_ref: o.x_ref,
+            a_gen: o.a_gen,
+            v_hat: o.v_hat,
+            saturated: o.saturated,
+        }
     }
     fn set_reference_scale(&mut self, scale: f64) {
-        self.r.scale = scale;
+        self.scale = scale;
     }
 }

@@ -71,14 +71,7 @@ pub fn preview_limits(
     crate::error::ensure_finite("reference", a_ref)?;
     use super::{Tvc, TvcConfig, TvcGains};
     let mut t = Tvc::new(TvcConfig {
-        gains: TvcGains {
-            kfd: 1.0,
-            kfv: 0.0,
-            kfa: 0.0,
-            krd: 1.0,
-            krv: 0.0,
-            kra: 0.0,
-        },
+        gains: TvcGains::displacement_loop(1.0),
         gsig,
         velocity_crossover_hz: (fs / 100.0).min(5.0),
         fs,

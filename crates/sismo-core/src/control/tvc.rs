@@ -135,6 +135,19 @@ impl TvcGains {
         }
     }
 
+    /// A displacement loop alone: `Kfd` feedback, `Krd = 1`, every other gain zero
+    /// (the conservative first loop of a new table, and the limits preview's).
+    pub fn displacement_loop(kfd: f64) -> Self {
+        TvcGains {
+            kfd,
+            kfv: 0.0,
+            kfa: 0.0,
+            krd: 1.0,
+            krv: 0.0,
+            kra: 0.0,
+        }
+    }
+
     fn validate(&self) -> Result<()> {
         for (n, v) in [
             ("kfd", self.kfd),
@@ -386,14 +399,7 @@ mod tests {
     fn generator_double_integrates_above_its_corner() {
         // A 10 Hz sine of acceleration A gives a displacement of amplitude A/ω².
         let cfg = TvcConfig {
-            gains: TvcGains {
-                kfd: 1.0,
-                kfv: 0.0,
-                kfa: 0.0,
-                krd: 1.0,
-                krv: 0.0,
-                kra: 0.0,
-            },
+            gains: TvcGains::displacement_loop(1.0),
             gsig: Gsig::PAPER,
             velocity_crossover_hz: 5.0,
             fs: 1000.0,
@@ -457,14 +463,7 @@ mod tests {
     #[test]
     fn velocity_synthesis_is_exact_for_consistent_signals() {
         let cfg = TvcConfig {
-            gains: TvcGains {
-                kfd: 1.0,
-                kfv: 0.0,
-                kfa: 0.0,
-                krd: 1.0,
-                krv: 0.0,
-                kra: 0.0,
-            },
+            gains: TvcGains::displacement_loop(1.0),
             gsig: Gsig::DAMPED,
             velocity_crossover_hz: 5.0,
             fs: 1000.0,

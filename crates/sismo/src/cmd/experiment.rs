@@ -412,15 +412,7 @@ pub fn run(a: Args) -> Result<()> {
         &mut table,
         d,
         &[("random", &r_random.values), ("earthquake", &r_eq.values)],
-        &[
-            ControllerKind::Tvc,
-            ControllerKind::Ffinv,
-            ControllerKind::Proposed,
-            ControllerKind::FfinvZpetc,
-            ControllerKind::ProposedZpetc,
-            ControllerKind::FfinvPreview,
-            ControllerKind::FfinvNpzi,
-        ],
+        &ControllerKind::ALL,
         a.noise_seed,
     )
     .map_err(lab)?;
