@@ -358,11 +358,11 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
         .collect();
     let (plant, rel) = fit_plant(&da.freqs, &pa, &px, &coh, (1.0, 150.0_f64.min(0.3 * fs)))?;
     let model = TvcLoopModel::from_responses(fs, s.gsig, VELOCITY_CROSSOVER_HZ, |f| {
-        (
+        Ok((
             plant.disp(f, plant.tau_x),
             plant.accel(f),
             plant.disp(f, plant.tau),
-        )
+        ))
     })
     .map_err(|e| LabError::Internal(format!("loop model: {e}")))?;
     let report: TuneReport = auto_tune_scaled(&model, plant.wh, plant.xi, plant.kv, 0.5, 60.0)

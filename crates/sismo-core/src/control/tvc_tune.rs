@@ -67,7 +67,9 @@ fn tustin(z: C64, h: f64) -> C64 {
 }
 
 impl TvcLoopModel {
-    /// Builds the model of `params`' rig from its linearisation.
+    /// Builds the model of `params`' rig from its linearisation: the Jacobian's
+    /// responses with the hold, the computation delay, the dead zone's gain, the
+    /// anti-alias filters and the displacement sensor's latency.
     pub fn new(
         params: &RigParams,
         lin: &Linearisation,
@@ -76,31 +78,11 @@ impl TvcLoopModel {
     ) -> Result<Self> {
         let fs = params.simulation.sample_rate_hz;
         let h = 1.0 / fs;
-        let n = 500;
-        let (lo, hi) = (0.05f64, 0.49 * fs);
-        let freqs: Vec<f64> = (0..n)
-            .map(|k| (lo.ln() + (hi.ln() - lo.ln()) * k as f64 / (n - 1) as f64).exp())
-            .collect();
-        let wc = 2.0 * PI * velocity_crossover_hz;
         let fa = params.sensors.anti_alias_hz;
         let d = params.simulation.computation_delay_samples as i32;
         let lat = params.sensors.disp_latency_samples as i32;
-        let mut m = TvcLoopModel {
-            freqs: freqs.clone(),
-            fs,
-            gsig,
-            wc,
-            gxm: Vec::with_capacity(n),
-            gam: Vec::with_capacity(n),
-            gxt: Vec::with_capacity(n),
-            hxi: Vec::with_capacity(n),
-            gen_x: Vec::with_capacity(n),
-            gen_v: Vec::with_capacity(n),
-            gen_a: Vec::with_capacity(n),
-            jw: Vec::with_capacity(n),
-        };
         let dz_gain = 1.0 / (1.0 - params.valve.dead_zone);
-        for &f in &freqs {
+        TvcLoopModel::from_responses(fs, gsig, velocity_crossover_hz, |f| {
             let w = 2.0 * PI * f;
             let jw = C64::new(0.0, w);
             let z = C64::from_polar(1.0, w * h);
@@ -114,32 +96,25 @@ impl TvcLoopModel {
                 AccelLocation::Rod => x_rod,
                 AccelLocation::Table => x_tab,
             };
-            m.gxm.push(x_rod * delay * aa * z.powi(-lat));
-            m.gam.push(jw * jw * x_acc * delay * aa);
-            m.gxt.push(x_tab * delay);
-            m.hxi
-                .push((h / 2.0) * (z + 1.0) / ((1.0 + h * wc / 2.0) * z - (1.0 - h * wc / 2.0)));
-            let s = tustin(z, h);
-            let gx = gsig.kg / (s * s + gsig.vg * s + gsig.dg);
-            let gv = s * gx;
-            m.gen_x.push(gx);
-            m.gen_v.push(gv);
-            m.gen_a.push(gsig.kg - gsig.vg * gv - gsig.dg * gx);
-            m.jw.push(jw);
-        }
-        Ok(m)
+            Ok((
+                x_rod * delay * aa * z.powi(-lat),
+                jw * jw * x_acc * delay * aa,
+                x_tab * delay,
+            ))
+        })
     }
 
     /// Builds the model from plant responses per unit valve command given by
     /// `plant(f)` = (measured displacement, measured acceleration, true table
     /// displacement), each including the hold, the delays and the sensors — as
     /// measured on a rig or fitted to such measurements. The generator and the
-    /// velocity synthesis are added exactly, as [`TvcLoopModel::new`] does.
+    /// velocity synthesis are added exactly. The grid is 500 log-spaced points from
+    /// 0.05 Hz to 0.49·fs.
     pub fn from_responses(
         fs: f64,
         gsig: Gsig,
         velocity_crossover_hz: f64,
-        mut plant: impl FnMut(f64) -> (C64, C64, C64),
+        mut plant: impl FnMut(f64) -> Result<(C64, C64, C64)>,
     ) -> Result<Self> {
         if !(fs.is_finite() && fs > 0.0) {
             return Err(Error::invalid("fs", format!("must be positive, got {fs}")));
@@ -168,7 +143,7 @@ impl TvcLoopModel {
         for &f in &freqs {
             let w = 2.0 * PI * f;
             let z = C64::from_polar(1.0, w * h);
-            let (xm, am, xt) = plant(f);
+            let (xm, am, xt) = plant(f)?;
             m.gxm.push(xm);
             m.gam.push(am);
             m.gxt.push(xt);
