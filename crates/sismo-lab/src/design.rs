@@ -16,7 +16,8 @@
 //!   named inverse and `plant` the nominal loop from the acceleration reference to the
 //!   measured acceleration (the identified model times the TVC's generator).
 //! * The TVC gains are SI (Kfd 1/m, Kfv s/m, Kfa s²/m, Krd 1, Krv s, Kra s²) and
-//!   the generator is `Kg/(s² + vg·s + dg)` (eq. 5).
+//!   the generator is `Kg/(s² + vg·s + dg)` (eq. 5), `{"kg", "vg", "dg"}`.
+//! * An observer's `q` is `{"kind": "low-pass" | "band-pass", "fb_hz", "xi"[, "hp_hz"]}`.
 //!
 //! Floats are written with the shortest text that reads back to the same bits, so
 //! a run from a saved design is bit-identical to a run from the design in memory.
@@ -108,7 +109,7 @@ pub struct TuningSummary {
     /// RMS |a/a_ref − 1| over 2–60 Hz (modelled).
     pub tracking_error_2_60hz: f64,
     /// Eq. 6–7 gains beside the chosen ones (SI), when the plant's ωh, ξh, Kv are known.
-    pub analytic: Option<GainsFile>,
+    pub analytic: Option<TvcGains>,
     /// What the measured tuning found (ωh, ξh, Kv of the fitted table), if measured.
     pub measured: Option<MeasuredPlant>,
 }
@@ -128,60 +129,13 @@ pub struct MeasuredPlant {
     pub rms_rel_error: f64,
 }
 
-/// TVC gains, SI.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GainsFile {
-    /// Kfd, 1/m.
-    pub kfd: f64,
-    /// Kfv, s/m.
-    pub kfv: f64,
-    /// Kfa, s²/m.
-    pub kfa: f64,
-    /// Krd.
-    pub krd: f64,
-    /// Krv, s.
-    pub krv: f64,
-    /// Kra, s².
-    pub kra: f64,
-}
-
-impl From<TvcGains> for GainsFile {
-    fn from(g: TvcGains) -> Self {
-        GainsFile {
-            kfd: g.kfd,
-            kfv: g.kfv,
-            kfa: g.kfa,
-            krd: g.krd,
-            krv: g.krv,
-            kra: g.kra,
-        }
-    }
-}
-
-impl From<GainsFile> for TvcGains {
-    fn from(g: GainsFile) -> Self {
-        TvcGains {
-            kfd: g.kfd,
-            kfv: g.kfv,
-            kfa: g.kfa,
-            krd: g.krd,
-            krv: g.krv,
-            kra: g.kra,
-        }
-    }
-}
-
 /// The TVC of the design.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TvcFile {
     /// Gains (SI).
-    pub gains: GainsFile,
-    /// Generator gain Kg.
-    pub gsig_kg: f64,
-    /// Generator vg, s⁻¹.
-    pub gsig_vg: f64,
-    /// Generator dg, s⁻².
-    pub gsig_dg: f64,
+    pub gains: TvcGains,
+    /// Reference generator `Kg/(s² + vg·s + dg)`.
+    pub gsig: Gsig,
     /// Velocity-synthesis crossover, Hz.
     pub velocity_crossover_hz: f64,
     /// How the gains were chosen.
@@ -192,29 +146,18 @@ impl TvcFile {
     /// From a configuration and its tuning report.
     pub fn new(cfg: &TvcConfig, tuning: TuningSummary) -> Self {
         TvcFile {
-            gains: cfg.gains.into(),
-            gsig_kg: cfg.gsig.kg,
-            gsig_vg: cfg.gsig.vg,
-            gsig_dg: cfg.gsig.dg,
+            gains: cfg.gains,
+            gsig: cfg.gsig,
             velocity_crossover_hz: cfg.velocity_crossover_hz,
             tuning,
-        }
-    }
-
-    /// The generator.
-    pub fn gsig(&self) -> Gsig {
-        Gsig {
-            kg: self.gsig_kg,
-            vg: self.gsig_vg,
-            dg: self.gsig_dg,
         }
     }
 
     /// The configuration at `fs`.
     pub fn config(&self, fs: f64) -> TvcConfig {
         TvcConfig {
-            gains: self.gains.into(),
-            gsig: self.gsig(),
+            gains: self.gains,
+            gsig: self.gsig,
             velocity_crossover_hz: self.velocity_crossover_hz,
             fs,
         }
@@ -237,7 +180,7 @@ impl TuningSummary {
             accel_bandwidth_hz: r.accel_bandwidth_hz,
             accel_peak_db: r.accel_peak_db,
             tracking_error_2_60hz: r.tracking_error_2_60hz,
-            analytic: analytic.map(Into::into),
+            analytic,
             measured,
         }
     }
@@ -386,68 +329,6 @@ impl InverseFile {
     }
 }
 
-/// The observer's Q as designed.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct QFile {
-    /// `low-pass` (eq. 23) or `band-pass` (eq. 23 times s/(s + ω_hp)).
-    pub kind: QKind,
-    /// Bandwidth f_b, Hz.
-    pub fb_hz: f64,
-    /// Damping ξ_b.
-    pub xi: f64,
-    /// High-pass corner of the band-pass, Hz.
-    pub hp_hz: Option<f64>,
-}
-
-/// Shape of Q.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum QKind {
-    /// Eq. 23.
-    LowPass,
-    /// Eq. 23 with a first-order high-pass.
-    BandPass,
-}
-
-impl From<QFilter> for QFile {
-    fn from(q: QFilter) -> Self {
-        match q {
-            QFilter::LowPass { fb_hz, xi } => QFile {
-                kind: QKind::LowPass,
-                fb_hz,
-                xi,
-                hp_hz: None,
-            },
-            QFilter::BandPass { fb_hz, xi, hp_hz } => QFile {
-                kind: QKind::BandPass,
-                fb_hz,
-                xi,
-                hp_hz: Some(hp_hz),
-            },
-        }
-    }
-}
-
-impl QFile {
-    /// The Q filter.
-    pub fn filter(&self) -> Result<QFilter, LabError> {
-        match (self.kind, self.hp_hz) {
-            (QKind::LowPass, _) => Ok(QFilter::LowPass {
-                fb_hz: self.fb_hz,
-                xi: self.xi,
-            }),
-            (QKind::BandPass, Some(hp_hz)) => Ok(QFilter::BandPass {
-                fb_hz: self.fb_hz,
-                xi: self.xi,
-                hp_hz,
-            }),
-            (QKind::BandPass, None) => Err(LabError::Design(
-                "observer q: a band-pass Q needs hp_hz".into(),
-            )),
-        }
-    }
-}
-
 /// A disturbance observer around one of the inverses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObserverFile {
@@ -455,7 +336,7 @@ pub struct ObserverFile {
     /// uses as its feedforward).
     pub inverse: String,
     /// Q as designed.
-    pub q: QFile,
+    pub q: QFilter,
     /// Q discretised (Tustin prewarped at f_b).
     pub q_zpk: ZpkFile,
     /// Delay on u, samples.
@@ -501,7 +382,7 @@ impl ObserverFile {
             io_delay: self.io_delay,
             q_delay: self.q_delay,
             config: DobConfig {
-                q: self.q.filter()?,
+                q: self.q,
                 io_delay: self.io_delay,
                 q_delay: Some(self.q_delay),
             },

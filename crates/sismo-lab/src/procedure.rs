@@ -369,7 +369,7 @@ pub fn design_inverses(
         let (winding, rd_min, _) = d.nominal_loop();
         observers.push(ObserverFile {
             inverse: name.into(),
-            q: d.config.q.into(),
+            q: d.config.q,
             q_zpk: ZpkFile::from_zpk(&d.q),
             q_delay: d.q_delay,
             io_delay: d.io_delay,

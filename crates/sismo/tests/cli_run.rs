@@ -168,8 +168,8 @@ fn a_custom_generator_is_used_and_reported() {
     assert!(o.status.success(), "{}", err(&o));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("g/summary.json")).unwrap()).unwrap();
-    assert_eq!(s["tvc"]["gsig_vg"], 3.77);
-    assert_eq!(s["tvc"]["gsig_dg"], 9.86);
+    assert_eq!(s["tvc"]["gsig"]["vg"], 3.77);
+    assert_eq!(s["tvc"]["gsig"]["dg"], 9.86);
 }
 
 #[test]

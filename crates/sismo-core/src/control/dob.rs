@@ -31,8 +31,10 @@ use crate::tf::{Discretisation, Domain, Zpk, c2d_zpk};
 use crate::{C64, Error, Result};
 use std::f64::consts::PI;
 
-/// The observer's filter Q.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The observer's filter Q. In files: `{"kind": "low-pass" | "band-pass", "fb_hz",
+/// "xi"[, "hp_hz"]}`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum QFilter {
     /// Paper eq. 23: 2nd-order low-pass, bandwidth `fb_hz`, damping `xi`.
     LowPass {

@@ -15,7 +15,7 @@
 use crate::{Error, Result};
 
 /// The reference generator of eq. 5.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Gsig {
     /// Kg (1 gives unit high-frequency gain from a_ref to a_g).
     pub kg: f64,
@@ -93,7 +93,7 @@ impl Gsig {
 }
 
 /// TVC gains (SI units, see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TvcGains {
     /// Displacement feedback Kfd, 1/m.
     pub kfd: f64,

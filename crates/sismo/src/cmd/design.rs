@@ -203,7 +203,7 @@ pub fn print_design(d: &Design) {
         println!(
             "observer on {}: f_b {:.1} Hz, small gain {:.3} → {}",
             o.inverse,
-            o.q.fb_hz,
+            o.q.fb_hz(),
             o.small_gain,
             if o.passes {
                 "robustly stable"

@@ -304,7 +304,7 @@ pub fn run(a: Args) -> Result<()> {
     let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
     // The reference is checked before any design work.
     let gsig = match &pre {
-        Some(d) => d.tvc.gsig(),
+        Some(d) => d.tvc.gsig,
         None => parse_gsig(a.gsig.as_deref().unwrap_or("damped"))?,
     };
     let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
