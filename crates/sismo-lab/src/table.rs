@@ -85,7 +85,7 @@ pub struct RtTable<'a> {
     /// The boundary.
     pub io: &'a mut dyn Io,
     /// The rig's declared limits and sensor ranges (from its rig file; its physics
-    /// is not used).
+    /// and sample rate are not used: the io's rate counts the safety ramps).
     pub params: RigParams,
     /// What the io is (`udp://…`, `twin`).
     pub io_name: String,
@@ -121,9 +121,8 @@ impl Table for RtTable<'_> {
         what: &str,
     ) -> Result<RunRecord, LabError> {
         let fs = self.io.fs();
-        let limits = SafetyLimits::for_rig(&self.params);
-        let margin = limits.ramp_out_ticks + limits.hold_ticks + 2;
-        let mut sink = MemorySink::with_capacity(ctrl.ticks() + margin);
+        let limits = SafetyLimits::for_rig_at(&self.params, fs);
+        let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let total = ctrl.ticks() as f64 / fs;
         let done = Arc::new(AtomicBool::new(false));
         let printer = self.progress.then(|| {

@@ -8,7 +8,7 @@ mod common;
 use sismo_core::plant::Twin;
 use sismo_lab::controllers::{available, build};
 use sismo_rt::io::TwinIo;
-use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, run};
+use sismo_rt::rt::{MemorySink, RtConfig, ch, run};
 use sismo_rt::safety::{Abort, SafetyLimits};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,7 +27,6 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
     let r: Vec<f64> = (0..3000)
         .map(|k| 0.3 * 9.80665 * (2.0 * std::f64::consts::PI * 10.0 * k as f64 / fs).sin())
         .collect();
-    let col = |name: &str| CHANNELS.iter().position(|c| *c == name).unwrap();
     for kind in available(&design) {
         let mut ctrl = build(&design, kind, &r).unwrap();
         let lead = ctrl.lead();
@@ -35,8 +34,7 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
             twin: Twin::new(&params, 5).unwrap(),
         };
         let limits = SafetyLimits::for_rig(&params);
-        let mut sink =
-            MemorySink::with_capacity(ctrl.ticks() + limits.ramp_out_ticks + limits.hold_ticks + 2);
+        let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let stop = Arc::new(AtomicBool::new(false));
         let s2 = Arc::clone(&stop);
         // The operator stops the run after 1.5 s.
@@ -59,8 +57,8 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         t.join().unwrap();
         let (cause, k_stop) = report.abort.expect("the stop must abort the run");
         assert_eq!(cause, Abort::Operator, "{kind}");
-        let acc = sink.column(col("accel_table_m_s2"));
-        let shaped = sink.column(col("shaped_reference_m_s2"));
+        let acc = sink.column(ch::TABLE_ACCEL);
+        let shaped = sink.column(ch::SHAPED);
         let n = acc.len();
         assert!(
             n >= k_stop + limits.ramp_out_ticks + limits.hold_ticks,
@@ -84,6 +82,6 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
             "{kind}: motion in the hold {hold:.3} vs full {full:.3} m/s²"
         );
         // The last command sent is zero.
-        assert_eq!(*sink.column(col("valve_command")).last().unwrap(), 0.0);
+        assert_eq!(*sink.column(ch::COMMAND).last().unwrap(), 0.0);
     }
 }

@@ -32,7 +32,7 @@ pub struct RtReport {
     pub setup: RtSetup,
     /// Ticks completed.
     pub ticks: usize,
-    /// Samples the recorder had to drop.
+    /// Rows a sink refused (a full queue or memory); the recorder also counts its own.
     pub dropped: u64,
     /// Why the run stopped early, if it did, and at which tick.
     pub abort: Option<(Abort, usize)>,
@@ -73,9 +73,17 @@ pub struct MemorySink {
 }
 
 impl MemorySink {
-    /// Room for `rows` rows of [`CHANNELS`].
+    /// Room for `rows` rows of [`CHANNELS`]; for a whole run, `rows` =
+    /// [`SafetyLimits::max_run_ticks`] of the controller's ticks.
+    ///
+    /// ```
+    /// use sismo_rt::rt::{MemorySink, Sink, ch};
+    /// let mut m = MemorySink::with_capacity(1);
+    /// assert!(m.push(&[0.5; ch::COUNT]) && !m.push(&[0.5; ch::COUNT]));
+    /// assert_eq!(m.column(ch::COMMAND), vec![0.5]);
+    /// ```
     pub fn with_capacity(rows: usize) -> Self {
-        let cols = CHANNELS.len();
+        let cols = ch::COUNT;
         MemorySink {
             data: Vec::with_capacity(rows.saturating_mul(cols)),
             cols,
@@ -93,29 +101,26 @@ impl MemorySink {
         self.data.chunks_exact(self.cols).map(|r| r[c]).collect()
     }
 
-    /// The rows as a run record (channels the rig did not report stay NaN).
+    /// The rows as a run record (channels the rig did not report stay NaN). A tick
+    /// counts as saturated when its command sat at ±1.
     pub fn to_record(&self, lead: usize) -> RunRecord {
-        let col = |name: &str| {
-            let c = CHANNELS.iter().position(|n| *n == name).unwrap_or(0);
-            self.column(c)
-        };
-        let command = col("valve_command");
+        let command = self.column(ch::COMMAND);
         let saturated_ticks = command.iter().filter(|c| c.abs() >= 1.0).count();
         RunRecord {
-            t: col("time_s"),
-            reference: col("reference_m_s2"),
-            shaped: col("shaped_reference_m_s2"),
-            accel: col("accel_measured_m_s2"),
-            disp: col("disp_measured_m"),
-            table_accel: col("accel_table_m_s2"),
-            table_disp: col("disp_table_m"),
-            table_vel: col("vel_table_m_per_s"),
+            t: self.column(ch::TIME),
+            reference: self.column(ch::REFERENCE),
+            shaped: self.column(ch::SHAPED),
+            accel: self.column(ch::ACCEL),
+            disp: self.column(ch::DISP),
+            table_accel: self.column(ch::TABLE_ACCEL),
+            table_disp: self.column(ch::TABLE_DISP),
+            table_vel: self.column(ch::TABLE_VEL),
             command,
-            x_ref: col("disp_reference_m"),
-            a_gen: col("accel_generator_m_s2"),
-            pa: col("pressure_a_pa"),
-            pb: col("pressure_b_pa"),
-            spool: col("spool"),
+            x_ref: self.column(ch::X_REF),
+            a_gen: self.column(ch::A_GEN),
+            pa: self.column(ch::PA),
+            pb: self.column(ch::PB),
+            spool: self.column(ch::SPOOL),
             saturated_ticks,
             lead,
         }
@@ -145,9 +150,49 @@ impl Sink for Tee<'_> {
     }
 }
 
+/// Column of each channel in a row of the loop (an index into [`CHANNELS`]).
+pub mod ch {
+    /// `time_s`.
+    pub const TIME: usize = 0;
+    /// `reference_m_s2`.
+    pub const REFERENCE: usize = 1;
+    /// `shaped_reference_m_s2`.
+    pub const SHAPED: usize = 2;
+    /// `accel_measured_m_s2`.
+    pub const ACCEL: usize = 3;
+    /// `disp_measured_m`.
+    pub const DISP: usize = 4;
+    /// `accel_table_m_s2`.
+    pub const TABLE_ACCEL: usize = 5;
+    /// `disp_table_m`.
+    pub const TABLE_DISP: usize = 6;
+    /// `vel_table_m_per_s`.
+    pub const TABLE_VEL: usize = 7;
+    /// `valve_command`.
+    pub const COMMAND: usize = 8;
+    /// `disp_reference_m`.
+    pub const X_REF: usize = 9;
+    /// `accel_generator_m_s2`.
+    pub const A_GEN: usize = 10;
+    /// `vel_synthesised_m_per_s`.
+    pub const V_HAT: usize = 11;
+    /// `pressure_a_pa`.
+    pub const PA: usize = 12;
+    /// `pressure_b_pa`.
+    pub const PB: usize = 13;
+    /// `spool`.
+    pub const SPOOL: usize = 14;
+    /// `late_us`.
+    pub const LATE_US: usize = 15;
+    /// `work_us`.
+    pub const WORK_US: usize = 16;
+    /// Channels in a row.
+    pub const COUNT: usize = 17;
+}
+
 /// Channels the loop records, in this order (a channel the rig does not report,
 /// such as the true platform motion of a real table, is NaN).
-pub const CHANNELS: [&str; 17] = [
+pub const CHANNELS: [&str; ch::COUNT] = [
     "time_s",
     "reference_m_s2",
     "shaped_reference_m_s2",
@@ -235,25 +280,25 @@ pub fn run(
             late_ns: work_ns,
             overrun: false,
         });
-        if !sink.push(&[
-            k as f64 * dt,
-            tick.reference,
-            tick.shaped,
-            m.accel,
-            m.disp,
-            m.table_accel,
-            m.table_disp,
-            m.table_vel,
-            command,
-            tick.x_ref,
-            tick.a_gen,
-            tick.v_hat,
-            m.pa,
-            m.pb,
-            m.spool,
-            w.late_ns as f64 / 1000.0,
-            work_ns as f64 / 1000.0,
-        ]) {
+        let mut row = [0.0; ch::COUNT];
+        row[ch::TIME] = k as f64 * dt;
+        row[ch::REFERENCE] = tick.reference;
+        row[ch::SHAPED] = tick.shaped;
+        row[ch::ACCEL] = m.accel;
+        row[ch::DISP] = m.disp;
+        row[ch::TABLE_ACCEL] = m.table_accel;
+        row[ch::TABLE_DISP] = m.table_disp;
+        row[ch::TABLE_VEL] = m.table_vel;
+        row[ch::COMMAND] = command;
+        row[ch::X_REF] = tick.x_ref;
+        row[ch::A_GEN] = tick.a_gen;
+        row[ch::V_HAT] = tick.v_hat;
+        row[ch::PA] = m.pa;
+        row[ch::PB] = m.pb;
+        row[ch::SPOOL] = m.spool;
+        row[ch::LATE_US] = w.late_ns as f64 / 1000.0;
+        row[ch::WORK_US] = work_ns as f64 / 1000.0;
+        if !sink.push(&row) {
             dropped += 1;
         }
         k += 1;

@@ -49,7 +49,12 @@ impl SafetyLimits {
     /// command, 0.5 s of a stuck sensor, 5 ms of consecutive overruns (at least 5
     /// ticks) or 1 % of ticks overrun, 0.5 s soft start, 0.2 s ramp-down, 0.5 s hold.
     pub fn for_rig(p: &RigParams) -> Self {
-        let fs = p.simulation.sample_rate_hz;
+        SafetyLimits::for_rig_at(p, p.simulation.sample_rate_hz)
+    }
+
+    /// [`SafetyLimits::for_rig`] with the times counted in ticks of `fs` — the rate
+    /// the rig actually runs at, which over UDP the rig announces.
+    pub fn for_rig_at(p: &RigParams, fs: f64) -> Self {
         SafetyLimits {
             stroke_m: 1.05 * p.limits.stroke_m,
             accel_m_s2: 1.5 * p.limits.accel_m_s2,
@@ -66,6 +71,15 @@ impl SafetyLimits {
             ramp_out_ticks: (0.2 * fs) as usize,
             hold_ticks: (0.5 * fs) as usize,
         }
+    }
+}
+
+impl SafetyLimits {
+    /// The most ticks the loop can take for a run of `ticks`: an abort on the last
+    /// tick still ramps down and holds (`ramp_out_ticks + hold_ticks`, plus the two
+    /// ticks that change phase).
+    pub fn max_run_ticks(&self, ticks: usize) -> usize {
+        ticks + self.ramp_out_ticks + self.hold_ticks + 2
     }
 }
 
@@ -395,6 +409,12 @@ mod tests {
         assert!(scales.windows(2).all(|w| w[1] <= w[0]));
         assert_eq!(*scales.last().unwrap(), 0.0);
         assert!(scales.len() >= l.ramp_out_ticks + l.hold_ticks);
+        // An abort on the last tick of a run fits in the run's largest tick count.
+        assert!(
+            k0 + scales.len() <= l.max_run_ticks(k0 + 1),
+            "{} ticks after the abort",
+            scales.len()
+        );
         // I/O faults stop at once.
         let mut s = Supervisor::new(l);
         s.trip(Abort::Io(IoFault::Timeout), 5);

@@ -247,9 +247,6 @@ pub fn run(a: Args) -> Result<()> {
                 signal_hook::flag::register(sig, Arc::clone(&stop))
                     .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
             }
-            // The rig's own rate rules the tick counts of the safety ramps.
-            let mut params = params.clone();
-            params.simulation.sample_rate_hz = sismo_rt::io::Io::fs(&io);
             let result = {
                 let mut table = RtTable {
                     io: &mut io,

@@ -171,9 +171,8 @@ pub fn run_cmd(a: Args) -> Result<()> {
         Duration::from_millis(100),
     )
     .map_err(|e| user(e.to_string()))?;
-    let limits = SafetyLimits::for_rig(&params);
-    let mut memory =
-        MemorySink::with_capacity(ctrl.ticks() + limits.ramp_out_ticks + limits.hold_ticks + 2);
+    let limits = SafetyLimits::for_rig_at(&params, fs);
+    let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
     println!(
         "{}: recording {} ticks at {fs} Hz to {}",
         kind.name(),
@@ -240,9 +239,12 @@ pub fn run_cmd(a: Args) -> Result<()> {
         ),
         (
             "recorder",
-            json!({"written": stats.written, "dropped": stats.dropped + report.dropped, "flushes": stats.flushes}),
+            json!({"written": stats.written, "dropped": stats.dropped, "flushes": stats.flushes}),
         ),
         ("link", json!(link)),
+        // Rows the recorder or the in-memory copy (which the figures above come
+        // from) could not take; the recorder's own count is under "recorder".
+        ("rows_dropped", json!(report.dropped)),
     ] {
         summary[k] = v;
     }
