@@ -35,8 +35,9 @@ use std::path::Path;
 
 /// The `format` field of every design file.
 pub const FORMAT: &str = "sismo-design";
-/// The layout version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The layout version this build writes and reads (2: gains, generator and Q as
+/// objects; 1 had them flattened).
+pub const FORMAT_VERSION: u32 = 2;
 
 /// A discrete model in zero-pole-gain form at the design's rate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -510,12 +511,31 @@ impl Design {
     pub fn load(path: &Path) -> Result<Design, LabError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| LabError::Io(format!("cannot read {}: {e}", path.display())))?;
-        let d: Design = serde_json::from_str(&text).map_err(|e| {
+        let bad = |e: serde_json::Error| {
             LabError::Design(format!(
                 "{}: {e} (a design file is written by `sismo design`)",
                 path.display()
             ))
-        })?;
+        };
+        // Format and version first: a file of another layout is named as such, not
+        // by the first field it lacks.
+        let v: serde_json::Value = serde_json::from_str(&text).map_err(bad)?;
+        let (format, version) = (v.get("format"), v.get("format_version"));
+        if format.and_then(|f| f.as_str()) != Some(FORMAT) {
+            return Err(LabError::Design(format!(
+                "{}: format is {}, not \"{FORMAT}\": not a Sismo design file",
+                path.display(),
+                format.map_or("missing".to_string(), |f| f.to_string())
+            )));
+        }
+        if version.and_then(|n| n.as_u64()) != Some(FORMAT_VERSION as u64) {
+            return Err(LabError::Design(format!(
+                "{}: format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
+                path.display(),
+                version.map_or("missing".to_string(), |n| n.to_string())
+            )));
+        }
+        let d: Design = serde_json::from_value(v).map_err(bad)?;
         d.validate()
             .map_err(|e| LabError::Design(format!("{}: {e}", path.display())))?;
         Ok(d)

@@ -6,10 +6,64 @@
 //! reference that is all zero — is absent (`null`), never NaN.
 
 use serde::Serialize;
+use sismo_core::control::Limit;
 use sismo_core::metrics::{best_lag, peak_error, rms_index, rms_index_in_band};
 use sismo_core::plant::LimitParams;
 use sismo_core::signal::G;
 use sismo_rt::offline::RunRecord;
+use sismo_rt::safety::ABORT_BAND;
+
+/// A rig limit the motion went beyond.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LimitExcess {
+    /// Which limit.
+    pub limit: Limit,
+    /// The peak reached (m, m/s or m/s²).
+    pub peak: f64,
+    /// The rig's limit, same unit.
+    pub limit_value: f64,
+    /// `peak / limit_value`.
+    pub factor: f64,
+    /// True when the peak is beyond the safety supervisor's abort band
+    /// ([`ABORT_BAND`]): the real-time loop would have aborted the run.
+    pub beyond_abort_band: bool,
+}
+
+/// The peaks of a run against the rig's limits.
+pub fn limits_exceeded(
+    peak_disp_m: Option<f64>,
+    peak_vel_m_s: Option<f64>,
+    peak_accel_m_s2: Option<f64>,
+    lim: &LimitParams,
+) -> Vec<LimitExcess> {
+    [
+        (Limit::Stroke, peak_disp_m, lim.stroke_m, ABORT_BAND.stroke),
+        (
+            Limit::Velocity,
+            peak_vel_m_s,
+            lim.velocity_m_per_s,
+            ABORT_BAND.velocity,
+        ),
+        (
+            Limit::Acceleration,
+            peak_accel_m_s2,
+            lim.accel_m_s2,
+            ABORT_BAND.accel,
+        ),
+    ]
+    .into_iter()
+    .filter_map(|(limit, peak, value, band)| {
+        let p = peak?;
+        (p > value).then_some(LimitExcess {
+            limit,
+            peak: p,
+            limit_value: value,
+            factor: p / value,
+            beyond_abort_band: p > band * value,
+        })
+    })
+    .collect()
+}
 
 /// The figures of one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -45,6 +99,8 @@ pub struct RunSummary {
     pub pressure_max_pa: Option<f64>,
     /// Ticks whose valve command was clamped.
     pub saturated_ticks: usize,
+    /// The rig limits the platform's motion went beyond (empty when it stayed inside).
+    pub limits_exceeded: Vec<LimitExcess>,
     /// Ticks of pre-actuation (the feedforward's preview) before the reference's time 0.
     pub pre_actuation_samples: usize,
     /// Ticks.
@@ -76,6 +132,8 @@ pub fn summarise(rec: &RunRecord, fs: f64, limits: &LimitParams) -> RunSummary {
     let pressures: Vec<f64> = rec.pa.iter().chain(&rec.pb).copied().collect();
     let pe = ok(peak_error(r, &rec.accel));
     let peak_disp = max_abs(disp);
+    let peak_vel = max_abs(&rec.table_vel);
+    let peak_acc = max_abs(motion);
     RunSummary {
         rms_index: ok(rms_index(r, &rec.accel)),
         rms_index_true_accel: if truth {
@@ -93,17 +151,40 @@ pub fn summarise(rec: &RunRecord, fs: f64, limits: &LimitParams) -> RunSummary {
         delay_samples: lag.map(|l| l.0),
         rms_index_delay_removed: lag.map(|l| l.1).filter(|x| x.is_finite()),
         peak_reference_g: max_abs(r).unwrap_or(0.0) / G,
-        peak_table_accel_g: max_abs(motion).map(|v| v / G),
+        peak_table_accel_g: peak_acc.map(|v| v / G),
         peak_displacement_m: peak_disp,
-        peak_velocity_m_per_s: max_abs(&rec.table_vel),
+        peak_velocity_m_per_s: peak_vel,
         stroke_used: peak_disp.map(|d| d / limits.stroke_m),
         pressure_min_pa: finite(&pressures)
             .then(|| pressures.iter().copied().fold(f64::INFINITY, f64::min)),
         pressure_max_pa: finite(&pressures)
             .then(|| pressures.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
         saturated_ticks: rec.saturated_ticks,
+        limits_exceeded: limits_exceeded(peak_disp, peak_vel, peak_acc, limits),
         pre_actuation_samples: rec.lead,
         samples: r.len(),
         fs,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_are_named_with_their_factor_and_the_abort_band() {
+        let lim = LimitParams {
+            stroke_m: 0.1,
+            velocity_m_per_s: 0.34,
+            accel_m_s2: 19.6,
+        };
+        assert!(limits_exceeded(Some(0.1), Some(0.34), Some(19.6), &lim).is_empty());
+        let e = limits_exceeded(Some(0.104), Some(0.43), None, &lim);
+        assert_eq!(e.len(), 2);
+        assert_eq!(e[0].limit, Limit::Stroke);
+        assert!(!e[0].beyond_abort_band, "4 % over the stroke is inside 5 %");
+        assert_eq!(e[1].limit, Limit::Velocity);
+        assert!((e[1].factor - 0.43 / 0.34).abs() < 1e-15);
+        assert!(e[1].beyond_abort_band, "1.26× is beyond 1.25×");
     }
 }

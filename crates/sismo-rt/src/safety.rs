@@ -11,6 +11,26 @@ use crate::io::IoFault;
 use crate::timing::Wake;
 use sismo_core::plant::{Measurement, RigParams};
 
+/// How far beyond the rig's declared limits the supervisor lets the motion go before
+/// it aborts: the software stroke limit plus 5 %, 1.25 × the velocity and 1.5 × the
+/// acceleration limit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AbortBand {
+    /// Factor on the stroke limit.
+    pub stroke: f64,
+    /// Factor on the velocity limit.
+    pub velocity: f64,
+    /// Factor on the acceleration limit.
+    pub accel: f64,
+}
+
+/// The band [`SafetyLimits::for_rig`] uses.
+pub const ABORT_BAND: AbortBand = AbortBand {
+    stroke: 1.05,
+    velocity: 1.25,
+    accel: 1.5,
+};
+
 /// Thresholds of the supervisor.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyLimits {
@@ -56,9 +76,9 @@ impl SafetyLimits {
     /// the rig actually runs at, which over UDP the rig announces.
     pub fn for_rig_at(p: &RigParams, fs: f64) -> Self {
         SafetyLimits {
-            stroke_m: 1.05 * p.limits.stroke_m,
-            accel_m_s2: 1.5 * p.limits.accel_m_s2,
-            velocity_m_per_s: 1.25 * p.limits.velocity_m_per_s,
+            stroke_m: ABORT_BAND.stroke * p.limits.stroke_m,
+            accel_m_s2: ABORT_BAND.accel * p.limits.accel_m_s2,
+            velocity_m_per_s: ABORT_BAND.velocity * p.limits.velocity_m_per_s,
             accel_full_scale: p.sensors.accel_range_m_s2,
             disp_full_scale: p.sensors.disp_range_m,
             max_saturated_ticks: (0.2 * fs) as u32,

@@ -112,12 +112,42 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            let is_user = e.chain().any(|c| {
-                c.downcast_ref::<UserError>().is_some()
-                    || c.downcast_ref::<sismo_core::Error>()
-                        .is_some_and(|e| e.is_user_error())
-            });
-            ExitCode::from(if is_user { 2 } else { 1 })
+            ExitCode::from(exit_code(&e))
         }
+    }
+}
+
+/// 2 when the user can fix the cause (a [`UserError`], or a core error caused by
+/// the input), 1 otherwise (a controlled abort, non-convergence, the machine).
+fn exit_code(e: &anyhow::Error) -> u8 {
+    let is_user = e.chain().any(|c| {
+        c.downcast_ref::<UserError>().is_some()
+            || c.downcast_ref::<sismo_core::Error>()
+                .is_some_and(|e| e.is_user_error())
+    });
+    if is_user { 2 } else { 1 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sismo_lab::LabError;
+
+    #[test]
+    fn user_errors_exit_2_and_internal_failures_exit_1() {
+        assert_eq!(exit_code(&lab(LabError::Settings("x".into()))), 2);
+        assert_eq!(exit_code(&lab(LabError::Refused("x".into()))), 2);
+        assert_eq!(exit_code(&lab(LabError::Internal("fit".into()))), 1);
+        assert_eq!(exit_code(&lab(LabError::Aborted("stop".into()))), 1);
+        let core_bad = sismo_core::Error::invalid("fs", "must be positive");
+        assert_eq!(exit_code(&anyhow::Error::new(core_bad)), 2);
+        let no_conv = sismo_core::Error::NoConvergence {
+            what: "Aberth",
+            reason: "200 iterations".into(),
+        };
+        assert_eq!(exit_code(&anyhow::Error::new(no_conv)), 1);
+        // Context on top keeps the class.
+        let wrapped = anyhow::Error::new(UserError("bad".into())).context("while reading");
+        assert_eq!(exit_code(&wrapped), 2);
     }
 }

@@ -29,6 +29,18 @@ impl Limit {
     }
 }
 
+impl Limit {
+    /// The SI unit of the limited quantity.
+    pub fn unit(&self) -> &'static str {
+        match self {
+            Limit::Stroke => "m",
+            Limit::Velocity => "m/s",
+            Limit::Acceleration => "m/s²",
+            Limit::None => "",
+        }
+    }
+}
+
 impl std::fmt::Display for Limit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

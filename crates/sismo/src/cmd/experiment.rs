@@ -2,10 +2,7 @@
 //! compare — with a report a lab would keep.
 
 use super::design::rig_description;
-use super::run::{
-    checked_reference, limits_exceeded, parse_gsig, parse_tune, prepare_out_dir, summary_json,
-    write_run_csv,
-};
+use super::run::{checked_reference, parse_gsig, parse_tune, prepare_out_dir, write_run_csv};
 use crate::model_io::write_text;
 use crate::plots::{self, BodeCurve, Line};
 use crate::reference_io::RefArgs;
@@ -510,11 +507,10 @@ pub fn run(a: Args) -> Result<()> {
     let runs_json: Vec<Value> = results
         .iter()
         .map(|r| -> Result<Value> {
-            let mut v = summary_json(&r.summary)?;
+            let mut v = serde_json::to_value(&r.summary)?;
             v["reference"] = json!(r.reference);
             v["controller"] = json!(r.controller);
             v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
-            v["limits_exceeded"] = json!(limits_exceeded(&r.summary, &params.limits));
             Ok(v)
         })
         .collect::<Result<_>>()?;
@@ -538,8 +534,21 @@ pub fn run(a: Args) -> Result<()> {
     let mut notes = d.notes.clone();
     notes.extend(skipped);
     for r in &results {
-        for e in limits_exceeded(&r.summary, &params.limits) {
-            notes.push(format!("{} / {}: {e}", r.reference, r.controller));
+        for e in &r.summary.limits_exceeded {
+            notes.push(format!(
+                "{} / {}: the table's {} reached {:.3} {}, {:.3}× the rig's limit{}",
+                r.reference,
+                r.controller,
+                e.limit,
+                e.peak,
+                e.limit.unit(),
+                e.factor,
+                if e.beyond_abort_band {
+                    " (beyond the supervisor's abort band: `sismo rt` would abort it)"
+                } else {
+                    ""
+                }
+            ));
         }
     }
     let report = json!({
@@ -637,7 +646,7 @@ fn write_html(
     let paper = &report["paper"]["rms_index"];
     let mut rows = String::new();
     for r in results {
-        let s = summary_json(&r.summary)?;
+        let s = serde_json::to_value(&r.summary)?;
         let p = &paper[r.reference][r.controller.as_str()];
         rows.push_str(&format!(
             "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",

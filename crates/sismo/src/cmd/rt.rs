@@ -1,9 +1,7 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
-use super::design::{Backend, connect_udp, load_design, parse_io};
-use super::run::{
-    checked_reference, design_for, parse_gsig, prepare_out_dir, rig_for, summary_json,
-};
+use super::design::{Backend, connect_udp, parse_io};
+use super::run::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
 use crate::{lab, user};
@@ -11,7 +9,7 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::plant::Twin;
-use sismo_lab::controllers::{ControllerKind, build};
+use sismo_lab::controllers::build;
 use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::recorder::Recorder;
@@ -86,33 +84,27 @@ pub fn run_cmd(a: Args) -> Result<()> {
             a.timeout_ms
         )));
     }
-    let kind = ControllerKind::parse(&a.controller)
-        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
-    prepare_out_dir(&a.out)?;
-    let pre = match &a.design {
-        Some(p) => Some(load_design(p)?),
-        None => None,
-    };
-    let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
-    // The reference is checked before any design work.
-    let gsig = match &pre {
-        Some(d) => d.tvc.gsig,
-        None => parse_gsig(a.gsig.as_deref().unwrap_or("damped"))?,
-    };
-    let (reference, _) = checked_reference(&params, &a.reference, gsig)?;
-    let (design, design_desc) = design_for(
-        pre,
-        a.design.as_deref(),
-        &params,
-        &rig_desc,
-        a.gsig.as_deref(),
-        None,
-        &a.out,
-    )?;
+    let Prepared {
+        kind,
+        params,
+        rig_desc,
+        reference,
+        design,
+        design_desc,
+        ..
+    } = prepare(&PrepareArgs {
+        controller: &a.controller,
+        design: a.design.as_deref(),
+        rig: a.rig.as_deref(),
+        gsig: a.gsig.as_deref(),
+        tvc: None,
+        reference: &a.reference,
+        out: &a.out,
+    })?;
     let fs = design.fs;
     let mut ctrl = build(&design, kind, &reference.values).map_err(lab)?;
-    // Open the I/O before any file is written: a rig that is not there is refused
-    // before start.
+    // Open the I/O before the recording starts: a rig that is not there is refused
+    // before meta.json and run.csv exist.
     let mut udp: Option<UdpIo> = None;
     let mut twin_io;
     let io: &mut dyn Io = match backend {
@@ -214,7 +206,8 @@ pub fn run_cmd(a: Args) -> Result<()> {
     let j = report.jitter;
     let w = report.work;
     let tracking = summarise(&memory.to_record(ctrl.lead()), fs, &params.limits);
-    let mut summary = summary_json(&tracking)?;
+    warn_limits(&tracking);
+    let mut summary = serde_json::to_value(&tracking)?;
     for (k, v) in [
         ("controller", json!(kind.name())),
         ("design", json!(design_desc)),

@@ -220,103 +220,79 @@ pub fn rig_for(rig: Option<&Path>, design: Option<&Design>) -> Result<(RigParams
     }
 }
 
-/// The design of `--design FILE`, or one made on the twin of `params` first (said
-/// on stderr and saved as `out/design.json`).
-/// `loaded` is the design already read from `path`, if any.
-pub fn design_for(
-    loaded: Option<Design>,
-    path: Option<&Path>,
-    params: &RigParams,
-    rig_desc: &str,
-    gsig: Option<&str>,
-    tvc: Option<&str>,
-    out: &Path,
-) -> Result<(Design, String)> {
-    if let Some(p) = path {
-        if gsig.is_some() || tvc.is_some() {
-            return Err(user(
-                "--gsig and --tvc choose how a design is made; a saved --design already fixes them \
-                 (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
-            ));
-        }
-        let d = match loaded {
-            Some(d) => d,
-            None => load_design(p)?,
-        };
-        return Ok((d, p.display().to_string()));
+/// What `sismo run` and `sismo rt` share before anything moves: the controller,
+/// the rig, the reference checked against it, and the design.
+pub struct Prepared {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// The rig (the twin's parameters, and the limits the supervisor enforces).
+    pub params: RigParams,
+    /// Where the rig came from.
+    pub rig_desc: String,
+    /// The reference at the rig's rate.
+    pub reference: Reference,
+    /// What it asks of the table.
+    pub preview: LimitsPreview,
+    /// The design.
+    pub design: Design,
+    /// Where the design came from.
+    pub design_desc: String,
+}
+
+/// Options of [`prepare`], as the user typed them.
+pub struct PrepareArgs<'a> {
+    /// `--controller`.
+    pub controller: &'a str,
+    /// `--design`.
+    pub design: Option<&'a Path>,
+    /// `--rig`.
+    pub rig: Option<&'a Path>,
+    /// `--gsig` (only when designing).
+    pub gsig: Option<&'a str>,
+    /// `--tvc` (only when designing).
+    pub tvc: Option<&'a str>,
+    /// The reference options.
+    pub reference: &'a RefArgs,
+    /// `--out`.
+    pub out: &'a Path,
+}
+
+/// Checks everything cheap first (controller, output folder, design file, rig,
+/// reference against the rig's limits); then, without `--design`, designs on the
+/// rig's twin (said on stderr, saved as `out/design.json`).
+pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
+    let kind = ControllerKind::parse(a.controller)
+        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
+    if a.design.is_some() && (a.gsig.is_some() || a.tvc.is_some()) {
+        return Err(user(
+            "--gsig and --tvc choose how a design is made; a saved --design already fixes them \
+             (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
+        ));
     }
-    let s = DesignSettings {
-        gsig: parse_gsig(gsig.unwrap_or("damped"))?,
-        tune: parse_tune(tvc.unwrap_or("auto"))?,
+    prepare_out_dir(a.out)?;
+    let loaded = a.design.map(load_design).transpose()?;
+    let (params, rig_desc) = rig_for(a.rig, loaded.as_ref())?;
+    let settings = DesignSettings {
+        gsig: parse_gsig(a.gsig.unwrap_or("damped"))?,
+        tune: parse_tune(a.tvc.unwrap_or("auto"))?,
         ..DesignSettings::default()
     };
-    eprintln!(
-        "no --design given: designing on the twin of {rig_desc} first (tune, {} s identification, inverses, observers)",
-        s.ident_duration_s
-    );
-    let d = design_on_twin(params, rig_desc, &s)?.design;
-    let saved = out.join("design.json");
-    d.save(&saved).map_err(lab)?;
-    eprintln!("design saved as {}", saved.display());
-    Ok((d, saved.display().to_string()))
-}
-
-/// The rig limits a run's motion went beyond, in words (empty when it stayed inside).
-pub fn limits_exceeded(s: &RunSummary, lim: &sismo_core::plant::LimitParams) -> Vec<String> {
-    let mut v = Vec::new();
-    let mut check = |what: &str, peak: Option<f64>, limit: f64, unit: &str| {
-        if let Some(p) = peak.filter(|p| *p > limit) {
-            v.push(format!(
-                "the table's {what} reached {p:.3} {unit}, {:.2}× the rig's limit of {limit} {unit}",
-                p / limit
-            ));
+    let gsig = loaded.as_ref().map_or(settings.gsig, |d| d.tvc.gsig);
+    let (reference, preview) = checked_reference(&params, a.reference, gsig)?;
+    let (design, design_desc) = match (loaded, a.design) {
+        (Some(d), Some(p)) => (d, p.display().to_string()),
+        _ => {
+            eprintln!(
+                "no --design given: designing on the twin of {rig_desc} first (tune, {} s identification, inverses, observers)",
+                settings.ident_duration_s
+            );
+            let d = design_on_twin(&params, &rig_desc, &settings)?.design;
+            let saved = a.out.join("design.json");
+            d.save(&saved).map_err(lab)?;
+            eprintln!("design saved as {}", saved.display());
+            (d, saved.display().to_string())
         }
     };
-    check(
-        "velocity",
-        s.peak_velocity_m_per_s,
-        lim.velocity_m_per_s,
-        "m/s",
-    );
-    check("displacement", s.peak_displacement_m, lim.stroke_m, "m");
-    check(
-        "acceleration",
-        s.peak_table_accel_g.map(|g| g * G),
-        lim.accel_m_s2,
-        "m/s²",
-    );
-    v
-}
-
-/// The summary of a run as JSON, with what it was.
-pub fn summary_json(s: &RunSummary) -> Result<serde_json::Value> {
-    Ok(serde_json::to_value(s)?)
-}
-
-pub fn run(a: Args) -> Result<()> {
-    let kind = ControllerKind::parse(&a.controller)
-        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
-    prepare_out_dir(&a.out)?;
-    let pre = match &a.design {
-        Some(p) => Some(load_design(p)?),
-        None => None,
-    };
-    let (params, rig_desc) = rig_for(a.rig.as_deref(), pre.as_ref())?;
-    // The reference is checked before any design work.
-    let gsig = match &pre {
-        Some(d) => d.tvc.gsig,
-        None => parse_gsig(a.gsig.as_deref().unwrap_or("damped"))?,
-    };
-    let (reference, pv) = checked_reference(&params, &a.reference, gsig)?;
-    let (design, design_desc) = design_for(
-        pre,
-        a.design.as_deref(),
-        &params,
-        &rig_desc,
-        a.gsig.as_deref(),
-        a.tvc.as_deref(),
-        &a.out,
-    )?;
     let fs = params.simulation.sample_rate_hz;
     if (design.fs - fs).abs() > 1e-9 * fs {
         return Err(user(format!(
@@ -324,6 +300,55 @@ pub fn run(a: Args) -> Result<()> {
             design.fs
         )));
     }
+    Ok(Prepared {
+        kind,
+        params,
+        rig_desc,
+        reference,
+        preview,
+        design,
+        design_desc,
+    })
+}
+
+/// Prints the limits a run's motion went beyond, and whether the supervisor of a
+/// real-time run would have aborted it.
+pub fn warn_limits(s: &RunSummary) {
+    for e in &s.limits_exceeded {
+        let u = e.limit.unit();
+        eprintln!(
+            "warning: the table's {} reached {:.3} {u}, {:.3}× the rig's limit of {} {u}{}",
+            e.limit,
+            e.peak,
+            e.factor,
+            e.limit_value,
+            if e.beyond_abort_band {
+                " — beyond the safety supervisor's abort band: `sismo rt` would abort this run"
+            } else {
+                ""
+            }
+        );
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let Prepared {
+        kind,
+        params,
+        rig_desc,
+        reference,
+        preview: pv,
+        design,
+        design_desc,
+    } = prepare(&PrepareArgs {
+        controller: &a.controller,
+        design: a.design.as_deref(),
+        rig: a.rig.as_deref(),
+        gsig: a.gsig.as_deref(),
+        tvc: a.tvc.as_deref(),
+        reference: &a.reference,
+        out: &a.out,
+    })?;
     let lim = &params.limits;
     println!("reference: {}", reference.description);
     println!(
@@ -341,7 +366,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     let out =
         run_controller(&mut table, &design, kind, &reference.values, a.noise_seed).map_err(lab)?;
-    let mut summary = summary_json(&out.summary)?;
+    let mut summary = serde_json::to_value(&out.summary)?;
     summary["controller"] = json!(kind.name());
     summary["reference"] = json!(reference.description);
     summary["design"] = json!(design_desc);
@@ -350,13 +375,7 @@ pub fn run(a: Args) -> Result<()> {
         "peak_disp_m": pv.peak_disp_m, "peak_vel_m_s": pv.peak_vel_m_s,
         "peak_accel_m_s2": pv.peak_accel_m_s2, "scale_to_fit": pv.scale_to_fit, "binding": pv.binding,
     });
-    let exceeded = limits_exceeded(&out.summary, lim);
-    for e in &exceeded {
-        eprintln!(
-            "warning: {e} (on a real table the safety supervisor aborts beyond 1.25× velocity, 1.05× stroke, 1.5× acceleration)"
-        );
-    }
-    summary["limits_exceeded"] = json!(exceeded);
+    warn_limits(&out.summary);
     summary["rig"] = json!(rig_desc);
     summary["noise_seed"] = json!(a.noise_seed);
     summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));
