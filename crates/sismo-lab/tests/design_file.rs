@@ -4,11 +4,11 @@
 
 mod common;
 
-use sismo_core::plant::{RigParams, linearise};
+use sismo_core::plant::linearise;
 use sismo_lab::LabError;
 use sismo_lab::controllers::{ControllerKind, available};
 use sismo_lab::design::Design;
-use sismo_lab::procedure::{DesignSettings, design, run_controller};
+use sismo_lab::procedure::{DesignSettings, compare, design, run_controller};
 use sismo_lab::table::{Table, TwinTable};
 
 fn reference() -> Vec<f64> {
@@ -33,7 +33,7 @@ fn a_saved_design_replays_bit_for_bit_on_every_controller() {
     let r = reference();
     let mut table = TwinTable {
         params,
-        description: "embedded default".into(),
+        ..common::default_table()
     };
     for kind in available(&d) {
         let a = run_controller(&mut table, &d, kind, &r, 7).unwrap();
@@ -119,21 +119,32 @@ fn a_bad_design_file_is_refused_with_the_reason() {
         Err(e) => panic!("wrong error {e}"),
         Ok(_) => panic!("a proposed controller without an observer was built"),
     }
+    // A comparison skips what the design cannot offer, and says why.
+    let mut table = common::default_table();
+    let (runs, skipped) = compare(
+        &mut table,
+        &no_dob,
+        &[("short", &r)],
+        &ControllerKind::ALL,
+        7,
+    )
+    .unwrap();
+    let ran: Vec<_> = runs.iter().map(|c| c.outcome.controller).collect();
+    assert_eq!(ran.len(), 5, "{ran:?}");
+    assert!(!ran.iter().any(|k| k.has_observer()));
+    assert_eq!(skipped.len(), 2, "{skipped:?}");
+    assert!(skipped.iter().all(|s| s.starts_with("short: proposed")));
     let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]
 fn measured_tuning_finds_the_oil_column_and_a_stable_loop() {
     // The table is the twin, but the tuning is told to measure: it only plays tests.
-    let params = RigParams::default();
-    let mut table = TwinTable {
-        params: params.clone(),
-        description: "embedded default".into(),
-    };
+    let mut table = common::default_table();
+    let params = table.params.clone();
     let s = DesignSettings {
-        ident_duration_s: 40.0,
         measured_tuning: true,
-        ..DesignSettings::default()
+        ..common::quick_settings()
     };
     let out = design(&mut table, &s, &mut |_| {}).unwrap();
     let m = out
@@ -145,13 +156,16 @@ fn measured_tuning_finds_the_oil_column_and_a_stable_loop() {
     assert_eq!(out.design.tvc.tuning.method, "measured");
     let lin = linearise(&params, 0.0, 0.0, false).unwrap();
     let fh = lin.omega_h / (2.0 * std::f64::consts::PI);
+    // Seen: 31.04 Hz against the Jacobian's 30.94 Hz.
     assert!(
-        (m.fh_hz - fh).abs() < 0.1 * fh,
-        "fitted oil column {:.1} Hz vs the twin's {fh:.1} Hz",
+        (m.fh_hz - fh).abs() < 0.03 * fh,
+        "fitted oil column {:.2} Hz vs the twin's {fh:.2} Hz",
         m.fh_hz
     );
+    // Seen: 0.489 against 0.617 m/s per unit command — the friction the
+    // linearisation leaves out lowers the small-signal gain of the real twin.
     assert!(
-        (m.kv - lin.kv).abs() < 0.3 * lin.kv,
+        (m.kv - lin.kv).abs() < 0.25 * lin.kv,
         "Kv {} vs {}",
         m.kv,
         lin.kv

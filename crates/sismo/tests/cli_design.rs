@@ -2,51 +2,8 @@
 //! `sismo rt` with every controller, offline, in real time on the twin and over UDP
 //! against `sismo twin --listen`; a design made over UDP.
 
-use std::io::{BufRead, BufReader};
-use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
-
-fn sismo(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
-
-fn ok(o: &Output, what: &str) {
-    assert!(
-        o.status.success(),
-        "{what}: {}\n{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
-
-/// A twin server on a free loopback port.
-fn twin(dir: &Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args(["twin", "--listen", "127.0.0.1:0", "--idle-timeout", "5"])
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap()
-        .to_string();
-    (child, addr)
-}
+mod common;
+use common::*;
 
 const EQ: [&str; 6] = [
     "--reference",
@@ -94,7 +51,20 @@ fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
         );
         assert_eq!(s["controller"], c);
         assert_eq!(s["design"], "d.json");
-        assert!(s["limits_exceeded"].is_array());
+        // TVC alone stays inside the rig's limits; the observers' low-frequency drift
+        // takes the proposed schemes beyond the velocity limit and the supervisor's
+        // abort band, and the summary says so.
+        let exceeded = s["limits_exceeded"].as_array().unwrap();
+        if c == "tvc" || c.starts_with("ffinv") {
+            assert!(exceeded.is_empty(), "{c}: {exceeded:?}");
+        } else {
+            assert!(
+                exceeded
+                    .iter()
+                    .any(|e| e["limit"] == "velocity" && e["beyond_abort_band"] == true),
+                "{c}: {exceeded:?}"
+            );
+        }
     }
     // Without --design, run designs on the twin first and keeps the design.
     let mut args = vec!["run", "--controller", "proposed"];
@@ -145,7 +115,7 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     let offline = json(&d.join("offline/summary.json"))["rms_index"]
         .as_f64()
         .unwrap();
-    let (mut server, addr) = twin(d);
+    let (mut server, addr) = twin(d, &[]);
     let io = format!("udp://{addr}");
     let mut args = vec![
         "rt",
@@ -171,6 +141,11 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     assert!(s["aborted"].is_null());
     assert_eq!(s["controller"], "proposed");
     assert_eq!(s["link"]["lost"], 0);
+    // The twin sends its pressures too; the rig is stored as JSON in meta.json.
+    let pa = column(d, "hil", "pressure_a_pa");
+    assert!(pa.iter().all(|p| p.is_finite() && *p > 0.0));
+    let meta = json(&d.join("hil/meta.json"));
+    assert!(meta["rig_params"]["mass"]["platform_kg"].as_f64().unwrap() > 0.0);
     // The same controller in real time on the in-process twin.
     let args = [
         "rt",
@@ -189,7 +164,8 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     ];
     ok(&sismo(&args, d), "rt on the twin");
     let s = json(&d.join("local/summary.json"));
-    assert!(s["rms_index"].as_f64().unwrap() < 1.0);
+    // 0.21 here (0.15 offline: the soft start ramps over the first 0.5 s); TVC alone 1.0.
+    assert!(s["rms_index"].as_f64().unwrap() < 0.3);
     assert!(s["pre_actuation_samples"].as_u64().unwrap() > 0);
 }
 
@@ -197,7 +173,7 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
 fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let (mut server, addr) = twin(d);
+    let (mut server, addr) = twin(d, &[]);
     let io = format!("udp://{addr}");
     let o = sismo(
         &[
@@ -213,6 +189,9 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     );
     ok(&o, "design over udp");
     server.wait().unwrap();
+    // A real-time test says how far it is.
+    let err = stderr(&o);
+    assert!(err.contains("[identification] 5 s of 30 s"), "{err}");
     let design = json(&d.join("d2.json"));
     // Tuned from measurements: the rig's parameters were never seen.
     assert_eq!(design["tvc"]["tuning"]["method"], "measured");

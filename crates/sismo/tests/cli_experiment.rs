@@ -125,3 +125,40 @@ fn gains_that_make_tvc_unstable_stop_the_experiment_at_the_tuning_step() {
     assert!(!d.join("exp/report.json").exists());
     assert!(!err.contains("identify the TVC-controlled table"), "{err}");
 }
+
+#[test]
+fn the_comparison_runs_on_the_record_and_level_it_is_given() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args([
+            "experiment",
+            "--quick",
+            "--reference",
+            "northridge",
+            "--peak",
+            "0.3",
+            "--time-scale",
+            "0.5",
+            "--out",
+            "exp",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("exp/report.json")).unwrap())
+            .unwrap();
+    let eq = r["references"]["earthquake"].as_str().unwrap();
+    assert!(
+        eq.contains("Northridge") && eq.contains("time scale 0.5") && eq.contains("peak 0.300 g"),
+        "{eq}"
+    );
+    let random = r["references"]["random"].as_str().unwrap();
+    assert!(random.contains("peak 0.300 g"), "{random}");
+    // Every earthquake row ran on that record: its peak reference is 0.3 g.
+    for run in r["runs"].as_array().unwrap() {
+        let p = run["peak_reference_g"].as_f64().unwrap();
+        assert!((p - 0.3).abs() < 1e-9, "{p}");
+    }
+}

@@ -1,23 +1,14 @@
 //! End-to-end tests of `sismo identify`, `sismo frf`, `sismo demo` and `sismo bench`
 //! through the real binary in temporary folders.
 
+mod common;
+use common::*;
+
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::paper;
 use sismo_core::signal::{Gaussian, band_limited_noise};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn sismo(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 /// A 60 s record of eq. 25 with 2 % output noise: columns t, cmd, acc.
 fn write_record(dir: &Path, seconds: f64) -> PathBuf {

@@ -1,16 +1,11 @@
 //! End-to-end tests of `sismo inverse` and `sismo dob` in temporary folders.
 
+mod common;
+use common::*;
+
 use sismo_core::paper;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn sismo(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("the binary runs")
-}
+use std::process::Output;
 
 fn text(o: &Output) -> (String, String) {
     (

@@ -2,37 +2,13 @@
 //! in one process, `sismo rt --io udp://` in another; faults end in a controlled
 //! abort with the cause recorded; an operator stop ramps down and holds.
 
+mod common;
+use common::*;
+
 use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::Duration;
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_sismo")
-}
-
-/// Starts a twin server on a free loopback port; returns it and its address.
-fn twin(dir: &Path, extra: &[&str]) -> (Child, String) {
-    let mut args = vec!["twin", "--listen", "127.0.0.1:0", "--idle-timeout", "5"];
-    args.extend_from_slice(extra);
-    let mut child = Command::new(bin())
-        .args(&args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap()
-        .to_string();
-    (child, addr)
-}
 
 fn rt(dir: &Path, io: &str, out: &str, seconds: &str) -> Output {
     Command::new(bin())
@@ -55,16 +31,6 @@ fn rt(dir: &Path, io: &str, out: &str, seconds: &str) -> Output {
 fn summary(dir: &Path, out: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap())
         .unwrap()
-}
-
-fn column(dir: &Path, out: &str, name: &str) -> Vec<f64> {
-    let text = std::fs::read_to_string(dir.join(out).join("run.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let i = header.iter().position(|h| *h == name).unwrap();
-    lines
-        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
-        .collect()
 }
 
 #[test]

@@ -1,21 +1,33 @@
 //! A quick design of the default twin, shared by the tests.
+// Each test binary uses the part it needs.
+#![allow(dead_code)]
 
 use sismo_core::plant::RigParams;
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignSettings, design};
 use sismo_lab::table::TwinTable;
 
-/// The default twin, designed with a 40 s identification.
-pub fn quick_design() -> (RigParams, Design) {
-    let params = RigParams::default();
-    let mut table = TwinTable {
-        params: params.clone(),
+/// The default twin as a table.
+pub fn default_table() -> TwinTable {
+    TwinTable {
+        params: RigParams::default(),
         description: "embedded default".into(),
-    };
-    let s = DesignSettings {
+    }
+}
+
+/// Design settings with a 40 s identification.
+pub fn quick_settings() -> DesignSettings {
+    DesignSettings {
         ident_duration_s: 40.0,
         ..DesignSettings::default()
-    };
-    let d = design(&mut table, &s, &mut |_| {}).unwrap().design;
-    (params, d)
+    }
+}
+
+/// The default twin, designed with a 40 s identification.
+pub fn quick_design() -> (RigParams, Design) {
+    let mut table = default_table();
+    let d = design(&mut table, &quick_settings(), &mut |_| {})
+        .unwrap()
+        .design;
+    (table.params, d)
 }
