@@ -88,6 +88,10 @@ fn quick_experiment_writes_a_complete_report() {
             && html.contains("fig8_identification.png")
     );
     assert!(!html.contains("NaN"));
+    // The design is a short table with a link to the file, not a JSON dump, and it
+    // comes after the figures.
+    assert!(html.contains("href=\"design.json\"") && !html.contains("<pre>"));
+    assert!(html.find("<figure").unwrap() < html.find("<h2>Design</h2>").unwrap());
 }
 
 #[test]

@@ -544,7 +544,7 @@ pub fn run(a: Args) -> Result<()> {
                 e.limit.unit(),
                 e.factor,
                 if e.beyond_abort_band {
-                    " (beyond the supervisor's abort band: `sismo rt` would abort it)"
+                    " (beyond the supervisor's abort band: sismo rt would abort it)"
                 } else {
                     ""
                 }
@@ -625,6 +625,91 @@ pub fn run(a: Args) -> Result<()> {
         out.display()
     );
     Ok(())
+}
+
+/// The design as a small table with units (the whole design is in design.json).
+fn design_table(d: &Value, esc: &dyn Fn(&str) -> String) -> String {
+    let num = |v: &Value, digits: usize| {
+        v.as_f64()
+            .map(|x| format!("{x:.digits$}"))
+            .unwrap_or_else(|| "–".into())
+    };
+    let g = &d["tvc"]["gains"];
+    let t = &d["tvc"]["tuning"];
+    let m = &d["model"];
+    let zeros: Vec<String> = m["nmp_zeros"]
+        .as_array()
+        .map(|v| {
+            v.iter()
+                .map(|z| {
+                    format!(
+                        "{:.3}{:+.3}j",
+                        z[0].as_f64().unwrap_or(f64::NAN),
+                        z[1].as_f64().unwrap_or(f64::NAN)
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut rows = vec![
+        (
+            "TVC gains".to_string(),
+            format!(
+                "Kfd {} 1/m, Kfa {} s²/m, Krv {} s, Kra {} s² ({} tuning, modulus margin {})",
+                num(&g["kfd"], 1),
+                num(&g["kfa"], 5),
+                num(&g["krv"], 5),
+                g["kra"]
+                    .as_f64()
+                    .map(|x| format!("{x:.3e}"))
+                    .unwrap_or_default(),
+                t["method"].as_str().unwrap_or(""),
+                num(&t["modulus_margin"], 2)
+            ),
+        ),
+        (
+            "identified model".to_string(),
+            format!(
+                "(6,6), FRF error {} % rms over {}–{} Hz; non-minimum-phase zeros {}",
+                m["rms_rel_error"]
+                    .as_f64()
+                    .map(|x| format!("{:.2}", 100.0 * x))
+                    .unwrap_or_default(),
+                num(&m["band_used_hz"][0], 1),
+                num(&m["band_used_hz"][1], 1),
+                zeros.join(", ")
+            ),
+        ),
+    ];
+    for o in d["observers"].as_array().into_iter().flatten() {
+        rows.push((
+            format!("observer on {}", o["inverse"].as_str().unwrap_or("")),
+            format!(
+                "Q {} f_b {} Hz, q = {} samples; small gain {} at {} Hz → {}",
+                o["q"]["kind"].as_str().unwrap_or(""),
+                num(&o["q"]["fb_hz"], 1),
+                o["q_delay"],
+                num(&o["small_gain"], 3),
+                num(&o["small_gain_at_hz"], 1),
+                if o["passes"].as_bool().unwrap_or(false) {
+                    "robustly stable"
+                } else {
+                    "refused"
+                }
+            ),
+        ));
+    }
+    let body: String = rows
+        .iter()
+        .map(|(k, v)| {
+            format!(
+                "<tr><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n",
+                esc(k),
+                esc(v)
+            )
+        })
+        .collect();
+    format!("<table>{body}</table>")
 }
 
 fn write_html(
@@ -708,20 +793,22 @@ acceleration; <em>in band</em> keeps 0–60 Hz; <em>lag-free</em> removes the be
 numbers come from a different table and record (1987 Baja California); they are shown for comparison, not as targets.</p>
 <table><tr><th>reference</th><th>controller</th><th>measured</th><th>true</th><th>in band</th><th>lag-free</th><th>lag</th><th>paper</th></tr>
 {rows}</table>
-<h2>What the disturbance observer does here</h2><ul>{dob_words}{notes}</ul>
+<h2>What the disturbance observer does here</h2><ul>{dob_words}</ul>
 <p>The twin contains the disturbances the paper names: valve dead zone, joint clearance, friction.</p>
-<h2>Design</h2>
-<pre>{design}</pre>
+<h2>Notes</h2><ul>{notes}</ul>
 <h2>Figures</h2>
 {figs}
+<h2>Design</h2>
+{design}
+<p>Everything a controller needs is in <a href="design.json">design.json</a> (replay it with
+<code>sismo run --design design.json --controller C</code>); every number above is in
+<a href="report.json">report.json</a>, every run as CSV in <code>runs/</code>.</p>
 </body></html>
 "#,
         rig = esc(report["rig"].as_str().unwrap_or("")),
         rr = esc(report["references"]["random"].as_str().unwrap_or("")),
         re = esc(report["references"]["earthquake"].as_str().unwrap_or("")),
-        design = esc(&serde_json::to_string_pretty(&json!({
-            "tvc": report["design"]["tvc"], "identified": report["design"]["model"], "observers": report["design"]["observers"]
-        }))?),
+        design = design_table(&report["design"], &esc),
     );
     write_text(path, &html)
 }
