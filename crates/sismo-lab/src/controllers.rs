@@ -128,22 +128,12 @@ pub fn build<'a>(
         let step =
             FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
         let outer = Proposed { step, preview };
-        return Ok(Box::new(TvcController::with_outer(
-            kind.name(),
-            tvc,
-            outer,
-            reference,
-        )));
+        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
     }
     let inverse =
         CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
     let outer = Feedforward { inverse, preview };
-    Ok(Box::new(TvcController::with_outer(
-        kind.name(),
-        tvc,
-        outer,
-        reference,
-    )))
+    Ok(Box::new(TvcController::with_outer(tvc, outer, reference)))
 }
 
 /// The controllers `design` can build.

@@ -151,7 +151,7 @@ fn fit(
 }
 
 /// H1 segment length: about 2 s of data (a power of two), halved for short tests
-/// so that at least 50 averages enter.
+/// until at least 50 averages enter (Hann, 50 % overlap), never below 256 samples.
 pub fn segment_length(fs: f64, duration_s: f64) -> usize {
     let mut n = ((2.048 * fs).log2().round().exp2() as usize).max(256);
     while n > 256 && (2.0 * duration_s * fs / n as f64) < 50.0 {
@@ -527,4 +527,22 @@ pub fn compare(
         }
     }
     Ok((runs, skipped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::segment_length;
+
+    #[test]
+    fn segments_are_about_two_seconds_with_at_least_50_averages() {
+        assert_eq!(segment_length(1000.0, 120.0), 2048);
+        assert_eq!(segment_length(1000.0, 30.0), 1024);
+        assert_eq!(segment_length(5000.0, 120.0), 8192);
+        for (fs, t) in [(1000.0, 20.0), (1000.0, 40.0), (2000.0, 25.0)] {
+            let n = segment_length(fs, t);
+            assert!(2.0 * t * fs / n as f64 >= 50.0, "{fs} Hz, {t} s: {n}");
+            assert!(n.is_power_of_two());
+        }
+        assert_eq!(segment_length(1000.0, 1.0), 256);
+    }
 }

@@ -49,9 +49,6 @@ struct DitherController<'a> {
 }
 
 impl Controller for DitherController<'_> {
-    fn name(&self) -> &str {
-        "tuning-dither"
-    }
     fn lead(&self) -> usize {
         0
     }

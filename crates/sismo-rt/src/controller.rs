@@ -46,8 +46,6 @@ pub struct Tick {
 
 /// A controller: reads this tick's measurement, returns the command.
 pub trait Controller {
-    /// The controller's name as the CLI writes it (`tvc`, `ffinv`, `proposed`, …).
-    fn name(&self) -> &str;
     /// Ticks of pre-actuation before the reference's time 0 (the feedforward's
     /// preview); the run lasts `lead() + reference length` ticks.
     fn lead(&self) -> usize;
@@ -129,7 +127,6 @@ impl OuterLoop for Proposed {
 /// `<Proposed>` the paper's proposed scheme.
 #[derive(Debug, Clone)]
 pub struct TvcController<'a, O: OuterLoop = Direct> {
-    name: &'static str,
     tvc: Tvc,
     outer: O,
     reference: &'a [f64],
@@ -148,15 +145,14 @@ impl<'a> TvcController<'a, Direct> {
     /// assert_eq!((c.lead(), c.ticks()), (0, 100));
     /// ```
     pub fn new(tvc: Tvc, reference: &'a [f64]) -> Self {
-        TvcController::with_outer("tvc", tvc, Direct, reference)
+        TvcController::with_outer(tvc, Direct, reference)
     }
 }
 
 impl<'a, O: OuterLoop> TvcController<'a, O> {
-    /// `outer` in front of the TVC, on `reference`, named `name` in reports.
-    pub fn with_outer(name: &'static str, tvc: Tvc, outer: O, reference: &'a [f64]) -> Self {
+    /// `outer` in front of the TVC, on `reference`.
+    pub fn with_outer(tvc: Tvc, outer: O, reference: &'a [f64]) -> Self {
         TvcController {
-            name,
             tvc,
             outer,
             reference,
@@ -166,9 +162,6 @@ impl<'a, O: OuterLoop> TvcController<'a, O> {
 }
 
 impl<O: OuterLoop> Controller for TvcController<'_, O> {
-    fn name(&self) -> &str {
-        self.name
-    }
     fn lead(&self) -> usize {
         self.outer.preview()
     }
