@@ -132,8 +132,11 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     server.wait().unwrap();
     let s = json(&d.join("hil/summary.json"));
     let online = s["rms_index"].as_f64().unwrap();
+    // The issue asks for 25 %; seen: 0.3724 against 0.3729 (the twin steps once
+    // per command, so only the soft start differs). 5 % still catches a loop that
+    // loses or reorders ticks.
     assert!(
-        (online - offline).abs() <= 0.25 * offline,
+        (online - offline).abs() <= 0.05 * offline,
         "rt over UDP {online} vs offline {offline}"
     );
     // The twin over UDP reports the platform's motion: the true index is there.
