@@ -29,6 +29,23 @@ pub struct LimitExcess {
     pub beyond_abort_band: bool,
 }
 
+impl std::fmt::Display for LimitExcess {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let u = self.limit.unit();
+        write!(
+            f,
+            "the table's {} reached {:.3} {u}, {:.3}× the rig's limit of {} {u}",
+            self.limit, self.peak, self.factor, self.limit_value
+        )?;
+        if self.beyond_abort_band {
+            f.write_str(
+                " — beyond the safety supervisor's abort band: sismo rt would abort this run",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 /// The peaks of a run against the rig's limits.
 pub fn limits_exceeded(
     peak_disp_m: Option<f64>,
@@ -186,5 +203,10 @@ mod tests {
         assert_eq!(e[1].limit, Limit::Velocity);
         assert!((e[1].factor - 0.43 / 0.34).abs() < 1e-15);
         assert!(e[1].beyond_abort_band, "1.26× is beyond 1.25×");
+        assert_eq!(
+            e[1].to_string(),
+            "the table's velocity reached 0.430 m/s, 1.265× the rig's limit of 0.34 m/s — \
+             beyond the safety supervisor's abort band: sismo rt would abort this run"
+        );
     }
 }

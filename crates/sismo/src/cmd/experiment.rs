@@ -535,20 +535,7 @@ pub fn run(a: Args) -> Result<()> {
     notes.extend(skipped);
     for r in &results {
         for e in &r.summary.limits_exceeded {
-            notes.push(format!(
-                "{} / {}: the table's {} reached {:.3} {}, {:.3}× the rig's limit{}",
-                r.reference,
-                r.controller,
-                e.limit,
-                e.peak,
-                e.limit.unit(),
-                e.factor,
-                if e.beyond_abort_band {
-                    " (beyond the supervisor's abort band: sismo rt would abort it)"
-                } else {
-                    ""
-                }
-            ));
+            notes.push(format!("{} / {}: {e}", r.reference, r.controller));
         }
     }
     let report = json!({

@@ -315,19 +315,7 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
 /// real-time run would have aborted it.
 pub fn warn_limits(s: &RunSummary) {
     for e in &s.limits_exceeded {
-        let u = e.limit.unit();
-        eprintln!(
-            "warning: the table's {} reached {:.3} {u}, {:.3}× the rig's limit of {} {u}{}",
-            e.limit,
-            e.peak,
-            e.factor,
-            e.limit_value,
-            if e.beyond_abort_band {
-                " — beyond the safety supervisor's abort band: `sismo rt` would abort this run"
-            } else {
-                ""
-            }
-        );
+        eprintln!("warning: {e}");
     }
 }
 
