@@ -14,7 +14,8 @@
 //!    (`P = S_dy / S_du`, unbiased by the feedback of sensor noise): the measured
 //!    acceleration and the measured displacement.
 //! 4. Fit `P_a(s) = Kv·s·e^{−sτ} / (s²/ωh² + 2ξh·s/ωh + 1)` (log-magnitude and phase,
-//!    Nelder–Mead) over the bins with coherence ≥ 0.6 between 1 Hz and
+//!    Nelder–Mead: `sismo_core::ident::fit_servo_plant`) over the bins with
+//!    coherence ≥ 0.6 between 1 Hz and
 //!    min(150 Hz, 0.3·fs), and the displacement sensor's own lag τx with
 //!    `P_x = Kv·e^{−sτx} / (s·(s²/ωh² + 2ξh·s/ωh + 1))`.
 //! 5. Run the paper's automatic tuning ([`auto_tune_scaled`]) on the loop model built
@@ -33,6 +34,7 @@ use sismo_core::control::tvc_tune::{
     TuneReport, TvcLoopModel, VELOCITY_CROSSOVER_HZ, auto_tune_scaled,
 };
 use sismo_core::control::{Tvc, TvcConfig, TvcGains};
+use sismo_core::ident::fit_servo_plant;
 use sismo_core::plant::Measurement;
 use sismo_core::signal::{G, band_limited_noise, cosine_taper};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
@@ -72,202 +74,6 @@ impl Controller for DitherController<'_> {
     fn set_reference_scale(&mut self, scale: f64) {
         self.scale = scale;
     }
-}
-
-/// The fitted plant.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Plant {
-    kv: f64,
-    wh: f64,
-    xi: f64,
-    tau: f64,
-    tau_x: f64,
-}
-
-impl Plant {
-    fn core(&self, f: f64) -> C64 {
-        let s = C64::new(0.0, 2.0 * PI * f);
-        self.kv / (s * s / (self.wh * self.wh) + 2.0 * self.xi * s / self.wh + 1.0)
-    }
-    fn accel(&self, f: f64) -> C64 {
-        let s = C64::new(0.0, 2.0 * PI * f);
-        self.core(f) * s * (-s * self.tau).exp()
-    }
-    fn disp(&self, f: f64, tau: f64) -> C64 {
-        let s = C64::new(0.0, 2.0 * PI * f);
-        self.core(f) / s * (-s * tau).exp()
-    }
-}
-
-fn log_error(model: C64, meas: C64) -> f64 {
-    let r = (model / meas).ln();
-    // Phase difference wrapped to (−π, π]: r.im already is, from the principal log.
-    r.re * r.re + r.im * r.im
-}
-
-/// Nelder–Mead on `f` from `x0` with initial steps `step`.
-fn nelder_mead(f: &dyn Fn(&[f64]) -> f64, x0: &[f64], step: &[f64], iters: usize) -> Vec<f64> {
-    let n = x0.len();
-    let mut pts: Vec<Vec<f64>> = vec![x0.to_vec()];
-    for i in 0..n {
-        let mut p = x0.to_vec();
-        p[i] += step[i];
-        pts.push(p);
-    }
-    let mut vals: Vec<f64> = pts.iter().map(|p| f(p)).collect();
-    for _ in 0..iters {
-        let mut idx: Vec<usize> = (0..=n).collect();
-        idx.sort_by(|&a, &b| vals[a].total_cmp(&vals[b]));
-        pts = idx.iter().map(|&i| pts[i].clone()).collect();
-        vals = idx.iter().map(|&i| vals[i]).collect();
-        let centroid: Vec<f64> = (0..n)
-            .map(|j| pts[..n].iter().map(|p| p[j]).sum::<f64>() / n as f64)
-            .collect();
-        let along = |t: f64| -> Vec<f64> {
-            (0..n)
-                .map(|j| centroid[j] + t * (pts[n][j] - centroid[j]))
-                .collect()
-        };
-        let xr = along(-1.0);
-        let fr = f(&xr);
-        if fr < vals[0] {
-            let xe = along(-2.0);
-            let fe = f(&xe);
-            if fe < fr {
-                pts[n] = xe;
-                vals[n] = fe;
-            } else {
-                pts[n] = xr;
-                vals[n] = fr;
-            }
-        } else if fr < vals[n - 1] {
-            pts[n] = xr;
-            vals[n] = fr;
-        } else {
-            let xc = along(0.5);
-            let fc = f(&xc);
-            if fc < vals[n] {
-                pts[n] = xc;
-                vals[n] = fc;
-            } else {
-                for i in 1..=n {
-                    pts[i] = (0..n)
-                        .map(|j| pts[0][j] + 0.5 * (pts[i][j] - pts[0][j]))
-                        .collect();
-                    vals[i] = f(&pts[i]);
-                }
-            }
-        }
-    }
-    let best = (0..=n)
-        .min_by(|&a, &b| vals[a].total_cmp(&vals[b]))
-        .unwrap_or(0);
-    pts[best].clone()
-}
-
-/// Fits the plant to measured responses (frequencies, accel and disp per command,
-/// coherence) and returns it with the RMS relative error of the acceleration fit.
-fn fit_plant(
-    freqs: &[f64],
-    pa: &[C64],
-    px: &[C64],
-    coh: &[f64],
-    band: (f64, f64),
-) -> Result<(Plant, f64), LabError> {
-    let bins: Vec<usize> = (0..freqs.len())
-        .filter(|&k| {
-            freqs[k] >= band.0
-                && freqs[k] <= band.1
-                && coh[k] >= 0.6
-                && pa[k].norm() > 0.0
-                && px[k].norm() > 0.0
-                && pa[k].is_finite()
-                && px[k].is_finite()
-        })
-        .collect();
-    if bins.len() < 10 {
-        return Err(LabError::Refused(format!(
-            "the tuning test gave only {} usable FRF bins (coherence ≥ 0.6 in {:.0}–{:.0} Hz); \
-             raise the dither (a quieter table or larger initial Kfd) or check the sensors",
-            bins.len(),
-            band.0,
-            band.1
-        )));
-    }
-    // Start: ωh at the peak of |P_a/s| (= |Kv·H|), Kv from its low-frequency level.
-    let core: Vec<(f64, f64)> = bins
-        .iter()
-        .map(|&k| {
-            (
-                freqs[k],
-                (pa[k] / C64::new(0.0, 2.0 * PI * freqs[k])).norm(),
-            )
-        })
-        .collect();
-    let (fpk, _) = core
-        .iter()
-        .copied()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((30.0, 1.0));
-    let mut low: Vec<f64> = core
-        .iter()
-        .filter(|(f, _)| *f <= 0.3 * fpk)
-        .map(|(_, v)| *v)
-        .collect();
-    if low.is_empty() {
-        low.push(core[0].1);
-    }
-    low.sort_by(f64::total_cmp);
-    let kv0 = low[low.len() / 2];
-    let cost_a = |x: &[f64]| -> f64 {
-        let p = Plant {
-            kv: x[0].exp(),
-            wh: x[1].exp(),
-            xi: x[2].exp(),
-            tau: x[3],
-            tau_x: 0.0,
-        };
-        bins.iter()
-            .map(|&k| log_error(p.accel(freqs[k]), pa[k]))
-            .sum::<f64>()
-    };
-    let x0 = [kv0.ln(), (2.0 * PI * fpk).ln(), 0.2f64.ln(), 2e-3];
-    let mut x = nelder_mead(&cost_a, &x0, &[0.2, 0.2, 0.5, 1e-3], 600);
-    x = nelder_mead(&cost_a, &x, &[0.05, 0.05, 0.2, 2e-4], 600);
-    let mut p = Plant {
-        kv: x[0].exp(),
-        wh: x[1].exp(),
-        xi: x[2].exp(),
-        tau: x[3],
-        tau_x: 0.0,
-    };
-    let cost_x = |t: &[f64]| -> f64 {
-        bins.iter()
-            .map(|&k| log_error(p.disp(freqs[k], t[0]), px[k]))
-            .sum::<f64>()
-    };
-    let tx = nelder_mead(&cost_x, &[p.tau], &[1e-3], 200);
-    p.tau_x = tx[0];
-    let rel: f64 = (bins
-        .iter()
-        .map(|&k| ((p.accel(freqs[k]) - pa[k]) / pa[k]).norm_sqr())
-        .sum::<f64>()
-        / bins.len() as f64)
-        .sqrt();
-    let plausible = p.kv.is_finite()
-        && p.kv > 0.0
-        && p.wh.is_finite()
-        && p.wh > 0.0
-        && p.xi.is_finite()
-        && p.xi > 0.0
-        && p.tau.is_finite()
-        && p.tau_x.is_finite();
-    if !plausible {
-        return Err(LabError::Internal(
-            "the plant fit of the tuning test did not converge to a physical model".into(),
-        ));
-    }
-    Ok((p, rel))
 }
 
 fn initial_loop(s: &DesignSettings, fs: f64) -> TvcConfig {
@@ -353,7 +159,15 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
         .zip(&du.coherence)
         .map(|(a, b)| a.min(*b))
         .collect();
-    let (plant, rel) = fit_plant(&da.freqs, &pa, &px, &coh, (1.0, 150.0_f64.min(0.3 * fs)))?;
+    let (plant, rel) = fit_servo_plant(&da.freqs, &pa, &px, &coh, (1.0, 150.0_f64.min(0.3 * fs)))
+        .map_err(|e| match e {
+        sismo_core::Error::NoConvergence { .. } => {
+            LabError::Internal(format!("the tuning test's plant fit: {e}"))
+        }
+        e => LabError::Refused(format!(
+            "the tuning test: {e} (a larger initial Kfd or a quieter table)"
+        )),
+    })?;
     let model = TvcLoopModel::from_responses(fs, s.gsig, VELOCITY_CROSSOVER_HZ, |f| {
         Ok((
             plant.disp(f, plant.tau_x),

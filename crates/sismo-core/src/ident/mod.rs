@@ -26,5 +26,7 @@
 //! before the QR.
 
 mod fit;
+mod servo;
 
 pub use fit::{FitOptions, FitReport, FittedModel, FrfData, StageErrors, Weighting, fit_frf};
+pub use servo::{ServoPlant, fit_servo_plant};
