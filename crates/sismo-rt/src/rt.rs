@@ -101,11 +101,14 @@ impl MemorySink {
         self.data.chunks_exact(self.cols).map(|r| r[c]).collect()
     }
 
-    /// The rows as a run record (channels the rig did not report stay NaN). A tick
-    /// counts as saturated when its command sat at ±1.
+    /// The rows as a run record (channels the rig did not report stay NaN).
     pub fn to_record(&self, lead: usize) -> RunRecord {
         let command = self.column(ch::COMMAND);
-        let saturated_ticks = command.iter().filter(|c| c.abs() >= 1.0).count();
+        let saturated_ticks = self
+            .column(ch::SATURATED)
+            .iter()
+            .filter(|s| **s != 0.0)
+            .count();
         RunRecord {
             t: self.column(ch::TIME),
             reference: self.column(ch::REFERENCE),
@@ -186,8 +189,10 @@ pub mod ch {
     pub const LATE_US: usize = 15;
     /// `work_us`.
     pub const WORK_US: usize = 16;
+    /// `saturated` (1 when the TVC clamped the valve command this tick, else 0).
+    pub const SATURATED: usize = 17;
     /// Channels in a row.
-    pub const COUNT: usize = 17;
+    pub const COUNT: usize = 18;
 }
 
 /// Channels the loop records, in this order (a channel the rig does not report,
@@ -210,6 +215,7 @@ pub const CHANNELS: [&str; ch::COUNT] = [
     "spool",
     "late_us",
     "work_us",
+    "saturated",
 ];
 
 /// Runs the controller's whole run (`ctrl.ticks()` ticks) under the safety
@@ -298,6 +304,7 @@ pub fn run(
         row[ch::SPOOL] = m.spool;
         row[ch::LATE_US] = w.late_ns as f64 / 1000.0;
         row[ch::WORK_US] = work_ns as f64 / 1000.0;
+        row[ch::SATURATED] = if tick.saturated { 1.0 } else { 0.0 };
         if !sink.push(&row) {
             dropped += 1;
         }
