@@ -37,6 +37,14 @@ fn rt_run_records_every_tick_with_timing() {
             .unwrap();
     assert!(meta["tvc"]["gains"]["kfd"].as_f64().unwrap() > 0.0);
     assert!(meta["sismo_version"].is_string());
+    // Without --design it designed on the twin first, said so, and kept the design.
+    assert!(String::from_utf8_lossy(&o.stderr).contains("designing on the twin"));
+    assert!(tmp.path().join("rt/design.json").exists());
+    assert_eq!(meta["design"], "rt/design.json");
+    // The tracking figures of `sismo run`, as fractions.
+    let idx = s["rms_index"].as_f64().unwrap();
+    assert!(idx > 0.0 && idx < 3.0, "{idx}");
+    assert!(s["rms_index_true_accel"].as_f64().is_some());
 }
 
 #[test]
