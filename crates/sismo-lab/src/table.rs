@@ -8,7 +8,7 @@ use sismo_rt::controller::Controller;
 use sismo_rt::io::Io;
 use sismo_rt::offline::{RunRecord, run_twin};
 use sismo_rt::rt::{MemorySink, RtConfig, run};
-use sismo_rt::safety::SafetyLimits;
+use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -95,6 +95,8 @@ pub struct RtTable<'a> {
     pub progress: bool,
     /// The operator's stop request.
     pub stop: Arc<AtomicBool>,
+    /// What a loop overrun does (abort on a real table).
+    pub overruns: OverrunPolicy,
 }
 
 impl Table for RtTable<'_> {
@@ -121,7 +123,10 @@ impl Table for RtTable<'_> {
         what: &str,
     ) -> Result<RunRecord, LabError> {
         let fs = self.io.fs();
-        let limits = SafetyLimits::for_rig_at(&self.params, fs);
+        let limits = SafetyLimits {
+            overruns: self.overruns,
+            ..SafetyLimits::for_rig_at(&self.params, fs)
+        };
         let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let total = ctrl.ticks() as f64 / fs;
         let done = Arc::new(AtomicBool::new(false));

@@ -15,7 +15,7 @@ use sismo_lab::controllers::{ControllerKind, available, build};
 use sismo_rt::controller::Controller;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::rt::{MemorySink, RtConfig, run};
-use sismo_rt::safety::SafetyLimits;
+use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
@@ -46,6 +46,8 @@ fn allocations_of_rt_run(
     let mut limits = SafetyLimits::for_rig(params);
     // No soft start: the test is about allocations, and short runs.
     limits.ramp_in_ticks = 0;
+    // A busy machine may make ticks late; that must not end the run early.
+    limits.overruns = OverrunPolicy::Record;
     reset_violation_count();
     let report = assert_no_alloc(|| run(io, ctrl, cfg, &mut sink, limits, &stop));
     assert!(report.abort.is_none(), "{:?}", report.abort_text());

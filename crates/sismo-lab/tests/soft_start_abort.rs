@@ -9,7 +9,7 @@ use sismo_core::plant::Twin;
 use sismo_lab::controllers::{available, build};
 use sismo_rt::io::TwinIo;
 use sismo_rt::rt::{MemorySink, RtConfig, ch, run};
-use sismo_rt::safety::{Abort, SafetyLimits};
+use sismo_rt::safety::{Abort, OverrunPolicy, SafetyLimits};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -33,7 +33,13 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         let mut io = TwinIo {
             twin: Twin::new(&params, 5).unwrap(),
         };
-        let limits = SafetyLimits::for_rig(&params);
+        // Paced by the clock on a machine that may be busy: overruns are counted,
+        // not acted on, so the only abort is the operator's (the twin steps once
+        // per command, so timing cannot change what it does).
+        let limits = SafetyLimits {
+            overruns: OverrunPolicy::Record,
+            ..SafetyLimits::for_rig(&params)
+        };
         let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let stop = Arc::new(AtomicBool::new(false));
         let s2 = Arc::clone(&stop);

@@ -53,6 +53,9 @@ pub struct SafetyLimits {
     pub max_consecutive_overruns: u32,
     /// Fraction of overrun ticks (after one second) that aborts.
     pub max_overrun_fraction: f64,
+    /// What an overrun does: abort (a real table) or only count (a twin that steps
+    /// once per command, whose physics do not run on the wall clock).
+    pub overruns: OverrunPolicy,
     /// Ticks per second (for the overrun fraction).
     pub ticks_per_second: usize,
     /// Soft-start ramp of the reference, ticks.
@@ -86,6 +89,7 @@ impl SafetyLimits {
             // 5 ms without a fresh command, at least 5 ticks.
             max_consecutive_overruns: ((0.005 * fs) as u32).max(5),
             max_overrun_fraction: 0.01,
+            overruns: OverrunPolicy::Abort,
             ticks_per_second: fs as usize,
             ramp_in_ticks: (0.5 * fs) as usize,
             ramp_out_ticks: (0.2 * fs) as usize,
@@ -100,6 +104,38 @@ impl SafetyLimits {
     /// ticks that change phase).
     pub fn max_run_ticks(&self, ticks: usize) -> usize {
         ticks + self.ramp_out_ticks + self.hold_ticks + 2
+    }
+}
+
+/// What the supervisor does with loop overruns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OverrunPolicy {
+    /// Abort after too many consecutive overruns or too large a fraction of them:
+    /// a late command on a real table is an uncontrolled valve for that time.
+    #[default]
+    Abort,
+    /// Count them (the summary reports them) and go on. Only for a twin, in-process
+    /// or served over UDP, which advances one step per command whenever it comes;
+    /// on a loaded desktop the tracking is then still exactly the lock-step one.
+    Record,
+}
+
+impl OverrunPolicy {
+    /// From its name, `abort` or `record`.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "abort" => Some(OverrunPolicy::Abort),
+            "record" => Some(OverrunPolicy::Record),
+            _ => None,
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            OverrunPolicy::Abort => "abort",
+            OverrunPolicy::Record => "record",
+        }
     }
 }
 
@@ -302,7 +338,9 @@ impl Supervisor {
         }
         let too_often = k >= l.ticks_per_second
             && self.overruns as f64 > l.max_overrun_fraction * (k + 1) as f64;
-        if self.consecutive_overruns >= l.max_consecutive_overruns || too_often {
+        if l.overruns == OverrunPolicy::Abort
+            && (self.consecutive_overruns >= l.max_consecutive_overruns || too_often)
+        {
             self.trip(Abort::Overruns(self.consecutive_overruns, self.overruns), k);
         }
         self.phase = match self.phase {
@@ -408,6 +446,15 @@ mod tests {
             s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
         }
         assert!(matches!(s.abort(), Some((Abort::Overruns(..), _))));
+        // Recorded, not acted on: a whole run of overruns goes through.
+        let mut s = Supervisor::new(SafetyLimits {
+            overruns: OverrunPolicy::Record,
+            ..l
+        });
+        for k in 0..(4 * l.ticks_per_second) {
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
+        }
+        assert_eq!(s.abort(), None);
     }
 
     #[test]

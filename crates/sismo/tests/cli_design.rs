@@ -16,6 +16,7 @@ const EQ: [&str; 6] = [
 
 #[test]
 fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     ok(&sismo(&["experiment", "--out", "exp"], d), "experiment");
@@ -102,6 +103,7 @@ const EQ04: [&str; 6] = [
 
 #[test]
 fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     ok(
@@ -125,6 +127,8 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
         "proposed",
         "--io",
         &io,
+        "--overruns",
+        "record",
     ];
     args.extend_from_slice(&EQ04);
     args.extend_from_slice(&["--out", "hil"]);
@@ -158,6 +162,8 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
         "ffinv-zpetc",
         "--io",
         "twin",
+        "--overruns",
+        "record",
         "--reference",
         "random",
         "--duration",
@@ -174,6 +180,7 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
 
 #[test]
 fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, &[]);
@@ -183,6 +190,8 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
             "design",
             "--io",
             &io,
+            "--overruns",
+            "record",
             "--ident-duration",
             "30",
             "--out",

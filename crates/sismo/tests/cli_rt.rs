@@ -1,18 +1,24 @@
 //! The real-time loop through the real binary: a normal run, a SIGKILL in the middle
 //! (the recorder loses at most its flush interval), and refused configuration.
 
+mod common;
+use common::one_at_a_time;
+
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 #[test]
 fn rt_run_records_every_tick_with_timing() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
         .args([
             "rt",
             "--io",
             "twin",
+            "--overruns",
+            "record",
             "--reference",
             "random",
             "--duration",
@@ -49,12 +55,15 @@ fn rt_run_records_every_tick_with_timing() {
 
 #[test]
 fn recording_survives_sigkill_up_to_the_last_flush() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_sismo"))
         .args([
             "rt",
             "--io",
             "twin",
+            "--overruns",
+            "record",
             "--reference",
             "random",
             "--duration",
@@ -102,6 +111,7 @@ fn recording_survives_sigkill_up_to_the_last_flush() {
 
 #[test]
 fn unknown_io_scheme_is_refused_before_start() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     // Only loopback addresses ever appear in tests.
     for (io, needle) in [

@@ -10,12 +10,17 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
-fn rt(dir: &Path, io: &str, out: &str, seconds: &str) -> Output {
+/// `sismo rt` on a random reference; `overruns` is the overrun policy (the tracking
+/// tests record them: the twin steps once per command, so a loaded machine changes
+/// nothing but the timing figures).
+fn rt(dir: &Path, io: &str, overruns: &str, out: &str, seconds: &str) -> Output {
     Command::new(bin())
         .args([
             "rt",
             "--io",
             io,
+            "--overruns",
+            overruns,
             "--reference",
             "random",
             "--duration",
@@ -35,13 +40,14 @@ fn summary(dir: &Path, out: &str) -> serde_json::Value {
 
 #[test]
 fn udp_and_in_process_runs_track_the_same() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, &[]);
-    let o = rt(d, &format!("udp://{addr}"), "udp", "2");
+    let o = rt(d, &format!("udp://{addr}"), "record", "udp", "2");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     server.wait().unwrap();
-    let o = rt(d, "twin", "local", "2");
+    let o = rt(d, "twin", "record", "local", "2");
     assert!(o.status.success());
     let a = column(d, "udp", "accel_measured_m_s2");
     let b = column(d, "local", "accel_measured_m_s2");
@@ -57,6 +63,7 @@ fn udp_and_in_process_runs_track_the_same() {
     let s = summary(d, "udp");
     assert_eq!(s["link"]["lost"], 0);
     assert!(s["aborted"].is_null());
+    assert_eq!(s["on_overrun"], "record");
 }
 
 /// A run against a faulty twin ends in a controlled abort whose cause contains one
@@ -65,7 +72,7 @@ fn expect_abort(extra: &[&str], needles: &[&str]) {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, extra);
-    let o = rt(d, &format!("udp://{addr}"), "f", "3");
+    let o = rt(d, &format!("udp://{addr}"), "abort", "f", "3");
     let _ = server.kill();
     let _ = server.wait();
     let err = String::from_utf8_lossy(&o.stderr);
@@ -87,6 +94,7 @@ fn expect_abort(extra: &[&str], needles: &[&str]) {
 
 #[test]
 fn packet_loss_beyond_the_budget_aborts() {
+    let _machine = one_at_a_time();
     expect_abort(
         &["--drop", "0.01", "--seed", "3"],
         &["I/O fault", "loop overruns"],
@@ -99,22 +107,26 @@ fn packet_loss_beyond_the_budget_aborts() {
 
 #[test]
 fn late_answers_abort() {
+    let _machine = one_at_a_time();
     expect_abort(&["--delay-ms", "8"], &["I/O fault", "loop overruns"]);
 }
 
 #[test]
 fn duplicates_and_garbage_beyond_the_budget_abort() {
+    let _machine = one_at_a_time();
     expect_abort(&["--duplicate", "0.05"], &["link quality"]);
     expect_abort(&["--garbage", "0.05"], &["link quality"]);
 }
 
 #[test]
 fn a_twin_that_dies_mid_run_aborts() {
+    let _machine = one_at_a_time();
     expect_abort(&["--die-after", "800"], &["I/O fault"]);
 }
 
 #[test]
 fn bad_io_configuration_is_refused_before_start() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     for (io, needle) in [
@@ -122,16 +134,21 @@ fn bad_io_configuration_is_refused_before_start() {
         ("tcp://127.0.0.1:5", "not available"),
         ("udp://127.0.0.1:9", "no rig answered"),
     ] {
-        let o = rt(d, io, "x", "1");
+        let o = rt(d, io, "abort", "x", "1");
         assert_eq!(o.status.code(), Some(2), "{io}");
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(err.contains(needle), "{io}: {err}");
         assert!(!d.join("x/run.csv").exists());
     }
+    let o = rt(d, "twin", "sometimes", "x", "1");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use abort or record"));
+    assert!(!d.join("x/run.csv").exists());
 }
 
 #[test]
 fn operator_stop_ramps_down_holds_and_records_the_cause() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let mut child = Command::new(bin())
@@ -139,6 +156,8 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
             "rt",
             "--io",
             "twin",
+            "--overruns",
+            "record",
             "--reference",
             "random",
             "--duration",
@@ -192,6 +211,7 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
 
 #[test]
 fn limits_that_contradict_the_rig_are_refused_before_start() {
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let default = Command::new(bin())

@@ -12,6 +12,7 @@ use sismo_lab::controllers::available;
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
 use sismo_lab::table::{RtTable, TwinTable};
+use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -76,6 +77,11 @@ pub struct Args {
     /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
     #[arg(long)]
     pub realtime: bool,
+    /// Over UDP: what a loop overrun (a tick that misses its period) does: abort, as a real
+    /// table needs, or record (count it in the summary and go on), only for a twin,
+    /// which steps once per command whatever the clock says.
+    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
+    pub overruns: OverrunPolicy,
     /// Where to write the design.
     #[arg(long, value_name = "FILE.json", default_value = "design.json")]
     pub out: PathBuf,
@@ -105,6 +111,11 @@ pub fn parse_io(s: &str) -> Result<Backend> {
     Err(user(format!(
         "--io '{s}' is not available: use twin or udp://HOST:PORT"
     )))
+}
+
+/// Parses `--overruns` (a clap value parser: clap reports the error as a usage error).
+pub fn parse_overruns(s: &str) -> std::result::Result<OverrunPolicy, String> {
+    OverrunPolicy::parse(s).ok_or_else(|| format!("'{s}' is not a policy: use abort or record"))
 }
 
 /// A fresh session id for a UDP link.
@@ -255,6 +266,7 @@ pub fn run(a: Args) -> Result<()> {
                     realtime: a.realtime,
                     progress: true,
                     stop,
+                    overruns: a.overruns,
                 };
                 design(&mut table, &s, &mut step_printer()).map_err(lab)
             };

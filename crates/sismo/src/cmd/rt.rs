@@ -1,5 +1,6 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
+use super::design::parse_overruns;
 use super::design::{Backend, connect_udp, parse_io};
 use super::run::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::model_io::write_text;
@@ -14,7 +15,7 @@ use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::recorder::Recorder;
 use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, Tee, run};
-use sismo_rt::safety::SafetyLimits;
+use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -71,6 +72,11 @@ pub struct Args {
     /// Consecutive lost UDP answers that abort the run.
     #[arg(long, value_name = "N", default_value_t = 3)]
     max_lost: u64,
+    /// What a loop overrun (a tick that misses its period) does: abort, as a real
+    /// table needs, or record (count it in the summary and go on), only for a twin,
+    /// which steps once per command whatever the clock says.
+    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
+    overruns: OverrunPolicy,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -163,7 +169,10 @@ pub fn run_cmd(a: Args) -> Result<()> {
         Duration::from_millis(100),
     )
     .map_err(|e| user(e.to_string()))?;
-    let limits = SafetyLimits::for_rig_at(&params, fs);
+    let limits = SafetyLimits {
+        overruns: a.overruns,
+        ..SafetyLimits::for_rig_at(&params, fs)
+    };
     let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
     println!(
         "{}: recording {} ticks at {fs} Hz to {}",
@@ -217,6 +226,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         ("aborted", json!(report.abort_text())),
         ("abort_cause", json!(report.abort.map(|(c, _)| c.kind()))),
         ("abort_tick", json!(report.abort.map(|(_, t)| t))),
+        ("on_overrun", json!(a.overruns.name())),
         (
             "jitter_us",
             json!({"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns}),

@@ -75,3 +75,14 @@ pub fn column(dir: &Path, out: &str, name: &str) -> Vec<f64> {
         .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
         .collect()
 }
+
+/// Holds the machine for one test at a time. A run paced by the clock (`sismo rt`,
+/// the twin served over UDP) counts a tick that misses its period as an overrun and
+/// aborts at 1 %; a design or another paced run on the same two cores is enough to
+/// cause that. Every test of a binary that paces runs takes this first, so its
+/// tests run one by one while the test binaries stay as they are.
+pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A test that failed while holding the lock must not fail the others.
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
