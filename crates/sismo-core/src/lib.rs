@@ -42,6 +42,7 @@ pub mod noise;
 pub mod paper;
 pub mod plant;
 pub mod poly;
+pub mod response_spectrum;
 pub mod signal;
 pub mod spectral;
 pub mod tf;

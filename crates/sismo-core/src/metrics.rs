@@ -36,6 +36,23 @@ pub fn best_lag(r: &[f64], y: &[f64], max_lag: usize) -> Option<(usize, f64)> {
         .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
+/// The whole-sample shift in `−max_shift..=max_shift` that minimises the RMS index:
+/// positive when `y` lags `r` (`r[k]` matches `y[k + d]`), negative when it leads.
+pub fn best_shift(r: &[f64], y: &[f64], max_shift: usize) -> Option<(i64, f64)> {
+    let lags =
+        (0..=max_shift).filter_map(|d| rms_index_delay_removed(r, y, d).map(|v| (d as i64, v)));
+    let leads = (1..=max_shift)
+        .filter_map(|d| {
+            rms_index_delay_removed(y, r, d).map(|_| {
+                // y leads: y[k] matches r[k + d]; the index stays relative to r.
+                let n = r.len() - d;
+                (-(d as i64), rms_index(&r[d..d + n], &y[..n]))
+            })
+        })
+        .filter_map(|(d, v)| v.map(|v| (d, v)));
+    lags.chain(leads).min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
 /// Largest absolute error `max |r − y|`.
 pub fn peak_error(r: &[f64], y: &[f64]) -> Option<f64> {
     if r.len() != y.len() || r.is_empty() {
@@ -88,9 +105,229 @@ pub fn rms_index_in_band(r: &[f64], y: &[f64], fs: f64, fc_hz: f64) -> Option<f6
     rms_index(&lowpass_fft(r, fs, fc_hz), &lowpass_fft(y, fs, fc_hz))
 }
 
+/// The Pearson correlation of `r` and `y` (1 is a perfect match of shape).
+pub fn correlation(r: &[f64], y: &[f64]) -> Option<f64> {
+    if r.len() != y.len() || r.len() < 2 {
+        return None;
+    }
+    let n = r.len() as f64;
+    let (mr, my) = (r.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+    let (mut sry, mut srr, mut syy) = (0.0, 0.0, 0.0);
+    for (a, b) in r.iter().zip(y) {
+        sry += (a - mr) * (b - my);
+        srr += (a - mr) * (a - mr);
+        syy += (b - my) * (b - my);
+    }
+    let c = sry / (srr * syy).sqrt();
+    c.is_finite().then_some(c)
+}
+
+/// The peak error as labs quote it: `(max|y| − max|r|) / max|r|`, signed (positive
+/// when the table overshoots the reference's peak).
+pub fn peak_error_signed(r: &[f64], y: &[f64]) -> Option<f64> {
+    if r.len() != y.len() || r.is_empty() {
+        return None;
+    }
+    let pr = r.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let py = y.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    let e = (py - pr) / pr;
+    (pr > 0.0 && e.is_finite()).then_some(e)
+}
+
+/// Welch segment for the lab metrics: about 2 s, a power of two, at least 8
+/// averages where the record allows, at least 64 samples.
+fn metric_segment(n: usize, fs: f64) -> usize {
+    let target = (2.0 * fs).max(64.0) as usize;
+    let mut seg = target.next_power_of_two();
+    while seg > 64 && seg * 4 > n {
+        seg /= 2;
+    }
+    seg
+}
+
+/// The band that holds the reference's energy: the frequencies below which 0.5 %
+/// and 99.5 % of its power lies (Welch PSD), Hz.
+pub fn reference_band(r: &[f64], fs: f64) -> Option<(f64, f64)> {
+    let seg = metric_segment(r.len(), fs);
+    if r.len() < seg {
+        return None;
+    }
+    let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
+    let p = w.psd(r).ok()?;
+    let total: f64 = p.iter().sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return None;
+    }
+    let df = fs / seg as f64;
+    let (mut acc, mut lo, mut hi) = (0.0, None, None);
+    for (k, v) in p.iter().enumerate() {
+        acc += v;
+        if lo.is_none() && acc >= 0.005 * total {
+            lo = Some((k as f64 * df).max(df));
+        }
+        if hi.is_none() && acc >= 0.995 * total {
+            hi = Some(k as f64 * df);
+        }
+    }
+    match (lo, hi) {
+        (Some(l), Some(h)) if h > l => Some((l, h)),
+        _ => None,
+    }
+}
+
+/// How a run compares with its reference the way a lab judges a test.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LabMetrics {
+    /// Eq. 27 on the measured acceleration, fraction.
+    pub rms_index: Option<f64>,
+    /// Eq. 27 on the platform's acceleration, where the table reports it.
+    pub rms_index_true: Option<f64>,
+    /// `(max|y| − max|r|)/max|r|`, measured, signed fraction.
+    pub peak_error: Option<f64>,
+    /// Pearson correlation of reference and measured acceleration.
+    pub correlation: Option<f64>,
+    /// Fraction of the 5 %-damped response-spectrum ordinates (1/12 octave over
+    /// `srs_band_hz`) of the measured acceleration within ±10 % of the reference's.
+    pub srs_within_10pct: Option<f64>,
+    /// The spectrum's band: the reference's band within 0.5–33 Hz, Hz.
+    pub srs_band_hz: Option<[f64; 2]>,
+    /// Fraction of Welch PSD lines in the reference's band where the measured
+    /// acceleration is within ±3 dB of the reference.
+    pub psd_within_3db: Option<f64>,
+    /// The reference's band (0.5 %–99.5 % of its power), Hz.
+    pub psd_band_hz: Option<[f64; 2]>,
+}
+
+/// The band of the response-spectrum comparison: the reference's band clipped to
+/// 0.5–33 Hz (and below a tenth of the rate), or 0.5–33 Hz if that leaves nothing.
+pub fn srs_band(r: &[f64], fs: f64) -> [f64; 2] {
+    let top = 33.0_f64.min(0.1 * fs);
+    match reference_band(r, fs) {
+        Some((lo, hi)) if hi.min(top) > lo.max(0.5) * 1.1 => [lo.max(0.5), hi.min(top)],
+        _ => [0.5, top],
+    }
+}
+
+/// Response spectra (5 % damping, 1/12 octave over [`srs_band`]) of `r` and `y`:
+/// frequencies, reference ordinates, response ordinates (m/s²).
+pub fn srs_pair(r: &[f64], y: &[f64], fs: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let [lo, hi] = srs_band(r, fs);
+    let f = crate::response_spectrum::octave_frequencies(lo, hi, 12);
+    let sr = crate::response_spectrum::response_spectrum(r, fs, &f, 0.05).ok()?;
+    let sy = crate::response_spectrum::response_spectrum(y, fs, &f, 0.05).ok()?;
+    Some((f, sr, sy))
+}
+
+/// Welch PSDs of `r` and `y` over the reference's band: frequencies, reference,
+/// response ((m/s²)²/Hz).
+pub fn psd_pair(r: &[f64], y: &[f64], fs: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let (lo, hi) = reference_band(r, fs)?;
+    let seg = metric_segment(r.len(), fs);
+    let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
+    let pr = w.psd(r).ok()?;
+    let py = w.psd(y).ok()?;
+    let f = w.frequencies();
+    let keep: Vec<usize> = (0..f.len()).filter(|&k| f[k] >= lo && f[k] <= hi).collect();
+    Some((
+        keep.iter().map(|&k| f[k]).collect(),
+        keep.iter().map(|&k| pr[k]).collect(),
+        keep.iter().map(|&k| py[k]).collect(),
+    ))
+}
+
+fn fraction(n: usize, of: usize) -> Option<f64> {
+    (of > 0).then(|| n as f64 / of as f64)
+}
+
+/// The lab metrics of a run: `r` the reference, `y` the measured acceleration,
+/// `truth` the platform's, where known (all m/s² at `fs`, the same length).
+pub fn lab_metrics(r: &[f64], y: &[f64], truth: Option<&[f64]>, fs: f64) -> LabMetrics {
+    let usable = r.len() == y.len() && y.iter().all(|v| v.is_finite());
+    let srs = usable.then(|| srs_pair(r, y, fs)).flatten();
+    let psd = usable.then(|| psd_pair(r, y, fs)).flatten();
+    LabMetrics {
+        rms_index: rms_index(r, y),
+        rms_index_true: truth.and_then(|t| rms_index(r, t)),
+        peak_error: usable.then(|| peak_error_signed(r, y)).flatten(),
+        correlation: usable.then(|| correlation(r, y)).flatten(),
+        srs_within_10pct: srs.as_ref().and_then(|(_, a, b)| {
+            let n = a
+                .iter()
+                .zip(b)
+                .filter(|(a, b)| **a > 0.0 && (*b / *a - 1.0).abs() <= 0.10)
+                .count();
+            fraction(n, a.len())
+        }),
+        srs_band_hz: srs.as_ref().map(|_| srs_band(r, fs)),
+        psd_within_3db: psd.as_ref().and_then(|(_, a, b)| {
+            let n = a
+                .iter()
+                .zip(b)
+                .filter(|(a, b)| **a > 0.0 && **b > 0.0 && (10.0 * (*b / *a).log10()).abs() <= 3.0)
+                .count();
+            fraction(n, a.len())
+        }),
+        psd_band_hz: usable
+            .then(|| reference_band(r, fs))
+            .flatten()
+            .map(|(l, h)| [l, h]),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lab_metrics_of_a_perfect_and_of_a_scaled_run() {
+        let fs = 1000.0;
+        let r = crate::signal::band_limited_noise(20_000, fs, 2.0, 45.0, 3).unwrap();
+        let m = lab_metrics(&r, &r, Some(&r), fs);
+        assert_eq!(m.rms_index, Some(0.0));
+        assert_eq!(m.srs_within_10pct, Some(1.0));
+        assert_eq!(m.psd_within_3db, Some(1.0));
+        assert!((m.correlation.unwrap() - 1.0).abs() < 1e-12);
+        assert_eq!(m.peak_error, Some(0.0));
+        let band = m.psd_band_hz.unwrap();
+        assert!(
+            band[0] > 1.0 && band[0] < 3.0 && band[1] > 40.0 && band[1] < 47.0,
+            "{band:?}"
+        );
+        // 1.2× everywhere: every spectral ordinate 20 % high (outside ±10 %), the PSD
+        // 1.58 dB high (inside ±3 dB); 1.5×: 3.5 dB, outside.
+        let y: Vec<f64> = r.iter().map(|v| 1.2 * v).collect();
+        let m = lab_metrics(&r, &y, None, fs);
+        assert_eq!(m.srs_within_10pct, Some(0.0));
+        assert_eq!(m.psd_within_3db, Some(1.0));
+        assert!((m.peak_error.unwrap() - 0.2).abs() < 1e-12);
+        assert_eq!(m.rms_index_true, None);
+        let y: Vec<f64> = r.iter().map(|v| 1.5 * v).collect();
+        assert_eq!(lab_metrics(&r, &y, None, fs).psd_within_3db, Some(0.0));
+        // A response with NaN has no spectral metrics, and no NaN anywhere.
+        let mut bad = r.clone();
+        bad[5] = f64::NAN;
+        let m = lab_metrics(&r, &bad, None, fs);
+        assert_eq!(
+            (m.srs_within_10pct, m.psd_within_3db, m.correlation),
+            (None, None, None)
+        );
+    }
+
+    #[test]
+    fn shifts_are_found_both_ways() {
+        let r: Vec<f64> = (0..300)
+            .map(|k| (0.1 * k as f64).sin() + (0.37 * k as f64).cos())
+            .collect();
+        let late: Vec<f64> = (0..300)
+            .map(|k| if k >= 2 { r[k - 2] } else { 0.0 })
+            .collect();
+        let early: Vec<f64> = (0..300)
+            .map(|k| r.get(k + 3).copied().unwrap_or(0.0))
+            .collect();
+        assert_eq!(best_shift(&r, &late, 10).unwrap().0, 2);
+        assert_eq!(best_shift(&r, &early, 10).unwrap().0, -3);
+        assert!(best_shift(&r, &early, 10).unwrap().1 < 1e-12);
+    }
 
     #[test]
     fn delay_removal_finds_a_pure_lag() {

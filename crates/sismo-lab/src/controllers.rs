@@ -9,12 +9,21 @@
 //! | `ffinv-preview` | exact inverse with 20 samples of preview → TVC |
 //! | `proposed` | ZMETC feedforward + disturbance observer (fused step) → TVC |
 //! | `proposed-zpetc` | ZPETC feedforward + disturbance observer → TVC |
+//! | `precision` | the feedforward that measured best at design time → generator inverse → TVC |
+//!
+//! Every feedforward beyond the paper's (`ffinv-zpetc`, `ffinv-npzi`,
+//! `ffinv-preview`, `precision`) is followed by the regularised inverse of the TVC's
+//! reference generator (`sismo_core::control::GeneratorInverse`, corner in the
+//! design), so the TVC tracks what the feedforward asks for and not its high-pass.
+//! The paper's rows (`ffinv`, `proposed`) and the observer controllers keep the
+//! published structure, generator in the loop: the observer's nominal plant is the
+//! model times that generator.
 
 use crate::LabError;
 use crate::design::Design;
-use sismo_core::control::{FeedforwardDob, Tvc};
+use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
-use sismo_rt::controller::{Controller, Feedforward, Proposed, TvcController};
+use sismo_rt::controller::{Controller, Feedforward, GeneratorInverted, Proposed, TvcController};
 
 /// A controller of a design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -33,16 +42,26 @@ pub enum ControllerKind {
     Proposed,
     /// ZPETC feedforward + DOB + TVC.
     ProposedZpetc,
+    /// The design's best feedforward, generator inverted.
+    Precision,
 }
 
 impl ControllerKind {
     /// Every controller, in the order reports list them.
-    pub const ALL: [ControllerKind; 7] = [
+    pub const ALL: [ControllerKind; 8] = [
         ControllerKind::Tvc,
         ControllerKind::Ffinv,
         ControllerKind::Proposed,
         ControllerKind::FfinvZpetc,
         ControllerKind::ProposedZpetc,
+        ControllerKind::FfinvPreview,
+        ControllerKind::FfinvNpzi,
+        ControllerKind::Precision,
+    ];
+
+    /// The feedforward controllers `precision` chooses among.
+    pub const PRECISION_CANDIDATES: [ControllerKind; 3] = [
+        ControllerKind::FfinvZpetc,
         ControllerKind::FfinvPreview,
         ControllerKind::FfinvNpzi,
     ];
@@ -57,6 +76,7 @@ impl ControllerKind {
             ControllerKind::FfinvPreview => "ffinv-preview",
             ControllerKind::Proposed => "proposed",
             ControllerKind::ProposedZpetc => "proposed-zpetc",
+            ControllerKind::Precision => "precision",
         }
     }
 
@@ -78,15 +98,36 @@ impl ControllerKind {
             })
     }
 
-    /// The inverse it uses, if any.
+    /// The inverse it uses, if any (`precision`'s is the design's choice: see
+    /// [`ControllerKind::inverse_in`]).
     pub fn inverse(&self) -> Option<&'static str> {
         match self {
-            ControllerKind::Tvc => None,
+            ControllerKind::Tvc | ControllerKind::Precision => None,
             ControllerKind::Ffinv | ControllerKind::Proposed => Some("zmetc"),
             ControllerKind::FfinvZpetc | ControllerKind::ProposedZpetc => Some("zpetc"),
             ControllerKind::FfinvNpzi => Some("npzi"),
             ControllerKind::FfinvPreview => Some("preview"),
         }
+    }
+
+    /// The inverse it uses in `design`: [`ControllerKind::inverse`], or for
+    /// `precision` the one the design chose (none if it has not chosen).
+    pub fn inverse_in(&self, design: &Design) -> Option<String> {
+        match self {
+            ControllerKind::Precision => design.precision.as_ref().map(|p| p.inverse.clone()),
+            k => k.inverse().map(str::to_string),
+        }
+    }
+
+    /// True if it inverts the TVC's reference generator after its feedforward.
+    pub fn inverts_generator(&self) -> bool {
+        matches!(
+            self,
+            ControllerKind::FfinvZpetc
+                | ControllerKind::FfinvNpzi
+                | ControllerKind::FfinvPreview
+                | ControllerKind::Precision
+        )
     }
 
     /// True if it has the disturbance observer.
@@ -113,9 +154,17 @@ pub fn build<'a>(
     reference: &'a [f64],
 ) -> Result<Box<dyn Controller + 'a>, LabError> {
     let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
-    let Some(inv_name) = kind.inverse() else {
+    let Some(inv_name) = kind.inverse_in(design) else {
+        if kind == ControllerKind::Precision {
+            return Err(LabError::Refused(
+                "the design has not chosen a feedforward for 'precision' (its validation runs \
+                 failed; see its notes); redo the design or use ffinv-zpetc"
+                    .into(),
+            ));
+        }
         return Ok(Box::new(TvcController::new(tvc, reference)));
     };
+    let inv_name = inv_name.as_str();
     let inv = design.inverse(inv_name)?;
     let preview = inv.preview;
     if kind.has_observer() {
@@ -133,7 +182,27 @@ pub fn build<'a>(
     let inverse =
         CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
     let outer = Feedforward { inverse, preview };
+    if kind.inverts_generator() {
+        let inverse = GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
+            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?;
+        let outer = GeneratorInverted {
+            inner: outer,
+            inverse,
+        };
+        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
+    }
     Ok(Box::new(TvcController::with_outer(tvc, outer, reference)))
+}
+
+/// The generator whose output `kind` makes the TVC track, for the limits preview:
+/// the design's own, or the effective one after the generator inverse (which
+/// restores the reference's long-period motion down to the inverse's corner).
+pub fn commanded_generator(gsig: Gsig, spec: GeneratorInverseSpec, kind: ControllerKind) -> Gsig {
+    if kind.inverts_generator() {
+        spec.effective()
+    } else {
+        gsig
+    }
 }
 
 /// The controllers `design` can build.
@@ -141,11 +210,11 @@ pub fn available(design: &Design) -> Vec<ControllerKind> {
     ControllerKind::ALL
         .iter()
         .copied()
-        .filter(|k| match k.inverse() {
-            None => true,
+        .filter(|k| match k.inverse_in(design) {
+            None => *k == ControllerKind::Tvc,
             Some(i) => {
                 design.inverses.iter().any(|x| x.name == i)
-                    && (!k.has_observer() || matches!(design.observer(i), Ok(Some(_))))
+                    && (!k.has_observer() || matches!(design.observer(&i), Ok(Some(_))))
             }
         })
         .collect()

@@ -17,6 +17,11 @@
 //!   measured acceleration (the identified model times the TVC's generator).
 //! * The TVC gains are SI (Kfd 1/m, Kfv s/m, Kfa s²/m, Krd 1, Krv s, Kra s²) and
 //!   the generator is `Kg/(s² + vg·s + dg)` (eq. 5), `{"kg", "vg", "dg"}`.
+//! * `generator_inverse` is `{"corner_hz", "damping"}` of the regularised inverse
+//!   of the generator that follows every feedforward beyond the paper's (see
+//!   `sismo_core::control::GeneratorInverse`).
+//! * `precision` names the inverse the `precision` controller uses and the
+//!   validation runs it was chosen on (`null` if none could be run).
 //! * An observer's `q` is `{"kind": "low-pass" | "band-pass", "fb_hz", "xi"[, "hp_hz"]}`.
 //!
 //! Floats are written with the shortest text that reads back to the same bits, so
@@ -26,7 +31,9 @@ use crate::LabError;
 use serde::{Deserialize, Serialize};
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::TuneReport;
-use sismo_core::control::{DobConfig, DobDesign, Gsig, QFilter, TvcConfig, TvcGains};
+use sismo_core::control::{
+    DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, TvcConfig, TvcGains,
+};
 use sismo_core::ident::FitReport;
 use sismo_core::inverse::{InverseMethod, StableInverse};
 use sismo_core::plant::RigParams;
@@ -35,9 +42,10 @@ use std::path::Path;
 
 /// The `format` field of every design file.
 pub const FORMAT: &str = "sismo-design";
-/// The layout version this build writes and reads (2: gains, generator and Q as
-/// objects; 1 had them flattened).
-pub const FORMAT_VERSION: u32 = 2;
+/// The layout version this build writes and reads (3: the generator inverse and the
+/// `precision` choice; 2 had gains, generator and Q as objects; 1 had them
+/// flattened).
+pub const FORMAT_VERSION: u32 = 3;
 
 /// A discrete model in zero-pole-gain form at the design's rate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -419,8 +427,34 @@ pub struct Design {
     pub inverses: Vec<InverseFile>,
     /// Disturbance observers (only robustly stable ones are used by controllers).
     pub observers: Vec<ObserverFile>,
+    /// The regularised generator inverse after the feedforward controllers.
+    pub generator_inverse: GeneratorInverseSpec,
+    /// What `precision` runs, chosen on measured evidence.
+    pub precision: Option<PrecisionChoice>,
     /// What the design procedure decided and why, in words.
     pub notes: Vec<String>,
+}
+
+/// One validation run of a candidate for `precision`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ValidationRun {
+    /// The candidate controller.
+    pub controller: String,
+    /// Its RMS index (eq. 27, measured acceleration, fraction).
+    pub rms_index: f64,
+    /// Its RMS index on the platform's acceleration, where the table reports it.
+    pub rms_index_true: Option<f64>,
+}
+
+/// The feedforward `precision` runs and the evidence for it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PrecisionChoice {
+    /// The inverse (a name in `inverses`).
+    pub inverse: String,
+    /// The validation test, in words.
+    pub validation: String,
+    /// Every candidate's result.
+    pub runs: Vec<ValidationRun>,
 }
 
 impl Design {
@@ -486,6 +520,17 @@ impl Design {
         }
         sismo_core::control::Tvc::new(self.tvc_config())
             .map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+        self.generator_inverse
+            .validate(self.fs)
+            .map_err(|e| LabError::Design(format!("{e}")))?;
+        if let Some(p) = &self.precision
+            && !self.inverses.iter().any(|i| i.name == p.inverse)
+        {
+            return Err(LabError::Design(format!(
+                "precision.inverse '{}' is not one of the design's inverses",
+                p.inverse
+            )));
+        }
         let m = self.model()?;
         if !m.is_stable() {
             return Err(LabError::Design("model: unstable".into()));

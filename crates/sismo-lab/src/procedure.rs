@@ -9,14 +9,16 @@ use crate::LabError;
 use crate::controllers::{ControllerKind, build};
 use crate::design::{
     Design, FORMAT, FORMAT_VERSION, IdentificationFile, InverseFile, ModelFileEntry, ObserverFile,
-    TuningSummary, TvcFile, ZpkFile,
+    PrecisionChoice, TuningSummary, TvcFile, ValidationRun, ZpkFile,
 };
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
 use crate::tuning::tune_measured;
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
-use sismo_core::control::{DobConfig, DobDesign, Gsig, QFilter, Tvc, TvcConfig, preview_limits};
+use sismo_core::control::{
+    DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, Tvc, TvcConfig, preview_limits,
+};
 use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, StableInverse, design as design_inverse};
 use sismo_core::signal::{G, Level, random};
@@ -49,6 +51,11 @@ pub struct DesignSettings {
     pub measured_tuning: bool,
     /// The conservative displacement gain of the measured tuning's first loop, 1/m.
     pub initial_kfd: f64,
+    /// The regularised generator inverse after the feedforward controllers.
+    pub generator_inverse: GeneratorInverseSpec,
+    /// Length of each validation run that chooses `precision`'s feedforward, s
+    /// (0 skips them, and `precision` is then not offered).
+    pub validation_duration_s: f64,
 }
 
 impl Default for DesignSettings {
@@ -68,6 +75,8 @@ impl Default for DesignSettings {
             exact_preview: 20,
             measured_tuning: false,
             initial_kfd: 50.0,
+            generator_inverse: GeneratorInverseSpec::default(),
+            validation_duration_s: 20.0,
         }
     }
 }
@@ -445,7 +454,19 @@ pub fn design(
             .collect(),
         observers: inv.observers,
         notes: inv.notes,
+        generator_inverse: s.generator_inverse,
+        precision: None,
     };
+    design.validate()?;
+    let mut design = design;
+    if s.validation_duration_s > 0.0 {
+        progress("validate the feedforwards for precision");
+        choose_precision(table, &mut design, s)?;
+    } else {
+        design
+            .notes
+            .push("no validation runs: precision is not offered".into());
+    }
     Ok(DesignOutcome {
         design,
         tuned,
@@ -487,6 +508,105 @@ pub fn run_controller(
         record,
         summary,
     })
+}
+
+/// Plays every candidate of `precision` ([`ControllerKind::PRECISION_CANDIDATES`])
+/// on a validation test — random, 1 Hz to min(45 Hz, the identification band), at
+/// the identification's peak or less if the commanded motion needs it, a seed of
+/// its own — and records the one with the lowest measured RMS index (what every
+/// table can measure) as `precision`'s feedforward, with every result.
+pub fn choose_precision(
+    table: &mut dyn Table,
+    design: &mut Design,
+    s: &DesignSettings,
+) -> Result<(), LabError> {
+    let fs = table.fs();
+    let hi = 45.0_f64.min(s.ident_band_hz.1).min(0.45 * fs);
+    let lo = 1.0_f64.min(0.5 * hi);
+    let mut r = random(
+        fs,
+        s.validation_duration_s.max(2.0),
+        lo,
+        hi,
+        Level::Peak(s.ident_peak_m_s2),
+        0.5,
+        s.seed.wrapping_add(200),
+    )
+    .map_err(|e| LabError::Settings(format!("validation test: {e}")))?;
+    let lim = table.limits();
+    let pv = preview_limits(
+        &r,
+        fs,
+        design.generator_inverse.effective(),
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )
+    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    let scale = (0.9 * pv.scale_to_fit).min(1.0);
+    r.iter_mut().for_each(|v| *v *= scale);
+    let validation = format!(
+        "random {lo}–{hi} Hz, {:.3} g peak, {} s, seed {}",
+        s.ident_peak_m_s2 * scale / G,
+        s.validation_duration_s.max(2.0),
+        s.seed.wrapping_add(200)
+    );
+    let mut runs = Vec::new();
+    for kind in ControllerKind::PRECISION_CANDIDATES {
+        if kind
+            .inverse()
+            .is_none_or(|i| !design.inverses.iter().any(|x| x.name == i))
+        {
+            continue;
+        }
+        match run_controller(table, design, kind, &r, s.seed.wrapping_add(300)) {
+            Ok(o) => {
+                if let Some(idx) = o.summary.rms_index {
+                    runs.push(ValidationRun {
+                        controller: kind.name().into(),
+                        rms_index: idx,
+                        rms_index_true: o.summary.rms_index_true_accel,
+                    });
+                }
+            }
+            // A refused or aborted candidate is evidence too; an I/O fault is not.
+            Err(e @ (LabError::Io(_) | LabError::Internal(_))) => return Err(e),
+            Err(e) => design
+                .notes
+                .push(format!("precision: {kind} failed validation: {e}")),
+        }
+    }
+    let best = runs
+        .iter()
+        .filter(|v| v.rms_index.is_finite())
+        .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
+        .cloned();
+    match best {
+        Some(b) => {
+            let kind = ControllerKind::parse(&b.controller)?;
+            let inverse = kind.inverse().unwrap_or_default().to_string();
+            design.notes.push(format!(
+                "precision runs the {inverse} feedforward with the generator inverted: {} measured \
+                 {:.2} % on the validation test ({validation}), the lowest of {}; the observer is not \
+                 used (its nominal plant keeps the generator in the loop)",
+                b.controller,
+                100.0 * b.rms_index,
+                runs.iter()
+                    .map(|v| format!("{} {:.2} %", v.controller, 100.0 * v.rms_index))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            design.precision = Some(PrecisionChoice {
+                inverse,
+                validation,
+                runs,
+            });
+        }
+        None => design.notes.push(
+            "precision: no candidate finished its validation run; precision is not offered".into(),
+        ),
+    }
+    Ok(())
 }
 
 /// One run of a comparison.

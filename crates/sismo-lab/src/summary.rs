@@ -7,7 +7,9 @@
 
 use serde::Serialize;
 use sismo_core::control::Limit;
-use sismo_core::metrics::{best_lag, peak_error, rms_index, rms_index_in_band};
+use sismo_core::metrics::{
+    LabMetrics, best_shift, lab_metrics, peak_error, rms_index, rms_index_in_band,
+};
 use sismo_core::plant::LimitParams;
 use sismo_core::signal::G;
 use sismo_rt::offline::RunRecord;
@@ -95,9 +97,10 @@ pub struct RunSummary {
     pub peak_error: Option<f64>,
     /// The same in g.
     pub peak_error_g: Option<f64>,
-    /// Whole-sample lag (0–50) that minimises the index of the platform (or, on a
-    /// rig, of the measured) acceleration.
-    pub delay_samples: Option<usize>,
+    /// Whole-sample shift (−50…50) that minimises the index of the platform (or,
+    /// on a rig, of the measured) acceleration: positive when the table lags the
+    /// reference, negative when it leads.
+    pub delay_samples: Option<i64>,
     /// The index at that lag.
     pub rms_index_delay_removed: Option<f64>,
     /// Peak reference, g.
@@ -124,6 +127,9 @@ pub struct RunSummary {
     pub samples: usize,
     /// Sample rate, Hz.
     pub fs: f64,
+    /// The figures labs judge a test by (RMS, peak, correlation, response spectrum,
+    /// PSD).
+    pub metrics: LabMetrics,
 }
 
 fn finite(v: &[f64]) -> bool {
@@ -145,7 +151,7 @@ pub fn summarise(rec: &RunRecord, fs: f64, limits: &LimitParams) -> RunSummary {
     } else {
         &rec.disp
     };
-    let lag = best_lag(r, motion, 50);
+    let lag = best_shift(r, motion, 50);
     let pressures: Vec<f64> = rec.pa.iter().chain(&rec.pb).copied().collect();
     let pe = ok(peak_error(r, &rec.accel));
     let peak_disp = max_abs(disp);
@@ -181,6 +187,7 @@ pub fn summarise(rec: &RunRecord, fs: f64, limits: &LimitParams) -> RunSummary {
         pre_actuation_samples: rec.lead,
         samples: r.len(),
         fs,
+        metrics: lab_metrics(r, &rec.accel, truth.then_some(&rec.table_accel[..]), fs),
     }
 }
 

@@ -6,7 +6,7 @@ mod common;
 
 use sismo_core::plant::linearise;
 use sismo_lab::LabError;
-use sismo_lab::controllers::{ControllerKind, available};
+use sismo_lab::controllers::{ControllerKind, available, build};
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignSettings, compare, design, run_controller};
 use sismo_lab::table::{Table, TwinTable};
@@ -42,8 +42,8 @@ fn a_saved_design_replays_bit_for_bit_on_every_controller() {
         assert!(a.summary.rms_index.unwrap().is_finite());
         // The feedforward's preview is the pre-actuation of the run.
         let want = kind
-            .inverse()
-            .map(|i| d.inverse(i).unwrap().preview)
+            .inverse_in(&d)
+            .map(|i| d.inverse(&i).unwrap().preview)
             .unwrap_or(0);
         assert_eq!(a.record.lead, want, "{kind}");
         assert_eq!(a.record.t.len(), r.len() + want);
@@ -55,6 +55,40 @@ fn tempfile_dir(tag: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("sismo-lab-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+#[test]
+fn precision_runs_the_candidate_that_measured_best() {
+    let (_, d) = common::quick_design();
+    let p = d
+        .precision
+        .as_ref()
+        .expect("the design validated its feedforwards");
+    assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len());
+    let best = p
+        .runs
+        .iter()
+        .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
+        .unwrap();
+    let kind = ControllerKind::parse(&best.controller).unwrap();
+    assert_eq!(Some(p.inverse.as_str()), kind.inverse());
+    assert!(kind.inverts_generator());
+    assert!(d.notes.iter().any(|n| n.starts_with("precision runs the")));
+    // On the twin every candidate's true index is known too, and finite.
+    assert!(
+        p.runs
+            .iter()
+            .all(|v| v.rms_index_true.is_some_and(f64::is_finite))
+    );
+    assert!(available(&d).contains(&ControllerKind::Precision));
+    // Without validation runs there is no precision.
+    let mut none = d.clone();
+    none.precision = None;
+    assert!(!available(&none).contains(&ControllerKind::Precision));
+    match build(&none, ControllerKind::Precision, &[0.0; 10]) {
+        Err(e) => assert!(e.to_string().contains("not chosen a feedforward"), "{e}"),
+        Ok(_) => panic!("precision was built without a choice"),
+    }
 }
 
 #[test]
@@ -84,6 +118,16 @@ fn a_bad_design_file_is_refused_with_the_reason() {
             "unstable inverse",
             Box::new(|v| v["inverses"][0]["filter"]["poles"][0] = serde_json::json!([1.5, 0.0])),
             "outside the unit circle",
+        ),
+        (
+            "generator corner",
+            Box::new(|v| v["generator_inverse"]["corner_hz"] = 0.0.into()),
+            "generator_inverse.corner_hz",
+        ),
+        (
+            "precision inverse",
+            Box::new(|v| v["precision"]["inverse"] = "nope".into()),
+            "precision.inverse 'nope'",
         ),
         (
             "missing key",
@@ -130,7 +174,7 @@ fn a_bad_design_file_is_refused_with_the_reason() {
     )
     .unwrap();
     let ran: Vec<_> = runs.iter().map(|c| c.outcome.controller).collect();
-    assert_eq!(ran.len(), 5, "{ran:?}");
+    assert_eq!(ran.len(), 6, "{ran:?}");
     assert!(!ran.iter().any(|k| k.has_observer()));
     assert_eq!(skipped.len(), 2, "{skipped:?}");
     assert!(skipped.iter().all(|s| s.starts_with("short: proposed")));

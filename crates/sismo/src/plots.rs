@@ -230,6 +230,95 @@ where
     Ok(())
 }
 
+/// Spectra on log–log axes (frequency, and a positive quantity).
+fn draw_spectra<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    ylabel: &str,
+    lines: &[Line<'_>],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    let pos = |v: &f64| v.is_finite() && *v > 0.0;
+    // Log axes: the data's own extent (the linear plots' padding could reach zero).
+    let extent = |it: &mut dyn Iterator<Item = f64>| {
+        it.filter(pos)
+            .fold((f64::INFINITY, 0.0_f64), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    let (xlo, xhi) = extent(&mut lines.iter().flat_map(|l| l.x.iter().copied()));
+    let (ylo, yhi) = extent(&mut lines.iter().flat_map(|l| l.y.iter().copied()));
+    if !(xlo < xhi && ylo <= yhi) {
+        return Err(anyhow!("nothing positive to draw on log axes"));
+    }
+    // Spectra far below the peak say nothing: show four decades at most.
+    let (ylo, yhi) = ((ylo * 0.8).max(yhi * 1e-4), yhi * 1.25);
+    let mut ch = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .margin_right(30)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())
+        .map_err(|e| anyhow!("{e:?}"))?;
+    ch.configure_mesh()
+        .x_desc("frequency (Hz)")
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    for (i, l) in lines.iter().enumerate() {
+        let col = COLOURS[i % COLOURS.len()];
+        let pts = l.x.iter().zip(l.y).filter(|(x, y)| pos(x) && pos(y));
+        ch.draw_series(LineSeries::new(
+            pts.map(|(x, y)| (*x, *y)),
+            col.stroke_width(if i == 0 { 3 } else { 1 }),
+        ))
+        .map_err(|e| anyhow!("{e:?}"))?
+        .label(l.name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// Writes `stem.png` and `stem.svg` of spectra on log–log axes (the first curve,
+/// the reference, drawn thick); returns both paths.
+pub fn spectra(
+    stem: &Path,
+    title: &str,
+    ylabel: &str,
+    curves: &[Line<'_>],
+) -> Result<[PathBuf; 2]> {
+    ensure_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    draw_spectra(
+        BitMapBackend::new(&png, SIZE).into_drawing_area(),
+        title,
+        ylabel,
+        curves,
+    )
+    .with_context(|| format!("drawing {}", png.display()))?;
+    draw_spectra(
+        SVGBackend::new(&svg, SIZE).into_drawing_area(),
+        title,
+        ylabel,
+        curves,
+    )
+    .with_context(|| format!("drawing {}", svg.display()))?;
+    Ok([png, svg])
+}
+
 const SIZE: (u32, u32) = (900, 600);
 
 /// Writes `stem.png` and `stem.svg`; returns both paths.

@@ -1,5 +1,6 @@
 //! Controllers: three-variable control, the feedforward inverse, the disturbance
-//! observer, the fused proposed step, and the limits preview through the TVC's
+//! observer, the fused proposed step, the regularised inverse of the TVC's reference
+//! generator, and the limits preview through the TVC's
 //! reference generator.
 //!
 //! Designs are prepared outside the loop; the per-tick objects hold state only and
@@ -7,6 +8,7 @@
 
 mod dob;
 mod feedforward;
+mod generator;
 mod limits;
 mod proposed;
 mod tvc;
@@ -14,6 +16,7 @@ pub mod tvc_tune;
 
 pub use dob::{DisturbanceObserver, DobConfig, DobDesign, LoopResponses, QFilter, RobustReport};
 pub use feedforward::{FeedforwardInverse, Shaped};
+pub use generator::{GeneratorInverse, GeneratorInverseSpec};
 pub use limits::{Limit, LimitsPreview, preview_limits};
 pub use proposed::FeedforwardDob;
 pub use tvc::{Gsig, Tvc, TvcConfig, TvcGains, TvcOutput};

@@ -161,15 +161,19 @@ fn table_row(r: &RunResult) -> String {
         v.map(|v| format!("{:>8.2}", 100.0 * v))
             .unwrap_or_else(|| "       –".into())
     };
+    let m = &s.metrics;
     format!(
-        "{:<11} {:<15} {} {} {} {}   {:>4}",
+        "{:<11} {:<15} {} {} {} {}   {:>4} {} {} {}",
         r.reference,
         r.controller,
         pct(s.rms_index),
         pct(s.rms_index_true_accel),
         pct(s.rms_index_in_band_60hz),
         pct(s.rms_index_delay_removed),
-        s.delay_samples.map(|v| v.to_string()).unwrap_or_default()
+        s.delay_samples.map(|v| v.to_string()).unwrap_or_default(),
+        pct(m.peak_error),
+        pct(m.srs_within_10pct),
+        pct(m.psd_within_3db),
     )
 }
 
@@ -403,8 +407,11 @@ pub fn run(a: Args) -> Result<()> {
         time_scale: a.time_scale,
         ..random_args.clone()
     };
-    let (r_random, _) = checked_reference(&params, &random_args, gsig)?;
-    let (r_eq, _) = checked_reference(&params, &record_args, gsig)?;
+    // Every controller must fit: the TVC's generator and the generator-inverting
+    // feedforwards' effective one.
+    let generators = [gsig, d.generator_inverse.effective()];
+    let (r_random, _) = checked_reference(&params, &random_args, &generators)?;
+    let (r_eq, _) = checked_reference(&params, &record_args, &generators)?;
     let (compared, skipped) = compare(
         &mut table,
         d,
@@ -499,6 +506,59 @@ pub fn run(a: Args) -> Result<()> {
             )?;
             figures.push((format!("{rname} — {what}"), rel(&p[0])));
         }
+    }
+    // The spectra labs judge a test by: the earthquake's 5 %-damped response
+    // spectrum and the random test's PSD, reference against measured.
+    for (rname, stem, what, ylabel) in [
+        (
+            "earthquake",
+            "fig14_earthquake_srs",
+            "5 %-damped acceleration response spectrum",
+            "peak absolute acceleration (m/s²)",
+        ),
+        (
+            "random",
+            "fig15_random_psd",
+            "acceleration PSD",
+            "PSD ((m/s²)²/Hz)",
+        ),
+    ] {
+        let mut curves: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+        for rr in results.iter().filter(|r| {
+            r.reference == rname
+                && ["tvc", "ffinv", "proposed", "precision"].contains(&r.controller.as_str())
+        }) {
+            let (r, y) = (&rr.rec.reference[rr.lead..], &rr.rec.accel[rr.lead..]);
+            let pair = if rname == "earthquake" {
+                sismo_core::metrics::srs_pair(r, y, fs)
+            } else {
+                sismo_core::metrics::psd_pair(r, y, fs)
+            };
+            if let Some((f, a, b)) = pair {
+                if curves.is_empty() {
+                    curves.push(("reference".into(), f.clone(), a));
+                }
+                curves.push((rr.controller.clone(), f, b));
+            }
+        }
+        if curves.is_empty() {
+            continue;
+        }
+        let lines_s: Vec<Line> = curves
+            .iter()
+            .map(|(n, f, v)| Line {
+                name: n,
+                x: f,
+                y: v,
+            })
+            .collect();
+        let p = plots::spectra(
+            &fig_dir.join(stem),
+            &format!("{rname}: {what}"),
+            ylabel,
+            &lines_s,
+        )?;
+        figures.push((format!("{rname} — {what}"), rel(&p[0])));
     }
     step.done(&mut timings);
 
@@ -596,7 +656,9 @@ pub fn run(a: Args) -> Result<()> {
         }
     );
     println!();
-    println!("RMS index (eq. 27), %:   measured     true  in-band  lag-free   lag");
+    println!(
+        "RMS index (eq. 27), %:   measured     true  in-band  lag-free  shift     peak   SRS±10%   PSD±3dB"
+    );
     println!("reference   controller");
     for r in &results {
         println!("{}", table_row(r));
@@ -721,7 +783,7 @@ fn write_html(
         let s = serde_json::to_value(&r.summary)?;
         let p = &paper[r.reference][r.controller.as_str()];
         rows.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             r.reference,
             esc(&r.controller),
             pct(&s["rms_index"]),
@@ -729,6 +791,10 @@ fn write_html(
             pct(&s["rms_index_in_band_60hz"]),
             pct(&s["rms_index_delay_removed"]),
             s["delay_samples"],
+            pct(&s["metrics"]["peak_error"]),
+            pct(&s["metrics"]["correlation"]),
+            pct(&s["metrics"]["srs_within_10pct"]),
+            pct(&s["metrics"]["psd_within_3db"]),
             if p.is_null() { "–".into() } else { pct(p) }
         ));
     }
@@ -776,9 +842,13 @@ td:first-child,td:nth-child(2){{text-align:left}}figure{{margin:1.5em 0}}img{{ma
 <p>Tang, Zhu, Shen &amp; Li (2014), §4, reproduced on {rig}. References: {rr}; {re}.</p>
 <h2>Tracking (RMS index, eq. 27, %)</h2>
 <p><em>measured</em> is the paper's index on the measured acceleration; <em>true</em> uses the twin's true platform
-acceleration; <em>in band</em> keeps 0–60 Hz; <em>lag-free</em> removes the best whole-sample lag. The paper's
+acceleration; <em>in band</em> keeps 0–60 Hz; <em>lag-free</em> removes the best whole-sample shift (<em>shift</em>:
+positive when the table lags, negative when it leads). The lab metrics are on the measured acceleration: <em>peak</em>
+the signed error of the peak, <em>corr.</em> the correlation, <em>SRS ±10 %</em> the fraction of 5 %-damped
+response-spectrum ordinates (1/12 octave over the record's band within 0.5–33 Hz) within ±10 % of the reference's,
+<em>PSD ±3 dB</em> the fraction of PSD lines in the reference's band within ±3 dB. The paper's
 numbers come from a different table and record (1987 Baja California); they are shown for comparison, not as targets.</p>
-<table><tr><th>reference</th><th>controller</th><th>measured</th><th>true</th><th>in band</th><th>lag-free</th><th>lag</th><th>paper</th></tr>
+<table><tr><th>reference</th><th>controller</th><th>measured</th><th>true</th><th>in band</th><th>lag-free</th><th>shift</th><th>peak</th><th>corr.</th><th>SRS ±10 %</th><th>PSD ±3 dB</th><th>paper</th></tr>
 {rows}</table>
 <h2>What the disturbance observer does here</h2><ul>{dob_words}</ul>
 <p>The twin contains the disturbances the paper names: valve dead zone, joint clearance, friction.</p>

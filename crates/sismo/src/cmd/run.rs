@@ -12,7 +12,7 @@ use serde_json::json;
 use sismo_core::control::tvc_tune::TuneMode;
 use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
 use sismo_core::plant::RigParams;
-use sismo_lab::controllers::ControllerKind;
+use sismo_lab::controllers::{ControllerKind, commanded_generator};
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignSettings, run_controller};
 use sismo_lab::summary::RunSummary;
@@ -103,24 +103,33 @@ pub fn parse_gsig(s: &str) -> Result<Gsig> {
 }
 
 /// Builds the reference at the rig's rate and checks it against the rig's stroke,
-/// velocity and acceleration limits through the TVC generator; refuses it with the
-/// scale factor that would fit.
+/// velocity and acceleration limits through each generator of `generators` — the
+/// TVC's own, and the effective one of a controller that inverts it, which restores
+/// the reference's long-period motion — refusing it with the scale factor that
+/// would fit all of them. Returns the most demanding preview.
 pub fn checked_reference(
     params: &RigParams,
     args: &RefArgs,
-    gsig: Gsig,
+    generators: &[Gsig],
 ) -> Result<(Reference, LimitsPreview)> {
     let fs = params.simulation.sample_rate_hz;
     let reference = args.build(fs)?;
     let lim = &params.limits;
-    let pv = preview_limits(
-        &reference.values,
-        fs,
-        gsig,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )?;
+    let mut worst: Option<LimitsPreview> = None;
+    for g in generators {
+        let pv = preview_limits(
+            &reference.values,
+            fs,
+            *g,
+            lim.stroke_m,
+            lim.velocity_m_per_s,
+            lim.accel_m_s2,
+        )?;
+        if worst.is_none_or(|w| pv.scale_to_fit < w.scale_to_fit) {
+            worst = Some(pv);
+        }
+    }
+    let pv = worst.ok_or_else(|| anyhow::anyhow!("no generator to check the reference with"))?;
     if !pv.fits() {
         return Err(user(format!(
             "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g); \
@@ -278,7 +287,11 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         ..DesignSettings::default()
     };
     let gsig = loaded.as_ref().map_or(settings.gsig, |d| d.tvc.gsig);
-    let (reference, preview) = checked_reference(&params, a.reference, gsig)?;
+    let gi = loaded
+        .as_ref()
+        .map_or(settings.generator_inverse, |d| d.generator_inverse);
+    let (reference, preview) =
+        checked_reference(&params, a.reference, &[commanded_generator(gsig, gi, kind)])?;
     let (design, design_desc) = match (loaded, a.design) {
         (Some(d), Some(p)) => (d, p.display().to_string()),
         _ => {
@@ -377,7 +390,7 @@ pub fn run(a: Args) -> Result<()> {
             .unwrap_or_else(|| "–".into())
     };
     println!(
-        "{}: RMS index (eq. 27) {} measured, {} true table acceleration, {} in band (0–60 Hz); lag {} samples",
+        "{}: RMS index (eq. 27) {} measured, {} true table acceleration, {} in band (0–60 Hz); shift {} samples (+ late, − early)",
         kind.name(),
         pct(out.summary.rms_index),
         pct(out.summary.rms_index_true_accel),
@@ -386,6 +399,16 @@ pub fn run(a: Args) -> Result<()> {
             .delay_samples
             .map(|v| v.to_string())
             .unwrap_or_else(|| "–".into())
+    );
+    let m = &out.summary.metrics;
+    println!(
+        "lab metrics: peak error {}, correlation {}, response spectrum within ±10 % at {} of its ordinates, PSD within ±3 dB at {} of its lines",
+        pct(m.peak_error),
+        m.correlation
+            .map(|c| format!("{c:.4}"))
+            .unwrap_or_else(|| "–".into()),
+        pct(m.srs_within_10pct),
+        pct(m.psd_within_3db)
     );
     println!("wrote {}/run.csv and summary.json", a.out.display());
     Ok(())
