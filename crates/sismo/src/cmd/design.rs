@@ -6,7 +6,7 @@ use crate::rig_io::load_rig;
 use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use sismo_core::control::QFilter;
+use sismo_core::control::{GeneratorInverseSpec, QFilter};
 use sismo_core::plant::RigParams;
 use sismo_lab::controllers::available;
 use sismo_lab::design::Design;
@@ -74,6 +74,16 @@ pub struct Args {
     /// High-pass corner of the observer's band-pass Q, Hz.
     #[arg(long, value_name = "HZ", default_value_t = 1.0)]
     pub hp: f64,
+    /// Corner of the regularised generator inverse that follows the feedforwards
+    /// beyond the paper's (ffinv-zpetc, ffinv-npzi, ffinv-preview, precision), Hz:
+    /// below it the drive stops restoring the reference's long-period motion. Lower
+    /// tracks records' low frequencies better and needs more stroke.
+    #[arg(long, value_name = "HZ", default_value_t = 0.1)]
+    pub generator_corner: f64,
+    /// Length of each validation run that picks precision's feedforward, s (0: none,
+    /// and precision is not offered).
+    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    pub validation_duration: f64,
     /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
     #[arg(long)]
     pub realtime: bool,
@@ -151,8 +161,26 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
             a.ident_duration
         )));
     }
+    if !(a.generator_corner.is_finite() && a.generator_corner > 0.0 && a.generator_corner <= 5.0) {
+        return Err(user(format!(
+            "--generator-corner must lie in (0, 5] Hz (0.05–0.3 Hz is usual), got {}",
+            a.generator_corner
+        )));
+    }
+    let gi = GeneratorInverseSpec {
+        corner_hz: a.generator_corner,
+        ..GeneratorInverseSpec::default()
+    };
+    if !(a.validation_duration.is_finite() && (0.0..=600.0).contains(&a.validation_duration)) {
+        return Err(user(format!(
+            "--validation-duration must lie in [0, 600] s, got {}",
+            a.validation_duration
+        )));
+    }
     Ok(DesignSettings {
         seed: a.seed,
+        generator_inverse: gi,
+        validation_duration_s: a.validation_duration,
         gsig: parse_gsig(&a.gsig)?,
         tune: parse_tune(&a.tvc)?,
         ident_duration_s: a.ident_duration,
