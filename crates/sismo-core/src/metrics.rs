@@ -29,28 +29,18 @@ pub fn rms_index_delay_removed(r: &[f64], y: &[f64], delay: usize) -> Option<f64
     rms_index(&r[..n], &y[delay..delay + n])
 }
 
-/// The whole-sample lag (0..=max_lag) that minimises the RMS index of `y` against `r`.
-pub fn best_lag(r: &[f64], y: &[f64], max_lag: usize) -> Option<(usize, f64)> {
-    (0..=max_lag)
-        .filter_map(|d| rms_index_delay_removed(r, y, d).map(|v| (d, v)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-}
-
 /// The whole-sample shift in `−max_shift..=max_shift` that minimises the RMS index:
 /// positive when `y` lags `r` (`r[k]` matches `y[k + d]`), negative when it leads.
 pub fn best_shift(r: &[f64], y: &[f64], max_shift: usize) -> Option<(i64, f64)> {
-    let lags =
-        (0..=max_shift).filter_map(|d| rms_index_delay_removed(r, y, d).map(|v| (d as i64, v)));
-    let leads = (1..=max_shift)
-        .filter_map(|d| {
-            rms_index_delay_removed(y, r, d).map(|_| {
-                // y leads: y[k] matches r[k + d]; the index stays relative to r.
-                let n = r.len() - d;
-                (-(d as i64), rms_index(&r[d..d + n], &y[..n]))
-            })
-        })
-        .filter_map(|(d, v)| v.map(|v| (d, v)));
-    lags.chain(leads).min_by(|a, b| a.1.total_cmp(&b.1))
+    if r.len() != y.len() {
+        return None;
+    }
+    let max = max_shift.min(r.len().saturating_sub(1));
+    let lags = (0..=max).map(|d| (d as i64, rms_index(&r[..r.len() - d], &y[d..])));
+    let leads = (1..=max).map(|d| (-(d as i64), rms_index(&r[d..], &y[..y.len() - d])));
+    lags.chain(leads)
+        .filter_map(|(d, v)| v.map(|v| (d, v)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
 /// Largest absolute error `max |r − y|`.
@@ -336,7 +326,7 @@ mod tests {
         y.extend_from_slice(&r[..197]);
         assert!(rms_index(&r, &y).unwrap() > 0.2);
         assert!(rms_index_delay_removed(&r, &y, 3).unwrap() < 1e-15);
-        assert_eq!(best_lag(&r, &y, 10).unwrap().0, 3);
+        assert_eq!(best_shift(&r, &y, 10).unwrap().0, 3);
         assert_eq!(rms_index(&[0.0], &[1.0]), None);
     }
 }

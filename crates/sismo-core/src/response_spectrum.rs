@@ -73,36 +73,22 @@ impl Oscillator {
         })
     }
 
-    /// The absolute-acceleration history for the base acceleration `base`, from rest.
-    pub fn absolute_acceleration(&self, base: &[f64]) -> Vec<f64> {
-        let mut out = Vec::with_capacity(base.len());
-        let (mut x, mut v) = (0.0, 0.0);
-        let mut prev = 0.0;
-        for &a1 in base {
-            let xn = self.a[0][0] * x + self.a[0][1] * v + self.b[0][0] * prev + self.b[0][1] * a1;
-            let vn = self.a[1][0] * x + self.a[1][1] * v + self.b[1][0] * prev + self.b[1][1] * a1;
-            x = xn;
-            v = vn;
-            prev = a1;
-            out.push(-(self.two_zeta_w * v + self.w2 * x));
-        }
-        out
+    /// The absolute acceleration at each sample of the base acceleration `base`,
+    /// starting from rest (lazily: nothing is allocated).
+    pub fn responses<'a>(&'a self, base: &'a [f64]) -> impl Iterator<Item = f64> + 'a {
+        let mut state = (0.0, 0.0, 0.0); // x, v, previous base sample
+        base.iter().map(move |&a1| {
+            let (x, v, a0) = state;
+            let xn = self.a[0][0] * x + self.a[0][1] * v + self.b[0][0] * a0 + self.b[0][1] * a1;
+            let vn = self.a[1][0] * x + self.a[1][1] * v + self.b[1][0] * a0 + self.b[1][1] * a1;
+            state = (xn, vn, a1);
+            -(self.two_zeta_w * vn + self.w2 * xn)
+        })
     }
 
     /// The peak absolute acceleration for `base`, from rest.
     pub fn peak(&self, base: &[f64]) -> f64 {
-        let (mut x, mut v) = (0.0, 0.0);
-        let mut prev = 0.0;
-        let mut peak: f64 = 0.0;
-        for &a1 in base {
-            let xn = self.a[0][0] * x + self.a[0][1] * v + self.b[0][0] * prev + self.b[0][1] * a1;
-            let vn = self.a[1][0] * x + self.a[1][1] * v + self.b[1][0] * prev + self.b[1][1] * a1;
-            x = xn;
-            v = vn;
-            prev = a1;
-            peak = peak.max((self.two_zeta_w * v + self.w2 * x).abs());
-        }
-        peak
+        self.responses(base).fold(0.0, |p, y| p.max(y.abs()))
     }
 }
 
@@ -236,7 +222,7 @@ mod tests {
         let base: Vec<f64> = (0..n).map(|k| (w * k as f64 / fs).sin()).collect();
         for fnat in [1.0, 4.0, 5.0, 7.5, 30.0] {
             let o = Oscillator::new(fnat, zeta, fs).unwrap();
-            let y = o.absolute_acceleration(&base);
+            let y: Vec<f64> = o.responses(&base).collect();
             // The transient has decayed by e^{-ζωn·t} after 30 s; take the last 2 s.
             let amp = y[n - 2000..].iter().map(|v| v.abs()).fold(0.0, f64::max);
             let r = f / fnat;

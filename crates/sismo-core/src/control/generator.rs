@@ -238,6 +238,40 @@ mod tests {
     }
 
     #[test]
+    fn at_the_corner_the_loop_has_the_butterworth_gain_and_phase() {
+        // The product of the TVC's discrete generator and R, evaluated on the unit
+        // circle, against the continuous high-pass s²/(s² + 2ζωc·s + ωc²): at the
+        // corner its gain is 1/(2ζ) and it leads by 90°; an octave above,
+        // 4/sqrt(9 + 16ζ²). (The bilinear transform's warping is 1e-7 here.)
+        let fs = 1000.0;
+        let spec = GeneratorInverseSpec::default();
+        let r = GeneratorInverse::new(Gsig::DAMPED, spec, fs).unwrap();
+        let g = Gsig::DAMPED.acceleration_tf(fs).unwrap();
+        for (f, gain, lead_deg) in [
+            (spec.corner_hz, 1.0 / (2.0 * spec.damping), 90.0),
+            (
+                2.0 * spec.corner_hz,
+                4.0 / (9.0 + 16.0 * spec.damping * spec.damping).sqrt(),
+                (4.0 * spec.damping).atan2(3.0).to_degrees(),
+            ),
+        ] {
+            let z = crate::C64::from_polar(1.0, 2.0 * std::f64::consts::PI * f / fs);
+            let rz = (r.b[0] * z * z + r.b[1] * z + r.b[2]) / (z * z + r.a[0] * z + r.a[1]);
+            let h = g.eval(z) * rz;
+            assert!(
+                (h.norm() / gain - 1.0).abs() < 1e-5,
+                "{f} Hz: |H| {} vs {gain}",
+                h.norm()
+            );
+            let lead = h.arg().to_degrees();
+            assert!(
+                (lead - lead_deg).abs() < 1e-3,
+                "{f} Hz: lead {lead}° vs {lead_deg}°"
+            );
+        }
+    }
+
+    #[test]
     fn bad_numbers_are_refused_or_held() {
         let fs = 1000.0;
         for spec in [
