@@ -87,6 +87,37 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// The legend box every chart here uses.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    ch: &mut ChartContext<'a, DB, CT>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// Runs `draw(root, args…)` on a bitmap and on an SVG backend, writing `stem.png`
+/// and `stem.svg`; evaluates to both paths.
+macro_rules! png_and_svg {
+    ($stem:expr, $draw:ident ( $($arg:expr),* $(,)? )) => {{
+        ensure_font();
+        let png = $stem.with_extension("png");
+        let svg = $stem.with_extension("svg");
+        $draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), $($arg),*)
+            .with_context(|| format!("drawing {}", png.display()))?;
+        $draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), $($arg),*)
+            .with_context(|| format!("drawing {}", svg.display()))?;
+        Ok([png, svg])
+    }};
+}
+
 fn draw_bode<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -146,12 +177,7 @@ where
         .label(c.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    mag.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+    legend(&mut mag)?;
     let mut ph = ChartBuilder::on(&bottom)
         .margin(10)
         .margin_right(30)
@@ -220,12 +246,7 @@ where
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    ch.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+    legend(&mut ch)?;
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }
@@ -281,12 +302,7 @@ where
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    ch.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 13))
-        .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+    legend(&mut ch)?;
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }
@@ -299,46 +315,14 @@ pub fn spectra(
     ylabel: &str,
     curves: &[Line<'_>],
 ) -> Result<[PathBuf; 2]> {
-    ensure_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw_spectra(
-        BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        title,
-        ylabel,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", png.display()))?;
-    draw_spectra(
-        SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        title,
-        ylabel,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", svg.display()))?;
-    Ok([png, svg])
+    png_and_svg!(stem, draw_spectra(title, ylabel, curves))
 }
 
 const SIZE: (u32, u32) = (900, 600);
 
 /// Writes `stem.png` and `stem.svg`; returns both paths.
 pub fn bode(stem: &Path, title: &str, curves: &[BodeCurve<'_>]) -> Result<[PathBuf; 2]> {
-    ensure_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw_bode(
-        BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        title,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", png.display()))?;
-    draw_bode(
-        SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        title,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", svg.display()))?;
-    Ok([png, svg])
+    png_and_svg!(stem, draw_bode(title, curves))
 }
 
 /// Writes `stem.png` and `stem.svg` of line plots; returns both paths.
@@ -349,24 +333,5 @@ pub fn lines(
     ylabel: &str,
     curves: &[Line<'_>],
 ) -> Result<[PathBuf; 2]> {
-    ensure_font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw_lines(
-        BitMapBackend::new(&png, SIZE).into_drawing_area(),
-        title,
-        xlabel,
-        ylabel,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", png.display()))?;
-    draw_lines(
-        SVGBackend::new(&svg, SIZE).into_drawing_area(),
-        title,
-        xlabel,
-        ylabel,
-        curves,
-    )
-    .with_context(|| format!("drawing {}", svg.display()))?;
-    Ok([png, svg])
+    png_and_svg!(stem, draw_lines(title, xlabel, ylabel, curves))
 }
