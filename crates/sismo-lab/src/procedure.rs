@@ -433,7 +433,7 @@ pub fn design(
     progress("design the inverses and the observers");
     let inv = design_inverses(&model, tuned.config.gsig, &identified.frf_full, s)?;
     let fs = table.fs();
-    let design = Design {
+    let mut design = Design {
         format: FORMAT.into(),
         format_version: FORMAT_VERSION,
         sismo_version: env!("CARGO_PKG_VERSION").into(),
@@ -458,7 +458,6 @@ pub fn design(
         precision: None,
     };
     design.validate()?;
-    let mut design = design;
     if s.validation_duration_s > 0.0 {
         progress("validate the feedforwards for precision");
         choose_precision(table, &mut design, s)?;
@@ -569,11 +568,14 @@ pub fn choose_precision(
                     });
                 }
             }
-            // A refused or aborted candidate is evidence too; an I/O fault is not.
-            Err(e @ (LabError::Io(_) | LabError::Internal(_))) => return Err(e),
-            Err(e) => design
+            // A candidate refused before the table moved, or one that made the twin
+            // diverge, is evidence against it. Anything else — the supervisor's abort
+            // (a limit, the link, the operator's stop), a file, a numerical failure —
+            // ends the design: no further test is played after the table was stopped.
+            Err(e @ (LabError::Refused(_) | LabError::Table(_))) => design
                 .notes
                 .push(format!("precision: {kind} failed validation: {e}")),
+            Err(e) => return Err(e),
         }
     }
     let best = runs

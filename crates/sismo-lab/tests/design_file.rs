@@ -226,3 +226,73 @@ fn measured_tuning_finds_the_oil_column_and_a_stable_loop() {
     assert!(it < 2.0 && iff < it, "tvc {it}, ffinv-zpetc {iff}");
     assert!(table.fs() == 1000.0);
 }
+
+/// The twin, except that playing the controller named `fail_on` ends with `error`.
+struct FailingTable {
+    twin: TwinTable,
+    fail_on: &'static str,
+    error: fn(String) -> LabError,
+}
+
+impl Table for FailingTable {
+    fn fs(&self) -> f64 {
+        self.twin.fs()
+    }
+    fn limits(&self) -> sismo_core::plant::LimitParams {
+        self.twin.limits()
+    }
+    fn source(&self) -> sismo_lab::design::RigSource {
+        self.twin.source()
+    }
+    fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
+        self.twin.twin_params()
+    }
+    fn play(
+        &mut self,
+        ctrl: &mut dyn sismo_rt::controller::Controller,
+        noise_seed: u64,
+        what: &str,
+    ) -> Result<sismo_rt::offline::RunRecord, LabError> {
+        if what == self.fail_on {
+            return Err((self.error)(format!(
+                "{what}: controlled abort: operator stop"
+            )));
+        }
+        self.twin.play(ctrl, noise_seed, what)
+    }
+}
+
+#[test]
+fn a_validation_run_the_supervisor_stops_ends_the_design_and_a_diverged_one_is_evidence() {
+    // An abort (the operator, a limit, the link) stops the design: nothing more is
+    // played once the table was stopped.
+    let mut t = FailingTable {
+        twin: common::default_table(),
+        fail_on: "ffinv-preview",
+        error: LabError::Aborted,
+    };
+    match design(&mut t, &common::quick_settings(), &mut |_| {}) {
+        Err(LabError::Aborted(m)) => assert!(m.contains("ffinv-preview"), "{m}"),
+        Err(e) => panic!("wrong error: {e}"),
+        Ok(_) => panic!("the design went on after an abort"),
+    }
+    // A candidate that makes the twin diverge is recorded against it, and precision
+    // chooses among the others.
+    let mut t = FailingTable {
+        twin: common::default_table(),
+        fail_on: "ffinv-zpetc",
+        error: LabError::Table,
+    };
+    let d = design(&mut t, &common::quick_settings(), &mut |_| {})
+        .unwrap()
+        .design;
+    let p = d.precision.as_ref().unwrap();
+    assert_eq!(p.runs.len(), 2);
+    assert!(p.runs.iter().all(|r| r.controller != "ffinv-zpetc"));
+    assert_ne!(p.inverse, "zpetc");
+    assert!(
+        d.notes
+            .iter()
+            .any(|n| n.starts_with("precision: ffinv-zpetc failed validation"))
+    );
+}
