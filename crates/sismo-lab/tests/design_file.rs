@@ -82,8 +82,18 @@ fn precision_runs_the_candidate_that_measured_best() {
     );
     assert!(available(&d).contains(&ControllerKind::Precision));
     // Without validation runs there is no precision.
-    let mut none = d.clone();
-    none.precision = None;
+    let mut table = common::default_table();
+    let settings = DesignSettings {
+        validation_duration_s: 0.0,
+        ..common::quick_settings()
+    };
+    let none = design(&mut table, &settings, &mut |_| {}).unwrap().design;
+    assert_eq!(none.precision, None);
+    assert!(
+        none.notes
+            .iter()
+            .any(|n| n.contains("precision is not offered"))
+    );
     assert!(!available(&none).contains(&ControllerKind::Precision));
     match build(&none, ControllerKind::Precision, &[0.0; 10]) {
         Err(e) => assert!(e.to_string().contains("not chosen a feedforward"), "{e}"),

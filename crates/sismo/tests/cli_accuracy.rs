@@ -9,35 +9,15 @@ use common::*;
 fn precision_tracks_el_centro_and_its_spectrum() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    ok(
-        &sismo(&["design", "--ident-duration", "60", "--out", "d.json"], d),
-        "design",
-    );
+    design_on_twin(d, "60", "d.json");
     let design = json(&d.join("d.json"));
     let chosen = design["precision"]["inverse"].as_str().unwrap().to_string();
     assert_eq!(design["precision"]["runs"].as_array().unwrap().len(), 3);
     let run = |c: &str| {
-        ok(
-            &sismo(
-                &[
-                    "run",
-                    "--design",
-                    "d.json",
-                    "--controller",
-                    c,
-                    "--reference",
-                    "elcentro",
-                    "--time-scale",
-                    "0.5",
-                    "--peak",
-                    "0.5",
-                    "--out",
-                    c,
-                ],
-                d,
-            ),
-            c,
-        );
+        let mut args = vec!["run", "--design", "d.json", "--controller", c];
+        args.extend_from_slice(&EL_CENTRO);
+        args.extend_from_slice(&["--out", c]);
+        ok(&sismo(&args, d), c);
         json(&d.join(c).join("summary.json"))
     };
     let p = run("precision");
@@ -58,4 +38,35 @@ fn precision_tracks_el_centro_and_its_spectrum() {
     // precision is the design's choice, run with the generator inverted.
     let again = run(&format!("ffinv-{chosen}"));
     assert_eq!(again["rms_index"], p["rms_index"]);
+
+    // The limits preview checks the motion each controller commands: a 0.3 Hz sine
+    // fits through the TVC's own generator (which cuts it to about a third) but not
+    // once precision restores its displacement.
+    let slow = |c: &str| {
+        sismo(
+            &[
+                "run",
+                "--design",
+                "d.json",
+                "--controller",
+                c,
+                "--reference",
+                "sine",
+                "--frequency",
+                "0.3",
+                "--peak",
+                "0.051",
+                "--duration",
+                "20",
+                "--out",
+                &format!("slow-{c}"),
+            ],
+            d,
+        )
+    };
+    let o = slow("precision");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("stroke limit"), "{}", stderr(&o));
+    assert!(!d.join("slow-precision/run.csv").exists());
+    ok(&slow("ffinv"), "ffinv on the slow sine");
 }

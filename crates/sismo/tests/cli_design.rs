@@ -5,15 +5,6 @@
 mod common;
 use common::*;
 
-const EQ: [&str; 6] = [
-    "--reference",
-    "elcentro",
-    "--time-scale",
-    "0.5",
-    "--peak",
-    "0.5",
-];
-
 #[test]
 fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
     let _machine = one_at_a_time();
@@ -41,7 +32,7 @@ fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
             .unwrap_or_else(|| panic!("the experiment has no earthquake/{c} row"));
         let out = format!("run-{c}");
         let mut args = vec!["run", "--design", "d.json", "--controller", c];
-        args.extend_from_slice(&EQ);
+        args.extend_from_slice(&EL_CENTRO);
         args.extend_from_slice(&["--out", &out]);
         ok(&sismo(&args, d), c);
         let s = json(&d.join(&out).join("summary.json"));
@@ -69,7 +60,7 @@ fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
     }
     // Without --design, run designs on the twin first and keeps the design.
     let mut args = vec!["run", "--controller", "proposed"];
-    args.extend_from_slice(&EQ);
+    args.extend_from_slice(&EL_CENTRO);
     args.extend_from_slice(&["--out", "auto"]);
     let o = sismo(&args, d);
     ok(&o, "run without a design");
@@ -106,10 +97,7 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    ok(
-        &sismo(&["design", "--ident-duration", "40", "--out", "d.json"], d),
-        "design",
-    );
+    design_on_twin(d, "40", "d.json");
     let mut args = vec!["run", "--design", "d.json", "--controller", "proposed"];
     args.extend_from_slice(&EQ04);
     args.extend_from_slice(&["--out", "offline"]);
@@ -213,7 +201,7 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     for c in ["tvc", "ffinv"] {
         let out = format!("r-{c}");
         let mut args = vec!["run", "--design", "d2.json", "--controller", c];
-        args.extend_from_slice(&EQ);
+        args.extend_from_slice(&EL_CENTRO);
         args.extend_from_slice(&["--out", &out]);
         ok(&sismo(&args, d), c);
         idx.insert(

@@ -86,3 +86,22 @@ pub fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     // A test that failed while holding the lock must not fail the others.
     LOCK.lock().unwrap_or_else(|e| e.into_inner())
 }
+
+/// The experiment's earthquake options: El Centro 1940, ×0.5 time, 0.5 g.
+pub const EL_CENTRO: [&str; 6] = [
+    "--reference",
+    "elcentro",
+    "--time-scale",
+    "0.5",
+    "--peak",
+    "0.5",
+];
+
+/// `sismo design` on the embedded twin with an identification of `seconds`, saved
+/// as `dir/out`.
+pub fn design_on_twin(dir: &Path, seconds: &str, out: &str) {
+    ok(
+        &sismo(&["design", "--ident-duration", seconds, "--out", out], dir),
+        "design",
+    );
+}
