@@ -31,7 +31,8 @@ pub struct Tick {
     /// The reference sample this tick's motion should match (full scale), m/s²;
     /// zero during the pre-actuation and after the end.
     pub reference: f64,
-    /// The acceleration reference after the outer loop (feedforward, observer),
+    /// The acceleration reference after the outer loop (feedforward, observer,
+    /// generator inverse),
     /// fed to the TVC, m/s².
     pub shaped: f64,
     /// The TVC generator's displacement reference, m.

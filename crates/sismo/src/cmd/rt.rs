@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long, value_name = "SCHEME", default_value = "twin")]
     io: String,
     /// Controller: tvc, ffinv, ffinv-zpetc, ffinv-npzi, ffinv-preview, proposed,
-    /// proposed-zpetc (see `sismo run --help`).
+    /// proposed-zpetc, precision (see `sismo run --help`).
     #[arg(long, value_name = "NAME", default_value = "tvc")]
     controller: String,
     /// Design file from `sismo design` [default: design on the rig's twin first and

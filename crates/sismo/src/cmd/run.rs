@@ -37,10 +37,15 @@ use std::path::{Path, PathBuf};
 /// Examples: sismo run --reference random --band 2,45 --peak 0.5 --out runs/random;
 /// sismo design --out d.json && sismo run --design d.json --controller proposed
 /// --reference elcentro --time-scale 0.5 --peak 0.5 --out runs/elc
+///
+/// summary.json has the RMS indices and, under "metrics", what labs judge a test by:
+/// peak error, correlation, response spectrum and PSD agreement.
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Controller: tvc, ffinv (ZMETC), ffinv-zpetc, ffinv-npzi, ffinv-preview,
-    /// proposed (ZMETC + observer, the paper's) or proposed-zpetc.
+    /// Controller: tvc, ffinv (ZMETC, the paper's), ffinv-zpetc, ffinv-npzi,
+    /// ffinv-preview, proposed (ZMETC + observer, the paper's), proposed-zpetc, or
+    /// precision (the design's best feedforward on its validation runs). Every
+    /// feedforward beyond the paper's inverts the TVC's reference generator.
     #[arg(long, value_name = "NAME", default_value = "tvc")]
     pub controller: String,
     /// Design file from `sismo design` [default: design on the rig's twin first and
