@@ -32,8 +32,7 @@ pub struct Tick {
     /// zero during the pre-actuation and after the end.
     pub reference: f64,
     /// The acceleration reference after the outer loop (feedforward, observer,
-    /// generator inverse),
-    /// fed to the TVC, m/s².
+    /// generator inverse), fed to the TVC, m/s².
     pub shaped: f64,
     /// The TVC generator's displacement reference, m.
     pub x_ref: f64,
