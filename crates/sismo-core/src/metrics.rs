@@ -188,30 +188,28 @@ pub struct LabMetrics {
     pub psd_band_hz: Option<[f64; 2]>,
 }
 
-/// The band of the response-spectrum comparison: the reference's band clipped to
-/// 0.5–33 Hz (and below a tenth of the rate), or 0.5–33 Hz if that leaves nothing.
-pub fn srs_band(r: &[f64], fs: f64) -> [f64; 2] {
+/// A spectrum of the reference and the same spectrum of the response, at `freqs`.
+pub type SpectrumPair = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// The band of the response-spectrum comparison: the reference's band (see
+/// [`reference_band`]) clipped to 0.5–33 Hz (and below a tenth of the rate), or
+/// 0.5–33 Hz if that leaves nothing.
+fn srs_band(band: Option<(f64, f64)>, fs: f64) -> [f64; 2] {
     let top = 33.0_f64.min(0.1 * fs);
-    match reference_band(r, fs) {
+    match band {
         Some((lo, hi)) if hi.min(top) > lo.max(0.5) * 1.1 => [lo.max(0.5), hi.min(top)],
         _ => [0.5, top],
     }
 }
 
-/// Response spectra (5 % damping, 1/12 octave over [`srs_band`]) of `r` and `y`:
-/// frequencies, reference ordinates, response ordinates (m/s²).
-pub fn srs_pair(r: &[f64], y: &[f64], fs: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let [lo, hi] = srs_band(r, fs);
+fn srs_pair_in(r: &[f64], y: &[f64], fs: f64, [lo, hi]: [f64; 2]) -> Option<SpectrumPair> {
     let f = crate::response_spectrum::octave_frequencies(lo, hi, 12);
     let sr = crate::response_spectrum::response_spectrum(r, fs, &f, 0.05).ok()?;
     let sy = crate::response_spectrum::response_spectrum(y, fs, &f, 0.05).ok()?;
     Some((f, sr, sy))
 }
 
-/// Welch PSDs of `r` and `y` over the reference's band: frequencies, reference,
-/// response ((m/s²)²/Hz).
-pub fn psd_pair(r: &[f64], y: &[f64], fs: f64) -> Option<(Vec<f64>, Vec<f64>, Vec<f64>)> {
-    let (lo, hi) = reference_band(r, fs)?;
+fn psd_pair_in(r: &[f64], y: &[f64], fs: f64, (lo, hi): (f64, f64)) -> Option<SpectrumPair> {
     let seg = metric_segment(r.len(), fs);
     let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
     let pr = w.psd(r).ok()?;
@@ -225,42 +223,50 @@ pub fn psd_pair(r: &[f64], y: &[f64], fs: f64) -> Option<(Vec<f64>, Vec<f64>, Ve
     ))
 }
 
-fn fraction(n: usize, of: usize) -> Option<f64> {
-    (of > 0).then(|| n as f64 / of as f64)
+/// Response spectra (5 % damping, 1/12 octave over the reference's band within
+/// 0.5–33 Hz) of `r` and `y`: frequencies, reference ordinates, response ordinates
+/// (m/s²).
+pub fn srs_pair(r: &[f64], y: &[f64], fs: f64) -> Option<SpectrumPair> {
+    srs_pair_in(r, y, fs, srs_band(reference_band(r, fs), fs))
+}
+
+/// Welch PSDs of `r` and `y` over the reference's band: frequencies, reference,
+/// response ((m/s²)²/Hz).
+pub fn psd_pair(r: &[f64], y: &[f64], fs: f64) -> Option<SpectrumPair> {
+    psd_pair_in(r, y, fs, reference_band(r, fs)?)
+}
+
+/// The fraction of `(reference, response)` ordinates for which `close` holds
+/// (none if there are no ordinates).
+fn fraction_where(p: &SpectrumPair, close: impl Fn(f64, f64) -> bool) -> Option<f64> {
+    let (_, a, b) = p;
+    let n = a.iter().zip(b).filter(|(a, b)| close(**a, **b)).count();
+    (!a.is_empty()).then(|| n as f64 / a.len() as f64)
 }
 
 /// The lab metrics of a run: `r` the reference, `y` the measured acceleration,
 /// `truth` the platform's, where known (all m/s² at `fs`, the same length).
 pub fn lab_metrics(r: &[f64], y: &[f64], truth: Option<&[f64]>, fs: f64) -> LabMetrics {
     let usable = r.len() == y.len() && y.iter().all(|v| v.is_finite());
-    let srs = usable.then(|| srs_pair(r, y, fs)).flatten();
-    let psd = usable.then(|| psd_pair(r, y, fs)).flatten();
+    let band = if usable { reference_band(r, fs) } else { None };
+    let srs_band_hz = usable.then(|| srs_band(band, fs));
+    let srs = srs_band_hz.and_then(|b| srs_pair_in(r, y, fs, b));
+    let psd = band.and_then(|b| psd_pair_in(r, y, fs, b));
     LabMetrics {
         rms_index: rms_index(r, y),
         rms_index_true: truth.and_then(|t| rms_index(r, t)),
         peak_error: usable.then(|| peak_error_signed(r, y)).flatten(),
         correlation: usable.then(|| correlation(r, y)).flatten(),
-        srs_within_10pct: srs.as_ref().and_then(|(_, a, b)| {
-            let n = a
-                .iter()
-                .zip(b)
-                .filter(|(a, b)| **a > 0.0 && (*b / *a - 1.0).abs() <= 0.10)
-                .count();
-            fraction(n, a.len())
+        srs_within_10pct: srs
+            .as_ref()
+            .and_then(|p| fraction_where(p, |a, b| a > 0.0 && (b / a - 1.0).abs() <= 0.10)),
+        srs_band_hz: srs.as_ref().and(srs_band_hz),
+        psd_within_3db: psd.as_ref().and_then(|p| {
+            fraction_where(p, |a, b| {
+                a > 0.0 && b > 0.0 && (10.0 * (b / a).log10()).abs() <= 3.0
+            })
         }),
-        srs_band_hz: srs.as_ref().map(|_| srs_band(r, fs)),
-        psd_within_3db: psd.as_ref().and_then(|(_, a, b)| {
-            let n = a
-                .iter()
-                .zip(b)
-                .filter(|(a, b)| **a > 0.0 && **b > 0.0 && (10.0 * (*b / *a).log10()).abs() <= 3.0)
-                .count();
-            fraction(n, a.len())
-        }),
-        psd_band_hz: usable
-            .then(|| reference_band(r, fs))
-            .flatten()
-            .map(|(l, h)| [l, h]),
+        psd_band_hz: band.map(|(l, h)| [l, h]),
     }
 }
 
