@@ -182,6 +182,8 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
             "record",
             "--ident-duration",
             "30",
+            "--validation-duration",
+            "8",
             "--out",
             "d2.json",
         ],
@@ -197,6 +199,11 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     assert_eq!(design["tvc"]["tuning"]["method"], "measured");
     assert!(design["rig"]["params"].is_null());
     assert_eq!(design["rig"]["io"], io.as_str());
+    // precision's candidates were validated one after another on the same table,
+    // each starting where the previous one left it (off centre: the generator
+    // inverse restores long-period motion) without a jolt the supervisor aborts.
+    assert_eq!(design["precision"]["runs"].as_array().unwrap().len(), 3);
+    assert!(err.contains("[ffinv-npzi] 5 s of 8 s"), "{err}");
     let mut idx = std::collections::HashMap::new();
     for c in ["tvc", "ffinv"] {
         let out = format!("r-{c}");

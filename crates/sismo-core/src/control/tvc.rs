@@ -317,10 +317,15 @@ impl Tvc {
             };
         }
         if !self.started {
+            // Start from where the table is: the generator's displacement at the
+            // measured one (at rest), so a table left off centre by an earlier run
+            // is brought back by the generator's own smooth dynamics instead of a
+            // displacement-error step on the first tick.
             self.started = true;
             self.x_prev = x_meas;
             self.xi = -self.wc * x_meas;
             self.am_prev = a_meas;
+            self.z = [x_meas, 0.0];
         }
         let g = self.cfg.gsig;
         let k = self.cfg.gains;
@@ -368,6 +373,39 @@ impl Tvc {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_table_left_off_centre_is_brought_back_smoothly() {
+        // An earlier run left the table 5 mm off centre. The first command is not
+        // a displacement-error step (Kfd·5 mm = 0.61 of full scale here), and the
+        // generator's displacement returns from 5 mm to the centre with its own
+        // dynamics, its acceleration never beyond dg·x0.
+        let gsig = Gsig::DAMPED;
+        let mut tvc = Tvc::new(TvcConfig {
+            gains: TvcGains::displacement_loop(122.0),
+            gsig,
+            velocity_crossover_hz: 5.0,
+            fs: 1000.0,
+        })
+        .unwrap();
+        let x0 = 0.005;
+        let first = tvc.step(0.0, x0, 0.0);
+        assert!(
+            first.command.abs() < 1e-3,
+            "first command {}",
+            first.command
+        );
+        assert!((first.x_ref - x0).abs() < 1e-5 * x0, "{}", first.x_ref);
+        let mut peak_gen: f64 = 0.0;
+        let mut x = first.x_ref;
+        for _ in 0..5000 {
+            let o = tvc.step(0.0, x, 0.0);
+            peak_gen = peak_gen.max(o.a_gen.abs());
+            x = o.x_ref;
+        }
+        assert!(x.abs() < 0.01 * x0, "still {x} m off after 5 s");
+        assert!(peak_gen <= gsig.dg * x0 * 1.001, "{peak_gen}");
+    }
 
     #[test]
     fn analytic_gains_place_the_loop_poles() {
