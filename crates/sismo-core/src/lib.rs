@@ -19,6 +19,7 @@
 //! * [`poly`]: polynomials and robust root finding.
 //! * [`tf`]: transfer functions (zpk, polynomial, SOS), frequency response, c2d.
 //! * [`filter`]: allocation-free runtime SOS filters.
+//! * [`friction`]: friction law, its identification, its path and compensation.
 //! * [`spectral`]: windows, Welch PSD/CSD, H1/H2 and coherence.
 //! * [`linalg`]: the small dense least-squares solver (Householder QR).
 //! * [`ident`]: complex curve fitting of discrete models to FRF data.
@@ -33,6 +34,7 @@
 pub mod control;
 pub mod error;
 pub mod filter;
+pub mod friction;
 pub mod ident;
 pub mod inverse;
 pub mod linalg;

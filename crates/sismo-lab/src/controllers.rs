@@ -9,7 +9,7 @@
 //! | `ffinv-preview` | exact inverse with 20 samples of preview → TVC |
 //! | `proposed` | ZMETC feedforward + disturbance observer (fused step) → TVC |
 //! | `proposed-zpetc` | ZPETC feedforward + disturbance observer → TVC |
-//! | `precision` | the feedforward that measured best at design time → generator inverse → TVC |
+//! | `precision` | the feedforward that measured best at design time (friction compensated or not) → generator inverse → TVC |
 //!
 //! Every feedforward beyond the paper's (`ffinv-zpetc`, `ffinv-npzi`,
 //! `ffinv-preview`, `precision`) is followed by the regularised inverse of the TVC's
@@ -18,9 +18,15 @@
 //! The paper's rows (`ffinv`, `proposed`) and the observer controllers keep the
 //! published structure, generator in the loop: the observer's nominal plant is the
 //! model times that generator.
+//!
+//! A friction-compensated `precision` inverts the model with friction conditioned
+//! out (`design.friction.model`) and is fed the reference minus the friction path's
+//! prediction `H_F·F̂(v_ref)`, computed once for the whole reference when the
+//! controller is built (`sismo_core::friction`); the run is still judged against the
+//! reference itself.
 
 use crate::LabError;
-use crate::design::Design;
+use crate::design::{Design, PrecisionChoice};
 use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
 use sismo_rt::controller::{Controller, Feedforward, GeneratorInverted, Proposed, TvcController};
@@ -154,14 +160,17 @@ pub fn build<'a>(
     reference: &'a [f64],
 ) -> Result<Box<dyn Controller + 'a>, LabError> {
     let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
-    let Some(inv_name) = kind.inverse_in(design) else {
-        if kind == ControllerKind::Precision {
+    if kind == ControllerKind::Precision {
+        let Some(choice) = &design.precision else {
             return Err(LabError::Refused(
                 "the design has not chosen a feedforward for 'precision' (its validation runs \
                  failed; see its notes); redo the design or use ffinv-zpetc"
                     .into(),
             ));
-        }
+        };
+        return build_precision(design, choice, reference);
+    }
+    let Some(inv_name) = kind.inverse_in(design) else {
         return Ok(Box::new(TvcController::new(tvc, reference)));
     };
     let inv_name = inv_name.as_str();
@@ -194,6 +203,56 @@ pub fn build<'a>(
     Ok(Box::new(TvcController::with_outer(tvc, outer, reference)))
 }
 
+/// Builds `precision` as `choice` says (the design's own choice, or a candidate
+/// being validated): its inverse, then the generator inverse, then the TVC; with
+/// friction compensation, the inverse of the friction-conditioned model fed the
+/// reference minus the friction path's prediction.
+pub fn build_precision<'a>(
+    design: &Design,
+    choice: &PrecisionChoice,
+    reference: &'a [f64],
+) -> Result<Box<dyn Controller + 'a>, LabError> {
+    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let name = choice.inverse.as_str();
+    let friction = if choice.friction {
+        Some(design.friction.as_ref().ok_or_else(|| {
+            LabError::Design(
+                "precision compensates friction but the design has no friction identification"
+                    .into(),
+            )
+        })?)
+    } else {
+        None
+    };
+    let inv = match friction {
+        Some(f) => f.inverse(name, design.fs)?,
+        None => design.inverse(name)?,
+    };
+    let preview = inv.preview;
+    let inverse = CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{name}: {e}")))?;
+    let outer = GeneratorInverted {
+        inner: Feedforward { inverse, preview },
+        inverse: GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
+            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?,
+    };
+    let Some(f) = friction else {
+        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
+    };
+    let c = f
+        .path(design.fs)?
+        .correction(
+            reference,
+            &f.fit.model,
+            design.generator_inverse.effective(),
+            (f.path_band_hz[0], f.path_band_hz[1]),
+        )
+        .map_err(|e| LabError::Design(format!("friction correction: {e}")))?;
+    let fed: Vec<f64> = reference.iter().zip(&c).map(|(r, c)| r - c).collect();
+    let ctrl =
+        TvcController::with_outer_fed(tvc, outer, reference, fed).map_err(LabError::Internal)?;
+    Ok(Box::new(ctrl))
+}
+
 /// The generator whose output `kind` makes the TVC track, for the limits preview:
 /// the design's own, or the effective one after the generator inverse (which
 /// restores the reference's long-period motion down to the inverse's corner).
@@ -211,6 +270,7 @@ pub fn available(design: &Design) -> Vec<ControllerKind> {
         .iter()
         .copied()
         .filter(|k| match k.inverse_in(design) {
+            _ if *k == ControllerKind::Precision => design.precision.is_some(),
             None => *k == ControllerKind::Tvc,
             Some(i) => {
                 design.inverses.iter().any(|x| x.name == i)

@@ -20,8 +20,14 @@
 //! * `generator_inverse` is `{"corner_hz", "damping"}` of the regularised inverse
 //!   of the generator that follows every feedforward beyond the paper's (see
 //!   `sismo_core::control::GeneratorInverse`).
-//! * `precision` names the inverse the `precision` controller uses and the
-//!   validation runs it was chosen on (`null` if none could be run).
+//! * `precision` names the inverse the `precision` controller uses, whether it
+//!   compensates friction, and the validation runs it was chosen on (`null` if none
+//!   could be run).
+//! * `friction` (or `null` on a table without chamber pressures) holds the friction
+//!   law fitted on the friction test (`sismo_core::friction`: levels in N, velocities
+//!   in m/s, viscous N·s/m), the friction path `path` as `[f_hz, re, im]` rows of
+//!   H_F in (m/s²)/N on a uniform grid, the (6,6) model of the table with friction
+//!   conditioned out and its stable inverses (same layout as `model` and `inverses`).
 //! * An observer's `q` is `{"kind": "low-pass" | "band-pass", "fb_hz", "xi"[, "hp_hz"]}`.
 //!
 //! Floats are written with the shortest text that reads back to the same bits, so
@@ -34,6 +40,7 @@ use sismo_core::control::tvc_tune::TuneReport;
 use sismo_core::control::{
     DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, TvcConfig, TvcGains,
 };
+use sismo_core::friction::{FrictionFit, FrictionPath};
 use sismo_core::ident::FitReport;
 use sismo_core::inverse::{InverseMethod, StableInverse};
 use sismo_core::plant::RigParams;
@@ -42,10 +49,11 @@ use std::path::Path;
 
 /// The `format` field of every design file.
 pub const FORMAT: &str = "sismo-design";
-/// The layout version this build writes and reads (3: the generator inverse and the
+/// The layout version this build writes and reads (4: the friction identification
+/// and `precision.friction`; 3: the generator inverse and the
 /// `precision` choice; 2 had gains, generator and Q as objects; 1 had them
 /// flattened).
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// A discrete model in zero-pole-gain form at the design's rate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -431,6 +439,8 @@ pub struct Design {
     pub generator_inverse: GeneratorInverseSpec,
     /// What `precision` runs, chosen on measured evidence.
     pub precision: Option<PrecisionChoice>,
+    /// The friction identification, if the table reports its chamber pressures.
+    pub friction: Option<FrictionFile>,
     /// What the design procedure decided and why, in words.
     pub notes: Vec<String>,
 }
@@ -449,12 +459,95 @@ pub struct ValidationRun {
 /// The feedforward `precision` runs and the evidence for it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PrecisionChoice {
-    /// The inverse (a name in `inverses`).
+    /// The inverse (a name in `inverses`, or in `friction.inverses` when `friction`).
     pub inverse: String,
+    /// Friction compensated: the inverse of the friction-conditioned model, fed the
+    /// reference minus the friction path's prediction.
+    pub friction: bool,
     /// The validation test, in words.
     pub validation: String,
     /// Every candidate's result.
     pub runs: Vec<ValidationRun>,
+}
+
+/// The friction identification: the law, its path to the acceleration, and the
+/// model and inverses of the table with friction conditioned out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrictionFile {
+    /// The friction test, in words.
+    pub test: String,
+    /// Piston area the cylinder force was computed with, m² (the rig file's geometry).
+    pub piston_area_m2: f64,
+    /// The fitted law and its figures.
+    pub fit: FrictionFit,
+    /// Band over which the path is used, Hz.
+    pub path_band_hz: [f64; 2],
+    /// H_F as `[f_hz, re, im]` on a uniform grid, (m/s²)/N.
+    pub path: Vec<[f64; 3]>,
+    /// The (6,6) model of the table with friction conditioned out.
+    pub model: ModelFileEntry,
+    /// Stable inverses of that model.
+    pub inverses: Vec<InverseFile>,
+}
+
+impl FrictionFile {
+    /// The friction path, for [`FrictionPath::correction`].
+    pub fn path(&self, fs: f64) -> Result<FrictionPath, LabError> {
+        let n = self.path.len();
+        if n < 2 {
+            return Err(LabError::Design(
+                "friction.path needs at least two rows".into(),
+            ));
+        }
+        let df = self.path[1][0] - self.path[0][0];
+        let uniform = df > 0.0
+            && self.path.iter().enumerate().all(|(k, r)| {
+                r.iter().all(|v| v.is_finite())
+                    && (r[0] - (self.path[0][0] + k as f64 * df)).abs() <= 1e-6 * df.max(1.0)
+            });
+        if !uniform {
+            return Err(LabError::Design(
+                "friction.path must be finite rows [f_hz, re, im] on a uniform, rising grid".into(),
+            ));
+        }
+        Ok(FrictionPath {
+            freqs: self.path.iter().map(|r| r[0]).collect(),
+            h_linear: vec![C64::new(0.0, 0.0); n],
+            h_friction: self.path.iter().map(|r| C64::new(r[1], r[2])).collect(),
+            coherence: vec![0.0; n],
+            segments: 0,
+            fs,
+        })
+    }
+
+    /// The named inverse of the friction-conditioned model.
+    pub fn inverse(&self, name: &str, fs: f64) -> Result<StableInverse, LabError> {
+        self.inverses
+            .iter()
+            .find(|i| i.name == name)
+            .ok_or_else(|| {
+                LabError::Design(format!(
+                    "the design's friction identification has no '{name}' inverse"
+                ))
+            })?
+            .to_inverse(fs)
+    }
+
+    fn validate(&self, fs: f64) -> Result<(), LabError> {
+        self.fit
+            .model
+            .validate()
+            .map_err(|e| LabError::Design(format!("{e}")))?;
+        self.path(fs)?;
+        let m = self.model.zpk.to_zpk(fs, "friction.model")?;
+        if !m.is_stable() {
+            return Err(LabError::Design("friction.model: unstable".into()));
+        }
+        for i in &self.inverses {
+            i.to_inverse(fs)?;
+        }
+        Ok(())
+    }
 }
 
 impl Design {
@@ -523,13 +616,28 @@ impl Design {
         self.generator_inverse
             .validate(self.fs)
             .map_err(|e| LabError::Design(format!("{e}")))?;
-        if let Some(p) = &self.precision
-            && !self.inverses.iter().any(|i| i.name == p.inverse)
-        {
-            return Err(LabError::Design(format!(
-                "precision.inverse '{}' is not one of the design's inverses",
-                p.inverse
-            )));
+        if let Some(f) = &self.friction {
+            f.validate(self.fs)?;
+        }
+        if let Some(p) = &self.precision {
+            let known = if p.friction {
+                self.friction
+                    .as_ref()
+                    .is_some_and(|f| f.inverses.iter().any(|i| i.name == p.inverse))
+            } else {
+                self.inverses.iter().any(|i| i.name == p.inverse)
+            };
+            if !known {
+                return Err(LabError::Design(format!(
+                    "precision.inverse '{}' is not one of the design's {}inverses",
+                    p.inverse,
+                    if p.friction {
+                        "friction-conditioned "
+                    } else {
+                        ""
+                    }
+                )));
+            }
         }
         let m = self.model()?;
         if !m.is_stable() {

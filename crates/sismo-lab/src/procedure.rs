@@ -8,8 +8,8 @@
 use crate::LabError;
 use crate::controllers::{ControllerKind, build};
 use crate::design::{
-    Design, FORMAT, FORMAT_VERSION, IdentificationFile, InverseFile, ModelFileEntry, ObserverFile,
-    PrecisionChoice, TuningSummary, TvcFile, ValidationRun, ZpkFile,
+    Design, FORMAT, FORMAT_VERSION, FrictionFile, IdentificationFile, InverseFile, ModelFileEntry,
+    ObserverFile, PrecisionChoice, TuningSummary, TvcFile, ValidationRun, ZpkFile,
 };
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
@@ -19,8 +19,10 @@ use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
 use sismo_core::control::{
     DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, Tvc, TvcConfig, preview_limits,
 };
+use sismo_core::friction::{FrictionPath, fit_friction, velocity_from_displacement};
 use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, StableInverse, design as design_inverse};
+use sismo_core::plant::LimitParams;
 use sismo_core::signal::{G, Level, random};
 use sismo_core::spectral::{FrfEstimate, WelchConfig, WelchPlan};
 use sismo_core::tf::Zpk;
@@ -56,6 +58,9 @@ pub struct DesignSettings {
     /// Length of each validation run that chooses `precision`'s feedforward, s
     /// (0 skips them, and `precision` is then not offered).
     pub validation_duration_s: f64,
+    /// Identify friction (a slow test, on a table that reports its chamber
+    /// pressures) and offer friction-compensated candidates to `precision`.
+    pub friction: bool,
 }
 
 impl Default for DesignSettings {
@@ -77,6 +82,7 @@ impl Default for DesignSettings {
             initial_kfd: 50.0,
             generator_inverse: GeneratorInverseSpec::default(),
             validation_duration_s: 20.0,
+            friction: true,
         }
     }
 }
@@ -279,6 +285,187 @@ pub fn identify(
     })
 }
 
+/// Velocity amplitudes of the friction test's segments, as fractions of its largest:
+/// dense near zero velocity, where the Stribeck term lives.
+const FRICTION_LEVELS: [f64; 5] = [1.0 / 80.0, 1.0 / 40.0, 1.0 / 20.0, 0.25, 1.0];
+/// Frequency of the friction test's sines, Hz.
+const FRICTION_TEST_HZ: f64 = 1.0;
+/// Length of each friction test segment, s.
+const FRICTION_SEGMENT_S: f64 = 8.0;
+
+/// The friction test's reference: one sine segment per level of
+/// [`FRICTION_LEVELS`], each under a sin² envelope, at [`FRICTION_TEST_HZ`]. The
+/// largest velocity amplitude is 0.12 m/s or less if the rig's velocity (35 %) or
+/// stroke (a quarter) needs it. Returns the reference and that amplitude.
+pub fn friction_test_reference(fs: f64, lim: &LimitParams) -> (Vec<f64>, f64) {
+    let w = 2.0 * std::f64::consts::PI * FRICTION_TEST_HZ;
+    let vmax = 0.12_f64
+        .min(0.35 * lim.velocity_m_per_s)
+        .min(0.25 * lim.stroke_m * w);
+    let n = (FRICTION_SEGMENT_S * fs).round() as usize;
+    let mut r = Vec::with_capacity(n * FRICTION_LEVELS.len());
+    for level in FRICTION_LEVELS {
+        let a = level * vmax * w;
+        for k in 0..n {
+            let t = k as f64 / fs;
+            let env = (std::f64::consts::PI * t / FRICTION_SEGMENT_S)
+                .sin()
+                .powi(2);
+            r.push(a * env * (w * t).cos());
+        }
+    }
+    (r, vmax)
+}
+
+/// The friction identification's result.
+#[derive(Debug, Clone)]
+pub struct FrictionIdentified {
+    /// The friction test's record.
+    pub record: RunRecord,
+    /// For the design file.
+    pub file: FrictionFile,
+}
+
+/// Low-pass of the velocity that predicts friction along the identification
+/// record, Hz.
+const PATH_VELOCITY_HZ: f64 = 50.0;
+
+/// Step 2b: the friction test (TVC alone, slow sines at several velocity
+/// amplitudes), the friction law fitted to the cylinder force `A·(pa − pb)` it
+/// measured, and the friction path measured on the identification record by two-input
+/// H1 (`sismo_core::friction`). `Ok(None)` with the reason when the table reports no
+/// chamber pressures. Nothing of the twin's friction is read: only the rig file's
+/// piston area.
+pub fn identify_friction(
+    table: &mut dyn Table,
+    tvc: &TvcConfig,
+    identified: &Identified,
+    s: &DesignSettings,
+) -> Result<Result<FrictionIdentified, String>, LabError> {
+    let fs = table.fs();
+    let lim = table.limits();
+    let (r, vmax) = friction_test_reference(fs, &lim);
+    let pv = preview_limits(
+        &r,
+        fs,
+        tvc.gsig,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )
+    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    if !pv.fits() {
+        return Ok(Err(format!(
+            "the friction test would exceed the rig's {} limit; friction is not identified",
+            pv.binding
+        )));
+    }
+    let area = table.piston_area_m2();
+    if !(area.is_finite() && area > 0.0) {
+        return Ok(Err(format!(
+            "the rig file's piston area is {area} m²; friction is not identified"
+        )));
+    }
+    let tvc_run = Tvc::new(*tvc).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let mut ctrl = TvcController::new(tvc_run, &r);
+    let record = table.play(&mut ctrl, s.seed.wrapping_add(400), "friction test")?;
+    if record.pa.iter().chain(&record.pb).any(|p| !p.is_finite()) {
+        return Ok(Err(
+            "the table reports no chamber pressures: friction is not identified, and precision \
+             runs without friction compensation"
+                .into(),
+        ));
+    }
+    let force: Vec<f64> = record
+        .pa
+        .iter()
+        .zip(&record.pb)
+        .map(|(a, b)| area * (a - b))
+        .collect();
+    let test = format!(
+        "TVC alone, {FRICTION_TEST_HZ} Hz sines under sin² envelopes of {FRICTION_SEGMENT_S} s at \
+         velocity amplitudes {} mm/s, seed {}",
+        FRICTION_LEVELS
+            .iter()
+            .map(|l| format!("{:.1}", 1e3 * l * vmax))
+            .collect::<Vec<_>>()
+            .join(", "),
+        s.seed.wrapping_add(400)
+    );
+    let law = match fit_friction(&force, &record.accel, &record.disp, fs, fs as usize) {
+        Ok(f) => f,
+        Err(e) => {
+            return Ok(Err(format!(
+                "the friction fit failed ({e}); friction is not compensated"
+            )));
+        }
+    };
+    // The friction path on the identification record.
+    let rec = &identified.record;
+    let v = velocity_from_displacement(
+        &rec.disp,
+        fs,
+        PATH_VELOCITY_HZ.min(0.4 * fs),
+        law.disp_shift_samples,
+    );
+    let fr: Vec<f64> = v.iter().map(|&x| law.model.force(x)).collect();
+    let nperseg = identified.file.nperseg;
+    let path = FrictionPath::estimate(&rec.a_gen, &fr, &rec.accel, fs, nperseg)
+        .map_err(|e| LabError::Internal(format!("friction path: {e}")))?;
+    let [lo, hi] = identified.file.band_hz;
+    let est = FrfEstimate {
+        freqs: path.freqs.clone(),
+        h1: path.h_linear.clone(),
+        h2: path.h_linear.clone(),
+        coherence: path.coherence.clone(),
+        segments: path.segments,
+        fs,
+    };
+    let fitted = fit(&est, 6, 6, 0, hi)?;
+    let model = fitted.model.to_zpk();
+    if !model.is_stable() {
+        return Ok(Err(
+            "the (6,6) model with friction conditioned out is unstable; friction is not compensated"
+                .into(),
+        ));
+    }
+    let mut inverses = Vec::new();
+    for m in [
+        InverseMethod::Zpetc,
+        InverseMethod::NpzIgnore,
+        InverseMethod::Exact { n: s.exact_preview },
+    ] {
+        match design_inverse(&model, m) {
+            Ok(i) => inverses.push(InverseFile::new(&i, &model)),
+            Err(e) => {
+                return Ok(Err(format!(
+                    "the {} inverse of the friction-conditioned model failed ({e}); friction is not compensated",
+                    m.name()
+                )));
+            }
+        }
+    }
+    let rows: Vec<[f64; 3]> = path
+        .freqs
+        .iter()
+        .zip(&path.h_friction)
+        .filter(|(f, _)| **f >= 0.5 * lo && **f <= (1.25 * hi).min(0.5 * fs))
+        .map(|(f, h)| [*f, h.re, h.im])
+        .collect();
+    Ok(Ok(FrictionIdentified {
+        record,
+        file: FrictionFile {
+            test,
+            piston_area_m2: area,
+            fit: law,
+            path_band_hz: [lo, hi],
+            path: rows,
+            model: ModelFileEntry::from_fit(&fitted, 6, 6),
+            inverses,
+        },
+    }))
+}
+
 /// Step 3's result: the inverses and observers, with what was decided.
 #[derive(Debug, Clone)]
 pub struct Inverses {
@@ -410,6 +597,8 @@ pub struct DesignOutcome {
     pub tuned: Tuned,
     /// The identification.
     pub identified: Identified,
+    /// The friction identification, if it was made.
+    pub friction: Option<FrictionIdentified>,
 }
 
 /// The whole procedure: tune, identify, design. `progress` is told each step.
@@ -456,7 +645,31 @@ pub fn design(
         notes: inv.notes,
         generator_inverse: s.generator_inverse,
         precision: None,
+        friction: None,
     };
+    let mut friction = None;
+    if s.friction {
+        progress("identify friction");
+        match identify_friction(table, &tuned.config, &identified, s)? {
+            Ok(f) => {
+                let m = &f.file.fit.model;
+                design.notes.push(format!(
+                    "friction identified on the friction test: Coulomb {:.1} N, static {:.1} N, \
+                     Stribeck velocity {:.2} mm/s, viscous {:.0} N·s/m (moving mass {:.1} kg, \
+                     force residual {:.1} N RMS)",
+                    m.coulomb_n,
+                    m.static_n,
+                    1e3 * m.stribeck_velocity_m_per_s,
+                    m.viscous_n_s_per_m,
+                    f.file.fit.mass_kg,
+                    f.file.fit.residual_rms_n
+                ));
+                design.friction = Some(f.file.clone());
+                friction = Some(f);
+            }
+            Err(why) => design.notes.push(why),
+        }
+    }
     design.validate()?;
     if s.validation_duration_s > 0.0 {
         progress("validate the feedforwards for precision");
@@ -470,6 +683,7 @@ pub fn design(
         design,
         tuned,
         identified,
+        friction,
     })
 }
 
@@ -551,20 +765,50 @@ pub fn choose_precision(
         s.seed.wrapping_add(200)
     );
     let mut runs = Vec::new();
-    for kind in ControllerKind::PRECISION_CANDIDATES {
-        if kind
-            .inverse()
-            .is_none_or(|i| !design.inverses.iter().any(|x| x.name == i))
-        {
+    let mut candidates: Vec<(ControllerKind, bool)> = ControllerKind::PRECISION_CANDIDATES
+        .iter()
+        .map(|k| (*k, false))
+        .collect();
+    if design.friction.is_some() {
+        candidates.extend(
+            ControllerKind::PRECISION_CANDIDATES
+                .iter()
+                .map(|k| (*k, true)),
+        );
+    }
+    let noise_seed = s.seed.wrapping_add(300);
+    for (kind, friction) in candidates {
+        let Some(inverse) = kind.inverse() else {
+            continue;
+        };
+        let offered = if friction {
+            design
+                .friction
+                .as_ref()
+                .is_some_and(|f| f.inverses.iter().any(|x| x.name == inverse))
+        } else {
+            design.inverses.iter().any(|x| x.name == inverse)
+        };
+        if !offered {
             continue;
         }
-        match run_controller(table, design, kind, &r, s.seed.wrapping_add(300)) {
-            Ok(o) => {
-                if let Some(idx) = o.summary.rms_index {
+        let choice = PrecisionChoice {
+            inverse: inverse.into(),
+            friction,
+            validation: validation.clone(),
+            runs: Vec::new(),
+        };
+        let label = candidate_label(kind, friction);
+        let played = crate::controllers::build_precision(design, &choice, &r)
+            .and_then(|mut c| table.play(c.as_mut(), noise_seed, &label));
+        match played {
+            Ok(record) => {
+                let summary = summarise(&record, fs, &lim);
+                if let Some(idx) = summary.rms_index {
                     runs.push(ValidationRun {
-                        controller: kind.name().into(),
+                        controller: label,
                         rms_index: idx,
-                        rms_index_true: o.summary.rms_index_true_accel,
+                        rms_index_true: summary.rms_index_true_accel,
                     });
                 }
             }
@@ -574,7 +818,7 @@ pub fn choose_precision(
             // ends the design: no further test is played after the table was stopped.
             Err(e @ (LabError::Refused(_) | LabError::Table(_))) => design
                 .notes
-                .push(format!("precision: {kind} failed validation: {e}")),
+                .push(format!("precision: {label} failed validation: {e}")),
             Err(e) => return Err(e),
         }
     }
@@ -585,12 +829,18 @@ pub fn choose_precision(
         .cloned();
     match best {
         Some(b) => {
-            let kind = ControllerKind::parse(&b.controller)?;
+            let friction = b.controller.ends_with(FRICTION_SUFFIX);
+            let kind = ControllerKind::parse(b.controller.trim_end_matches(FRICTION_SUFFIX))?;
             let inverse = kind.inverse().unwrap_or_default().to_string();
             design.notes.push(format!(
-                "precision runs the {inverse} feedforward with the generator inverted: {} measured \
+                "precision runs the {inverse} feedforward{} with the generator inverted: {} measured \
                  {:.2} % on the validation test ({validation}), the lowest of {}; the observer is not \
                  used (its nominal plant keeps the generator in the loop)",
+                if friction {
+                    " of the friction-conditioned model, friction compensated,"
+                } else {
+                    ""
+                },
                 b.controller,
                 100.0 * b.rms_index,
                 runs.iter()
@@ -600,6 +850,7 @@ pub fn choose_precision(
             ));
             design.precision = Some(PrecisionChoice {
                 inverse,
+                friction,
                 validation,
                 runs,
             });
@@ -609,6 +860,19 @@ pub fn choose_precision(
         ),
     }
     Ok(())
+}
+
+/// How a friction-compensated candidate is named in the validation runs.
+pub const FRICTION_SUFFIX: &str = "+friction";
+
+/// The name of a candidate of `precision` in the validation runs and progress lines:
+/// `ffinv-zpetc`, or `ffinv-zpetc+friction` when friction is compensated.
+pub fn candidate_label(kind: ControllerKind, friction: bool) -> String {
+    if friction {
+        format!("{}{FRICTION_SUFFIX}", kind.name())
+    } else {
+        kind.name().to_string()
+    }
 }
 
 /// One run of a comparison.

@@ -24,6 +24,10 @@ pub trait Table {
     /// The twin's physical parameters — only when the table *is* the twin, for the
     /// model-based TVC tuning; a rig returns `None` and is tuned from measurements.
     fn twin_params(&self) -> Option<&RigParams>;
+    /// The cylinder's piston area from the rig file's declared geometry, m²: the
+    /// friction test turns chamber pressures into force with it (and reads nothing
+    /// else of the rig's physics).
+    fn piston_area_m2(&self) -> f64;
     /// Plays the controller's whole run and returns the record. `noise_seed` seeds
     /// the twin's sensor noise (a rig ignores it); `what` names the test in progress
     /// lines.
@@ -60,6 +64,9 @@ impl Table for TwinTable {
     }
     fn twin_params(&self) -> Option<&RigParams> {
         Some(&self.params)
+    }
+    fn piston_area_m2(&self) -> f64 {
+        self.params.piston_area()
     }
     fn play(
         &mut self,
@@ -115,6 +122,9 @@ impl Table for RtTable<'_> {
     }
     fn twin_params(&self) -> Option<&RigParams> {
         None
+    }
+    fn piston_area_m2(&self) -> f64 {
+        self.params.piston_area()
     }
     fn play(
         &mut self,

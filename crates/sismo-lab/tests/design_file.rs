@@ -8,7 +8,7 @@ use sismo_core::plant::linearise;
 use sismo_lab::LabError;
 use sismo_lab::controllers::{ControllerKind, available, build};
 use sismo_lab::design::Design;
-use sismo_lab::procedure::{DesignSettings, compare, design, run_controller};
+use sismo_lab::procedure::{DesignSettings, FRICTION_SUFFIX, compare, design, run_controller};
 use sismo_lab::table::{Table, TwinTable};
 
 fn reference() -> Vec<f64> {
@@ -41,9 +41,20 @@ fn a_saved_design_replays_bit_for_bit_on_every_controller() {
         assert_eq!(a.record, b.record, "{kind}");
         assert!(a.summary.rms_index.unwrap().is_finite());
         // The feedforward's preview is the pre-actuation of the run.
+        let friction = kind == ControllerKind::Precision && d.precision.as_ref().unwrap().friction;
         let want = kind
             .inverse_in(&d)
-            .map(|i| d.inverse(&i).unwrap().preview)
+            .map(|i| match friction {
+                true => {
+                    d.friction
+                        .as_ref()
+                        .unwrap()
+                        .inverse(&i, d.fs)
+                        .unwrap()
+                        .preview
+                }
+                false => d.inverse(&i).unwrap().preview,
+            })
             .unwrap_or(0);
         assert_eq!(a.record.lead, want, "{kind}");
         assert_eq!(a.record.t.len(), r.len() + want);
@@ -64,14 +75,17 @@ fn precision_runs_the_candidate_that_measured_best() {
         .precision
         .as_ref()
         .expect("the design validated its feedforwards");
-    assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len());
+    // Every candidate twice: as identified, and friction compensated.
+    assert!(d.friction.is_some());
+    assert_eq!(p.runs.len(), 2 * ControllerKind::PRECISION_CANDIDATES.len());
     let best = p
         .runs
         .iter()
         .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
         .unwrap();
-    let kind = ControllerKind::parse(&best.controller).unwrap();
+    let kind = ControllerKind::parse(best.controller.trim_end_matches(FRICTION_SUFFIX)).unwrap();
     assert_eq!(Some(p.inverse.as_str()), kind.inverse());
+    assert_eq!(p.friction, best.controller.ends_with(FRICTION_SUFFIX));
     assert!(kind.inverts_generator());
     assert!(d.notes.iter().any(|n| n.starts_with("precision runs the")));
     // On the twin every candidate's true index is known too, and finite.
@@ -257,6 +271,9 @@ impl Table for FailingTable {
     fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
         self.twin.twin_params()
     }
+    fn piston_area_m2(&self) -> f64 {
+        self.twin.piston_area_m2()
+    }
     fn play(
         &mut self,
         ctrl: &mut dyn sismo_rt::controller::Controller,
@@ -297,12 +314,133 @@ fn a_validation_run_the_supervisor_stops_ends_the_design_and_a_diverged_one_is_e
         .unwrap()
         .design;
     let p = d.precision.as_ref().unwrap();
-    assert_eq!(p.runs.len(), 2);
+    assert_eq!(p.runs.len(), 5);
     assert!(p.runs.iter().all(|r| r.controller != "ffinv-zpetc"));
-    assert_ne!(p.inverse, "zpetc");
+    assert!(p.inverse != "zpetc" || p.friction);
     assert!(
         d.notes
             .iter()
             .any(|n| n.starts_with("precision: ffinv-zpetc failed validation"))
     );
+}
+
+/// The twin with other friction than the rig file says: `twin_params` and `source`
+/// tell the default rig (as a lab's rig file would, friction unknown), `play` runs a
+/// twin whose friction is `hidden`. A design that read friction from the rig file
+/// would find the default's 150/200 N instead of the hidden law.
+struct HiddenFriction {
+    declared: TwinTable,
+    hidden: TwinTable,
+}
+
+impl Table for HiddenFriction {
+    fn fs(&self) -> f64 {
+        self.declared.fs()
+    }
+    fn limits(&self) -> sismo_core::plant::LimitParams {
+        self.declared.limits()
+    }
+    fn source(&self) -> sismo_lab::design::RigSource {
+        self.declared.source()
+    }
+    fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
+        self.declared.twin_params()
+    }
+    fn piston_area_m2(&self) -> f64 {
+        self.declared.piston_area_m2()
+    }
+    fn play(
+        &mut self,
+        ctrl: &mut dyn sismo_rt::controller::Controller,
+        noise_seed: u64,
+        what: &str,
+    ) -> Result<sismo_rt::offline::RunRecord, LabError> {
+        self.hidden.play(ctrl, noise_seed, what)
+    }
+}
+
+#[test]
+fn friction_is_identified_on_the_table_within_its_stated_error_never_read_from_the_rig_file() {
+    let mut hidden = common::default_table();
+    let f = &mut hidden.params.friction;
+    f.coulomb_n = 90.0;
+    f.static_n = 140.0;
+    f.stribeck_velocity_m_per_s = 0.008;
+    f.viscous_n_s_per_m = 3000.0;
+    let mut table = HiddenFriction {
+        declared: common::default_table(),
+        hidden,
+    };
+    let settings = DesignSettings {
+        validation_duration_s: 0.0,
+        ..common::quick_settings()
+    };
+    let d = design(&mut table, &settings, &mut |_| {}).unwrap().design;
+    let fr = d.friction.as_ref().expect("the twin reports its pressures");
+    let m = fr.fit.model;
+    // The stated error (sismo_core::friction): Coulomb and viscous within 5 %, the
+    // static level within 10 %, the Stribeck velocity within a factor 1.5, the
+    // moving mass within 2 %.
+    let rel = |got: f64, want: f64| (got - want).abs() / want;
+    assert!(rel(m.coulomb_n, 90.0) < 0.05, "{m:?}");
+    assert!(rel(m.static_n, 140.0) < 0.10, "{m:?}");
+    assert!(
+        (m.stribeck_velocity_m_per_s / 0.008).ln().abs() < 1.5f64.ln(),
+        "{m:?}"
+    );
+    assert!(rel(m.viscous_n_s_per_m, 3000.0) < 0.05, "{m:?}");
+    assert!(rel(fr.fit.mass_kg, 540.0) < 0.02, "{:?}", fr.fit);
+    // The displacement sensor's latency relative to the pressures, a sample or two.
+    assert!((1..=2).contains(&fr.fit.disp_shift_samples), "{:?}", fr.fit);
+    assert_eq!(fr.inverses.len(), 3);
+    assert!(!fr.path.is_empty());
+    // The design file carries it and reads back.
+    let dir = tempfile_dir("friction");
+    let path = dir.join("design.json");
+    d.save(&path).unwrap();
+    assert_eq!(Design::load(&path).unwrap(), d);
+}
+
+#[test]
+fn a_table_without_pressures_gets_no_friction_compensation() {
+    /// The twin, its chamber pressures hidden as a rig without transducers reports them.
+    struct NoPressures(TwinTable);
+    impl Table for NoPressures {
+        fn fs(&self) -> f64 {
+            self.0.fs()
+        }
+        fn limits(&self) -> sismo_core::plant::LimitParams {
+            self.0.limits()
+        }
+        fn source(&self) -> sismo_lab::design::RigSource {
+            self.0.source()
+        }
+        fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
+            self.0.twin_params()
+        }
+        fn piston_area_m2(&self) -> f64 {
+            self.0.piston_area_m2()
+        }
+        fn play(
+            &mut self,
+            ctrl: &mut dyn sismo_rt::controller::Controller,
+            noise_seed: u64,
+            what: &str,
+        ) -> Result<sismo_rt::offline::RunRecord, LabError> {
+            let mut r = self.0.play(ctrl, noise_seed, what)?;
+            r.pa.iter_mut()
+                .chain(r.pb.iter_mut())
+                .for_each(|p| *p = f64::NAN);
+            Ok(r)
+        }
+    }
+    let mut t = NoPressures(common::default_table());
+    let d = design(&mut t, &common::quick_settings(), &mut |_| {})
+        .unwrap()
+        .design;
+    assert_eq!(d.friction, None);
+    assert!(d.notes.iter().any(|n| n.contains("no chamber pressures")));
+    let p = d.precision.as_ref().unwrap();
+    assert!(!p.friction);
+    assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len());
 }

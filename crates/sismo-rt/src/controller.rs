@@ -154,6 +154,9 @@ pub struct TvcController<'a, O: OuterLoop = Direct> {
     tvc: Tvc,
     outer: O,
     reference: &'a [f64],
+    /// What the outer loop is fed instead of the reference, when a correction known
+    /// in advance (friction's, say) was subtracted from it: same length.
+    fed: Option<Vec<f64>>,
     scale: f64,
 }
 
@@ -180,8 +183,30 @@ impl<'a, O: OuterLoop> TvcController<'a, O> {
             tvc,
             outer,
             reference,
+            fed: None,
             scale: 1.0,
         }
+    }
+
+    /// `outer` in front of the TVC, fed `fed` (the reference with a correction known
+    /// in advance taken off) while the motion is still judged against `reference`.
+    /// `fed` must have the reference's length.
+    pub fn with_outer_fed(
+        tvc: Tvc,
+        outer: O,
+        reference: &'a [f64],
+        fed: Vec<f64>,
+    ) -> Result<Self, String> {
+        if fed.len() != reference.len() {
+            return Err(format!(
+                "the corrected reference has {} samples, the reference {}",
+                fed.len(),
+                reference.len()
+            ));
+        }
+        let mut c = TvcController::with_outer(tvc, outer, reference);
+        c.fed = Some(fed);
+        Ok(c)
     }
 }
 
@@ -195,7 +220,8 @@ impl<O: OuterLoop> Controller for TvcController<'_, O> {
     #[inline]
     fn step(&mut self, k: usize, m: &Measurement) -> Tick {
         // Reference sample k is read ahead; the motion belongs to sample k − lead.
-        let r = self.scale * self.reference.get(k).copied().unwrap_or(0.0);
+        let fed = self.fed.as_deref().unwrap_or(self.reference);
+        let r = self.scale * fed.get(k).copied().unwrap_or(0.0);
         let target = k
             .checked_sub(self.outer.preview())
             .and_then(|j| self.reference.get(j))
