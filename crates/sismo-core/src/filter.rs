@@ -119,6 +119,62 @@ impl SosFilter {
     }
 }
 
+/// A band's weight at `f`: 1 inside `[lo, hi]`, raised-cosine edges a quarter of
+/// `lo` wide below and a quarter of `lo` wide above, 0 beyond.
+pub fn band_weight(f: f64, lo: f64, hi: f64) -> f64 {
+    let w = 0.25 * lo.max(1e-3);
+    if f < lo - w || f > hi + w {
+        0.0
+    } else if f < lo {
+        0.5 * (1.0 + (std::f64::consts::PI * (lo - f) / w).cos())
+    } else if f > hi {
+        0.5 * (1.0 + (std::f64::consts::PI * (f - hi) / w).cos())
+    } else {
+        1.0
+    }
+}
+
+/// Filters a whole record offline through the frequency response `h(f)` (f in Hz,
+/// 0 to Nyquist): one FFT of the record zero-padded to at least twice its length
+/// (so a response that is not causal does not wrap around), multiplied by `h`, and
+/// back. For corrections computed ahead of a run, never in the loop.
+pub fn apply_response(x: &[f64], fs: f64, h: impl Fn(f64) -> crate::C64) -> Vec<f64> {
+    let n = x.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let m = (2 * n + 4096).next_power_of_two();
+    let mut ext = x.to_vec();
+    ext.resize(m, 0.0);
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(m);
+    let inv = planner.plan_fft_inverse(m);
+    let mut spec = fwd.make_output_vec();
+    // The buffers come from the plans: the transforms cannot fail on length.
+    if fwd.process(&mut ext, &mut spec).is_err() {
+        return vec![0.0; n];
+    }
+    for (k, c) in spec.iter_mut().enumerate() {
+        let hk = h(k as f64 * fs / m as f64);
+        *c = if hk.re.is_finite() && hk.im.is_finite() {
+            *c * hk / m as f64
+        } else {
+            crate::C64::new(0.0, 0.0)
+        };
+    }
+    // A real signal's DC and Nyquist bins are real.
+    spec[0].im = 0.0;
+    if let Some(c) = spec.last_mut() {
+        c.im = 0.0;
+    }
+    let mut out = inv.make_output_vec();
+    if inv.process(&mut spec, &mut out).is_err() {
+        return vec![0.0; n];
+    }
+    out.truncate(n);
+    out
+}
+
 /// Convenience: filters a whole signal from zero state (like `scipy.signal.sosfilt`).
 pub fn sosfilt(sos: &Sos, x: &[f64]) -> Result<Vec<f64>> {
     let c = SosCoeffs::new(sos)?;
@@ -144,6 +200,32 @@ mod tests {
         for (k, v) in y.iter().enumerate() {
             assert!((v - 0.9f64.powi(k as i32)).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn apply_response_matches_a_causal_filter_and_a_pure_advance() {
+        // A one-pole low-pass y = 0.1·x + 0.9·y⁻ as a response, against the recursion.
+        let x: Vec<f64> = (0..3000)
+            .map(|k| ((k * 37 % 101) as f64 - 50.0) / 50.0)
+            .collect();
+        let fs = 1000.0;
+        let y = apply_response(&x, fs, |f| {
+            let z1 = crate::C64::from_polar(1.0, -2.0 * std::f64::consts::PI * f / fs);
+            crate::C64::new(0.1, 0.0) / (crate::C64::new(1.0, 0.0) - z1 * 0.9)
+        });
+        let mut s = 0.0;
+        for k in 0..x.len() {
+            s = 0.1 * x[k] + 0.9 * s;
+            assert!((y[k] - s).abs() < 1e-9, "{k}: {} vs {s}", y[k]);
+        }
+        // e^{+jωT}: a one-sample advance, not causal, and no wrap-around of the end.
+        let a = apply_response(&x, fs, |f| {
+            crate::C64::from_polar(1.0, 2.0 * std::f64::consts::PI * f / fs)
+        });
+        for k in 0..x.len() - 1 {
+            assert!((a[k] - x[k + 1]).abs() < 1e-9, "{k}");
+        }
+        assert!(apply_response(&[], fs, |_| crate::C64::new(1.0, 0.0)).is_empty());
     }
 
     #[test]

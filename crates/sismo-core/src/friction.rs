@@ -30,6 +30,13 @@
 //! the fit redone). Every signal goes through the same zero-phase low-pass first
 //! (20 Hz), so none leads another.
 //!
+//! **Stated error.** On the default twin (2 mg accelerometer and 1 µm
+//! displacement noise, a 40 s test) the fit recovers a friction law it was not told
+//! within 5 % on the Coulomb level and the viscous coefficient, 10 % on the static
+//! level, a factor 1.5 on the Stribeck velocity and 2 % on the moving mass
+//! (`sismo-lab`'s design tests, with a twin whose friction differs from the rig
+//! file's); on noise-free data to a fraction of a percent (the tests here).
+//!
 //! ## The path to the acceleration ([`FrictionPath`])
 //!
 //! How a friction force shows in the measured acceleration depends on the whole
@@ -439,6 +446,29 @@ pub fn fit_friction(
     Ok(fit)
 }
 
+/// The friction force a test measured, for plots and checks: the cylinder force
+/// less the fitted inertia, `A·(pa − pb) − m·a`, against the velocity, through the
+/// fit's own filters and displacement latency. Returns (velocity m/s, force N).
+pub fn measured_friction(
+    force: &[f64],
+    accel: &[f64],
+    disp: &[f64],
+    fs: f64,
+    fit: &FrictionFit,
+) -> (Vec<f64>, Vec<f64>) {
+    let fc = FIT_LOWPASS_HZ.min(0.2 * fs);
+    let fv = (2.5 * fc).min(0.4 * fs);
+    let f = lowpass(force, fs, fc);
+    let a = lowpass(accel, fs, fc);
+    let v = lowpass(
+        &velocity_from_displacement(disp, fs, fv, fit.disp_shift_samples),
+        fs,
+        fc,
+    );
+    let fr = f.iter().zip(&a).map(|(f, a)| f - fit.mass_kg * a).collect();
+    (v, fr)
+}
+
 /// The friction path of the controlled table, measured by two-input H1 (module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrictionPath {
@@ -528,50 +558,10 @@ impl FrictionPath {
         let fs = self.fs;
         let v = generator_velocity(reference, gen_, fs)?;
         let fr: Vec<f64> = v.iter().map(|&x| model.force(x)).collect();
-        let n = reference.len();
-        if n == 0 {
-            return Ok(Vec::new());
-        }
         let (lo, hi) = band_hz;
-        let w_edge = 0.25 * lo.max(1e-3);
-        let weight = |f: f64| -> f64 {
-            if f < lo - w_edge || f > hi + w_edge {
-                0.0
-            } else if f < lo {
-                0.5 * (1.0 + (std::f64::consts::PI * (lo - f) / w_edge).cos())
-            } else if f > hi {
-                0.5 * (1.0 + (std::f64::consts::PI * (f - hi) / w_edge).cos())
-            } else {
-                1.0
-            }
-        };
-        // Zero-pad to twice the record's length at least: the response is
-        // non-causal and must not wrap around.
-        let m = (2 * n + 4096).next_power_of_two();
-        let mut x = fr;
-        x.resize(m, 0.0);
-        let mut planner = RealFftPlanner::<f64>::new();
-        let fwd = planner.plan_fft_forward(m);
-        let inv = planner.plan_fft_inverse(m);
-        let mut spec = fwd.make_output_vec();
-        fwd.process(&mut x, &mut spec)
-            .map_err(|e| Error::invalid("fft", e.to_string()))?;
-        for (k, c) in spec.iter_mut().enumerate() {
-            let f = k as f64 * fs / m as f64;
-            *c = *c * self.h_at(f) * (weight(f) / m as f64);
-        }
-        // The inverse real FFT wants real DC and Nyquist bins.
-        if let Some(c) = spec.first_mut() {
-            c.im = 0.0;
-        }
-        if let Some(c) = spec.last_mut() {
-            c.im = 0.0;
-        }
-        let mut out = inv.make_output_vec();
-        inv.process(&mut spec, &mut out)
-            .map_err(|e| Error::invalid("fft", e.to_string()))?;
-        out.truncate(n);
-        Ok(out)
+        Ok(crate::filter::apply_response(&fr, fs, |f| {
+            self.h_at(f) * crate::filter::band_weight(f, lo, hi)
+        }))
     }
 }
 

@@ -29,6 +29,7 @@
 //! * [`plant`]: the nonlinear digital twin of the table and its linearisation.
 //! * [`signal`]: reference and excitation signals.
 //! * [`noise`]: the seeded Gaussian source.
+//! * [`sensing`]: the known path from the platform to the accelerometer.
 //! * [`model_file`]: the JSON model format shared with scipy users.
 
 pub mod control;
@@ -45,6 +46,7 @@ pub mod paper;
 pub mod plant;
 pub mod poly;
 pub mod response_spectrum;
+pub mod sensing;
 pub mod signal;
 pub mod spectral;
 pub mod tf;

@@ -23,10 +23,13 @@
 //! out (`design.friction.model`) and is fed the reference minus the friction path's
 //! prediction `H_F·F̂(v_ref)`, computed once for the whole reference when the
 //! controller is built (`sismo_core::friction`); the run is still judged against the
-//! reference itself.
+//! reference itself. With `design.sensing.track` = `platform` (the default), what
+//! `precision` feeds its feedforward first goes through the known sensing path
+//! (`sismo_core::sensing`), so that the platform, not the sensor, follows the
+//! reference.
 
 use crate::LabError;
-use crate::design::{Design, PrecisionChoice};
+use crate::design::{Design, PrecisionChoice, Track};
 use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
 use sismo_rt::controller::{Controller, Feedforward, GeneratorInverted, Proposed, TvcController};
@@ -235,22 +238,51 @@ pub fn build_precision<'a>(
         inverse: GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
             .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?,
     };
-    let Some(f) = friction else {
-        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
+    let platform = design.sensing.track == Track::Platform;
+    let mut fed = if platform {
+        design.sensing.path.sensor_target(reference, design.fs)
+    } else {
+        reference.to_vec()
     };
-    let c = f
-        .path(design.fs)?
-        .correction(
-            reference,
-            &f.fit.model,
-            design.generator_inverse.effective(),
-            (f.path_band_hz[0], f.path_band_hz[1]),
-        )
-        .map_err(|e| LabError::Design(format!("friction correction: {e}")))?;
-    let fed: Vec<f64> = reference.iter().zip(&c).map(|(r, c)| r - c).collect();
+    if let Some(f) = friction {
+        let c = f
+            .path(design.fs)?
+            .correction(
+                reference,
+                &f.fit.model,
+                design.generator_inverse.effective(),
+                (f.path_band_hz[0], f.path_band_hz[1]),
+            )
+            .map_err(|e| LabError::Design(format!("friction correction: {e}")))?;
+        fed.iter_mut().zip(&c).for_each(|(x, c)| *x -= c);
+    }
     let ctrl =
         TvcController::with_outer_fed(tvc, outer, reference, fed).map_err(LabError::Internal)?;
     Ok(Box::new(ctrl))
+}
+
+/// What `kind` makes follow the reference on `design`, and for `precision`
+/// tracking the platform the sensing floor of `reference`: the measured index a
+/// platform that followed the reference exactly would score, the sensing path
+/// (anti-alias lag, the joint's shape) being all that is left between them. As
+/// JSON for summaries: `{"track", "floor"}`.
+pub fn sensing_summary(
+    design: &Design,
+    kind: ControllerKind,
+    reference: &[f64],
+) -> serde_json::Value {
+    let platform = kind == ControllerKind::Precision && design.sensing.track == Track::Platform;
+    let floor = platform
+        .then(|| {
+            let s = design.sensing.path.sensor_target(reference, design.fs);
+            sismo_core::metrics::rms_index(reference, &s)
+        })
+        .flatten();
+    serde_json::json!({
+        "track": if platform { "platform" } else { "sensor" },
+        "path": design.sensing.path,
+        "floor": floor,
+    })
 }
 
 /// The generator whose output `kind` makes the TVC track, for the limits preview:

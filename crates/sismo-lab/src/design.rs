@@ -28,6 +28,11 @@
 //!   in m/s, viscous N·s/m), the friction path `path` as `[f_hz, re, im]` rows of
 //!   H_F in (m/s²)/N on a uniform grid, the (6,6) model of the table with friction
 //!   conditioned out and its stable inverses (same layout as `model` and `inverses`).
+//! * `sensing` is the path from the platform to the accelerometer the rig file
+//!   declares (`anti_alias_hz`, and `joint` `{stiffness_n_per_m, damping_n_s_per_m,
+//!   platform_kg}` when the accelerometer is on the rod; `sismo_core::sensing`) and
+//!   `track`: `platform` (precision feeds its feedforward the reference through the
+//!   path, so the platform follows the reference) or `sensor`.
 //! * An observer's `q` is `{"kind": "low-pass" | "band-pass", "fb_hz", "xi"[, "hp_hz"]}`.
 //!
 //! Floats are written with the shortest text that reads back to the same bits, so
@@ -44,6 +49,7 @@ use sismo_core::friction::{FrictionFit, FrictionPath};
 use sismo_core::ident::FitReport;
 use sismo_core::inverse::{InverseMethod, StableInverse};
 use sismo_core::plant::RigParams;
+use sismo_core::sensing::SensingPath;
 use sismo_core::tf::{Domain, Zpk};
 use std::path::Path;
 
@@ -441,6 +447,8 @@ pub struct Design {
     pub precision: Option<PrecisionChoice>,
     /// The friction identification, if the table reports its chamber pressures.
     pub friction: Option<FrictionFile>,
+    /// The sensing path and what `precision` makes follow the reference.
+    pub sensing: SensingFile,
     /// What the design procedure decided and why, in words.
     pub notes: Vec<String>,
 }
@@ -468,6 +476,40 @@ pub struct PrecisionChoice {
     pub validation: String,
     /// Every candidate's result.
     pub runs: Vec<ValidationRun>,
+}
+
+/// What `precision` makes follow the reference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Track {
+    /// The platform: the feedforward is fed the reference through the known sensing
+    /// path, so the platform follows the reference and the sensor reads it through
+    /// the path (the measured index then carries the path's own difference).
+    #[default]
+    Platform,
+    /// The sensor: the measured acceleration follows the reference, the platform
+    /// leads it by the anti-alias lag and overshoots by the joint's shape.
+    Sensor,
+}
+
+impl Track {
+    /// Its name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Track::Platform => "platform",
+            Track::Sensor => "sensor",
+        }
+    }
+}
+
+/// The sensing path the design knows (from the rig file) and what `precision`
+/// tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensingFile {
+    /// The path from the platform to the accelerometer.
+    pub path: SensingPath,
+    /// What `precision` makes follow the reference.
+    pub track: Track,
 }
 
 /// The friction identification: the law, its path to the acceleration, and the
@@ -619,6 +661,10 @@ impl Design {
         if let Some(f) = &self.friction {
             f.validate(self.fs)?;
         }
+        self.sensing
+            .path
+            .validate()
+            .map_err(|e| LabError::Design(format!("{e}")))?;
         if let Some(p) = &self.precision {
             let known = if p.friction {
                 self.friction

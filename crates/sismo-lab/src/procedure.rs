@@ -9,7 +9,8 @@ use crate::LabError;
 use crate::controllers::{ControllerKind, build};
 use crate::design::{
     Design, FORMAT, FORMAT_VERSION, FrictionFile, IdentificationFile, InverseFile, ModelFileEntry,
-    ObserverFile, PrecisionChoice, TuningSummary, TvcFile, ValidationRun, ZpkFile,
+    ObserverFile, PrecisionChoice, SensingFile, Track, TuningSummary, TvcFile, ValidationRun,
+    ZpkFile,
 };
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
@@ -58,9 +59,12 @@ pub struct DesignSettings {
     /// Length of each validation run that chooses `precision`'s feedforward, s
     /// (0 skips them, and `precision` is then not offered).
     pub validation_duration_s: f64,
-    /// Identify friction (a slow test, on a table that reports its chamber
-    /// pressures) and offer friction-compensated candidates to `precision`.
-    pub friction: bool,
+    /// Length of the friction test, s (a slow test, on a table that reports its
+    /// chamber pressures; its result offers friction-compensated candidates to
+    /// `precision`); 0 skips it.
+    pub friction_duration_s: f64,
+    /// What `precision` makes follow the reference.
+    pub track: Track,
 }
 
 impl Default for DesignSettings {
@@ -82,7 +86,8 @@ impl Default for DesignSettings {
             initial_kfd: 50.0,
             generator_inverse: GeneratorInverseSpec::default(),
             validation_duration_s: 20.0,
-            friction: true,
+            friction_duration_s: 40.0,
+            track: Track::Platform,
         }
     }
 }
@@ -141,16 +146,22 @@ fn estimate_frf(r: &[f64], y: &[f64], fs: f64, nperseg: usize) -> Result<FrfEsti
         .frf(fs))
 }
 
+/// The curve fit of the procedure over `band` (the identification's band): equation
+/// error (Levy) refined by Sanathanan–Koerner iterations and Levenberg–Marquardt on
+/// the output error, each bin weighted by 1/|H|² (relative error, what an inverse
+/// needs) times n_d·γ²/(1 − γ²) of its coherence (γ² capped at 0.99; bins below
+/// γ² = 0.5 left out), so the bins the test measured well steer the fit
+/// (`sismo_core::ident`).
 fn fit(
     est: &FrfEstimate,
     nb: usize,
     na: usize,
     delay: usize,
-    hi: f64,
+    band: (f64, f64),
 ) -> Result<FitReport, LabError> {
     let mut o = FitOptions::new(nb, na);
     o.delay = delay;
-    o.band_hz = Some((2.0, hi));
+    o.band_hz = Some(band);
     o.min_coherence = 0.5;
     fit_frf(
         &FrfData {
@@ -239,10 +250,10 @@ pub fn identify(
     // own acceleration a_g to the measured acceleration.
     let frf = estimate_frf(&record.a_gen, &record.accel, fs, nperseg)?;
     let frf_full = estimate_frf(&record.reference, &record.accel, fs, nperseg)?;
-    let fit66 = fit(&frf, 6, 6, 0, hi)?;
+    let fit66 = fit(&frf, 6, 6, 0, (lo, hi))?;
     let mut fit_delay: Option<FitReport> = None;
     for d in 1..=10 {
-        if let Ok(r) = fit(&frf, 3, 6, d, hi)
+        if let Ok(r) = fit(&frf, 3, 6, d, (lo, hi))
             && r.stable
             && fit_delay
                 .as_ref()
@@ -290,27 +301,24 @@ pub fn identify(
 const FRICTION_LEVELS: [f64; 5] = [1.0 / 80.0, 1.0 / 40.0, 1.0 / 20.0, 0.25, 1.0];
 /// Frequency of the friction test's sines, Hz.
 const FRICTION_TEST_HZ: f64 = 1.0;
-/// Length of each friction test segment, s.
-const FRICTION_SEGMENT_S: f64 = 8.0;
 
-/// The friction test's reference: one sine segment per level of
+/// The friction test's reference, `duration` s long: one sine segment per level of
 /// [`FRICTION_LEVELS`], each under a sin² envelope, at [`FRICTION_TEST_HZ`]. The
 /// largest velocity amplitude is 0.12 m/s or less if the rig's velocity (35 %) or
 /// stroke (a quarter) needs it. Returns the reference and that amplitude.
-pub fn friction_test_reference(fs: f64, lim: &LimitParams) -> (Vec<f64>, f64) {
+pub fn friction_test_reference(fs: f64, lim: &LimitParams, duration: f64) -> (Vec<f64>, f64) {
     let w = 2.0 * std::f64::consts::PI * FRICTION_TEST_HZ;
     let vmax = 0.12_f64
         .min(0.35 * lim.velocity_m_per_s)
         .min(0.25 * lim.stroke_m * w);
-    let n = (FRICTION_SEGMENT_S * fs).round() as usize;
+    let segment = duration / FRICTION_LEVELS.len() as f64;
+    let n = (segment * fs).round() as usize;
     let mut r = Vec::with_capacity(n * FRICTION_LEVELS.len());
     for level in FRICTION_LEVELS {
         let a = level * vmax * w;
         for k in 0..n {
             let t = k as f64 / fs;
-            let env = (std::f64::consts::PI * t / FRICTION_SEGMENT_S)
-                .sin()
-                .powi(2);
+            let env = (std::f64::consts::PI * t / segment).sin().powi(2);
             r.push(a * env * (w * t).cos());
         }
     }
@@ -325,6 +333,9 @@ pub struct FrictionIdentified {
     /// For the design file.
     pub file: FrictionFile,
 }
+
+/// Top of the friction path as a fraction of Nyquist.
+const FRICTION_PATH_TOP: f64 = 0.9;
 
 /// Low-pass of the velocity that predicts friction along the identification
 /// record, Hz.
@@ -344,7 +355,13 @@ pub fn identify_friction(
 ) -> Result<Result<FrictionIdentified, String>, LabError> {
     let fs = table.fs();
     let lim = table.limits();
-    let (r, vmax) = friction_test_reference(fs, &lim);
+    if !(s.friction_duration_s.is_finite() && (10.0..=600.0).contains(&s.friction_duration_s)) {
+        return Err(LabError::Settings(format!(
+            "the friction test must last 10–600 s, got {} s",
+            s.friction_duration_s
+        )));
+    }
+    let (r, vmax) = friction_test_reference(fs, &lim, s.friction_duration_s);
     let pv = preview_limits(
         &r,
         fs,
@@ -383,8 +400,9 @@ pub fn identify_friction(
         .map(|(a, b)| area * (a - b))
         .collect();
     let test = format!(
-        "TVC alone, {FRICTION_TEST_HZ} Hz sines under sin² envelopes of {FRICTION_SEGMENT_S} s at \
-         velocity amplitudes {} mm/s, seed {}",
+        "TVC alone, {FRICTION_TEST_HZ} Hz sines under sin² envelopes of {:.1} s at velocity \
+         amplitudes {} mm/s, seed {}",
+        s.friction_duration_s / FRICTION_LEVELS.len() as f64,
         FRICTION_LEVELS
             .iter()
             .map(|l| format!("{:.1}", 1e3 * l * vmax))
@@ -421,7 +439,7 @@ pub fn identify_friction(
         segments: path.segments,
         fs,
     };
-    let fitted = fit(&est, 6, 6, 0, hi)?;
+    let fitted = fit(&est, 6, 6, 0, (lo, hi))?;
     let model = fitted.model.to_zpk();
     if !model.is_stable() {
         return Ok(Err(
@@ -449,7 +467,7 @@ pub fn identify_friction(
         .freqs
         .iter()
         .zip(&path.h_friction)
-        .filter(|(f, _)| **f >= 0.5 * lo && **f <= (1.25 * hi).min(0.5 * fs))
+        .filter(|(f, _)| **f >= 0.5 * lo && **f <= FRICTION_PATH_TOP * 0.5 * fs)
         .map(|(f, h)| [*f, h.re, h.im])
         .collect();
     Ok(Ok(FrictionIdentified {
@@ -458,7 +476,7 @@ pub fn identify_friction(
             test,
             piston_area_m2: area,
             fit: law,
-            path_band_hz: [lo, hi],
+            path_band_hz: [lo, 0.8 * FRICTION_PATH_TOP * 0.5 * fs],
             path: rows,
             model: ModelFileEntry::from_fit(&fitted, 6, 6),
             inverses,
@@ -646,9 +664,13 @@ pub fn design(
         generator_inverse: s.generator_inverse,
         precision: None,
         friction: None,
+        sensing: SensingFile {
+            path: table.sensing_path(),
+            track: s.track,
+        },
     };
     let mut friction = None;
-    if s.friction {
+    if s.friction_duration_s > 0.0 {
         progress("identify friction");
         match identify_friction(table, &tuned.config, &identified, s)? {
             Ok(f) => {
@@ -670,6 +692,20 @@ pub fn design(
             Err(why) => design.notes.push(why),
         }
     }
+    let sp = &design.sensing.path;
+    design.notes.push(format!(
+        "precision tracks the {}: the rig file's sensing path is {}{}",
+        design.sensing.track.name(),
+        sp.anti_alias_hz
+            .map(|f| format!("a {f} Hz anti-alias filter"))
+            .unwrap_or_else(|| "no anti-alias filter".into()),
+        sp.joint
+            .map(|j| format!(
+                " and the rod–platform joint (accelerometer on the rod, {:.0} Hz)",
+                (j.stiffness_n_per_m / j.platform_kg).sqrt() / (2.0 * std::f64::consts::PI)
+            ))
+            .unwrap_or_else(|| " (accelerometer on the platform)".into())
+    ));
     design.validate()?;
     if s.validation_duration_s > 0.0 {
         progress("validate the feedforwards for precision");

@@ -4,6 +4,7 @@
 use crate::LabError;
 use crate::design::RigSource;
 use sismo_core::plant::{LimitParams, RigParams, Twin};
+use sismo_core::sensing::SensingPath;
 use sismo_rt::controller::Controller;
 use sismo_rt::io::Io;
 use sismo_rt::offline::{RunRecord, run_twin};
@@ -28,6 +29,9 @@ pub trait Table {
     /// friction test turns chamber pressures into force with it (and reads nothing
     /// else of the rig's physics).
     fn piston_area_m2(&self) -> f64;
+    /// The sensing path from the platform to the accelerometer the rig file declares
+    /// (anti-alias filter; the joint when the accelerometer is on the rod).
+    fn sensing_path(&self) -> SensingPath;
     /// Plays the controller's whole run and returns the record. `noise_seed` seeds
     /// the twin's sensor noise (a rig ignores it); `what` names the test in progress
     /// lines.
@@ -67,6 +71,9 @@ impl Table for TwinTable {
     }
     fn piston_area_m2(&self) -> f64 {
         self.params.piston_area()
+    }
+    fn sensing_path(&self) -> SensingPath {
+        SensingPath::from_rig(&self.params)
     }
     fn play(
         &mut self,
@@ -125,6 +132,9 @@ impl Table for RtTable<'_> {
     }
     fn piston_area_m2(&self) -> f64 {
         self.params.piston_area()
+    }
+    fn sensing_path(&self) -> SensingPath {
+        SensingPath::from_rig(&self.params)
     }
     fn play(
         &mut self,

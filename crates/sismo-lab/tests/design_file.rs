@@ -274,6 +274,9 @@ impl Table for FailingTable {
     fn piston_area_m2(&self) -> f64 {
         self.twin.piston_area_m2()
     }
+    fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
+        self.twin.sensing_path()
+    }
     fn play(
         &mut self,
         ctrl: &mut dyn sismo_rt::controller::Controller,
@@ -349,6 +352,9 @@ impl Table for HiddenFriction {
     fn piston_area_m2(&self) -> f64 {
         self.declared.piston_area_m2()
     }
+    fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
+        self.declared.sensing_path()
+    }
     fn play(
         &mut self,
         ctrl: &mut dyn sismo_rt::controller::Controller,
@@ -420,6 +426,9 @@ fn a_table_without_pressures_gets_no_friction_compensation() {
         }
         fn piston_area_m2(&self) -> f64 {
             self.0.piston_area_m2()
+        }
+        fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
+            self.0.sensing_path()
         }
         fn play(
             &mut self,

@@ -251,6 +251,81 @@ where
     Ok(())
 }
 
+/// Points (the first line, drawn as dots) under curves, on linear axes.
+fn draw_points_and_lines<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    points: &Line<'_>,
+    lines: &[Line<'_>],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    let all = || std::iter::once(points).chain(lines.iter());
+    let (xlo, xhi) = range(all().flat_map(|l| l.x.iter().copied()));
+    let (ylo, yhi) = range(all().flat_map(|l| l.y.iter().copied()));
+    let mut ch = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .margin_right(30)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xlo..xhi, ylo..yhi)
+        .map_err(|e| anyhow!("{e:?}"))?;
+    ch.configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let grey = RGBColor(150, 150, 150);
+    let step = (points.x.len() / 4000).max(1);
+    ch.draw_series(
+        points
+            .x
+            .iter()
+            .zip(points.y)
+            .step_by(step)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| Circle::new((*x, *y), 1, grey.filled())),
+    )
+    .map_err(|e| anyhow!("{e:?}"))?
+    .label(points.name)
+    .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
+    for (i, l) in lines.iter().enumerate() {
+        let col = COLOURS[i % COLOURS.len()];
+        ch.draw_series(LineSeries::new(
+            l.x.iter().zip(l.y).map(|(x, y)| (*x, *y)),
+            col.stroke_width(2),
+        ))
+        .map_err(|e| anyhow!("{e:?}"))?
+        .label(l.name)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+    }
+    legend(&mut ch)?;
+    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// Writes `stem.png` and `stem.svg` of measured points under fitted curves;
+/// returns both paths.
+pub fn points_and_lines(
+    stem: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    points: &Line<'_>,
+    curves: &[Line<'_>],
+) -> Result<[PathBuf; 2]> {
+    png_and_svg!(
+        stem,
+        draw_points_and_lines(title, xlabel, ylabel, points, curves)
+    )
+}
+
 /// Spectra on log–log axes (frequency, and a positive quantity).
 fn draw_spectra<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,

@@ -183,7 +183,9 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
             "--ident-duration",
             "30",
             "--validation-duration",
-            "8",
+            "6",
+            "--friction-duration",
+            "10",
             "--out",
             "d2.json",
         ],
@@ -202,8 +204,15 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     // precision's candidates were validated one after another on the same table,
     // each starting where the previous one left it (off centre: the generator
     // inverse restores long-period motion) without a jolt the supervisor aborts.
-    assert_eq!(design["precision"]["runs"].as_array().unwrap().len(), 3);
-    assert!(err.contains("[ffinv-npzi] 5 s of 8 s"), "{err}");
+    assert_eq!(design["precision"]["runs"].as_array().unwrap().len(), 6);
+    assert!(err.contains("[ffinv-npzi] 5 s of 6 s"), "{err}");
+    // The chamber pressures cross the boundary: friction is identified on the rig,
+    // the rig file's friction never read (over UDP the design has no rig params).
+    assert!(err.contains("[friction test] 5 s of 10 s"), "{err}");
+    let coulomb = design["friction"]["fit"]["model"]["coulomb_n"]
+        .as_f64()
+        .unwrap();
+    assert!((coulomb - 150.0).abs() < 15.0, "{coulomb}");
     let mut idx = std::collections::HashMap::new();
     for c in ["tvc", "ffinv"] {
         let out = format!("r-{c}");

@@ -9,7 +9,7 @@ use clap::Args as ClapArgs;
 use sismo_core::control::{GeneratorInverseSpec, QFilter};
 use sismo_core::plant::RigParams;
 use sismo_lab::controllers::available;
-use sismo_lab::design::Design;
+use sismo_lab::design::{Design, Track};
 use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
 use sismo_lab::table::{RtTable, TwinTable};
 use sismo_rt::safety::OverrunPolicy;
@@ -84,6 +84,23 @@ pub struct Args {
     /// and precision is not offered).
     #[arg(long, value_name = "S", default_value_t = 20.0)]
     pub validation_duration: f64,
+    /// Band of the identification test, Hz: LO,HI. Cover the band of the references
+    /// you will play (the fit and every inverse are only as good as the identified
+    /// band; below LO the model extrapolates). HI is capped at 0.45·fs.
+    #[arg(long, value_name = "LO,HI", default_value = "2,100")]
+    pub ident_band: String,
+    /// What precision makes follow the reference: platform (its feedforward is fed
+    /// the reference through the rig file's sensing path: anti-alias filter, and the
+    /// rod–platform joint when the accelerometer is on the rod) or sensor (the
+    /// measured acceleration follows it; the platform then leads and overshoots).
+    #[arg(long, value_name = "WHAT", default_value = "platform")]
+    pub track: String,
+    /// Length of the friction test, s: slow 1 Hz sines at five velocity amplitudes
+    /// through the TVC, fitted to Coulomb, Stribeck and viscous friction from the
+    /// chamber pressures (a table without pressure transducers skips it). 0 skips it;
+    /// precision then runs without friction compensation.
+    #[arg(long, value_name = "S", default_value_t = 40.0)]
+    pub friction_duration: f64,
     /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
     #[arg(long)]
     pub realtime: bool,
@@ -177,8 +194,38 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
             a.validation_duration
         )));
     }
+    if !(a.friction_duration.is_finite()
+        && (a.friction_duration == 0.0 || (10.0..=600.0).contains(&a.friction_duration)))
+    {
+        return Err(user(format!(
+            "--friction-duration must be 0 (no friction test) or lie in [10, 600] s, got {}",
+            a.friction_duration
+        )));
+    }
+    let (lo, hi): (f64, f64) = super::identify::parse_pair(
+        "--ident-band",
+        &a.ident_band,
+        "LO,HI in Hz, for example 1,100",
+    )?;
+    if !(lo.is_finite() && hi.is_finite() && lo >= 0.1 && hi > 2.0 * lo && hi <= 1e5) {
+        return Err(user(format!(
+            "--ident-band needs 0.1 ≤ LO and HI > 2·LO (Hz), got {lo},{hi}"
+        )));
+    }
+    let track = match a.track.as_str() {
+        "platform" => Track::Platform,
+        "sensor" => Track::Sensor,
+        other => {
+            return Err(user(format!(
+                "--track is platform or sensor, got '{other}'"
+            )));
+        }
+    };
     Ok(DesignSettings {
         seed: a.seed,
+        ident_band_hz: (lo, hi),
+        track,
+        friction_duration_s: a.friction_duration,
         generator_inverse: gi,
         validation_duration_s: a.validation_duration,
         gsig: parse_gsig(&a.gsig)?,

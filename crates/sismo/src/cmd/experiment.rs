@@ -386,6 +386,58 @@ pub fn run(a: Args) -> Result<()> {
         "Fig. 9 — ZMETC inverse, ideal inverse and tracking function".into(),
         rel(&p[0]),
     ));
+    if let Some(fr) = &outcome.friction {
+        let rec = &fr.record;
+        let fit = &fr.file.fit;
+        let area = fr.file.piston_area_m2;
+        let force: Vec<f64> = rec
+            .pa
+            .iter()
+            .zip(&rec.pb)
+            .map(|(a, b)| area * (a - b))
+            .collect();
+        let (v, f) =
+            sismo_core::friction::measured_friction(&force, &rec.accel, &rec.disp, fs, fit);
+        // The Stribeck region and the viscous slope: ±8 Stribeck velocities.
+        let window = 8.0 * fit.model.stribeck_velocity_m_per_s;
+        let skip = fs as usize;
+        let (pv, pf): (Vec<f64>, Vec<f64>) = v
+            .iter()
+            .zip(&f)
+            .skip(skip)
+            .filter(|(v, _)| v.abs() <= window)
+            .map(|(v, f)| (1e3 * v, *f))
+            .unzip();
+        let lv: Vec<f64> = (-400..=400).map(|k| window * k as f64 / 400.0).collect();
+        let lf: Vec<f64> = lv.iter().map(|&v| fit.model.force(v)).collect();
+        let lv_mm: Vec<f64> = lv.iter().map(|v| 1e3 * v).collect();
+        let p = plots::points_and_lines(
+            &fig_dir.join("fig16_friction"),
+            "Fig. 16: friction identified on the friction test",
+            "velocity (mm/s)",
+            "friction force A·(pa − pb) − m·a (N)",
+            &Line {
+                name: "measured",
+                x: &pv,
+                y: &pf,
+            },
+            &[Line {
+                name: "fitted Coulomb + Stribeck + viscous",
+                x: &lv_mm,
+                y: &lf,
+            }],
+        )?;
+        figures.push((
+            format!(
+                "Fig. 16 — friction: Coulomb {:.0} N, static {:.0} N, Stribeck {:.1} mm/s, viscous {:.0} N·s/m",
+                fit.model.coulomb_n,
+                fit.model.static_n,
+                1e3 * fit.model.stribeck_velocity_m_per_s,
+                fit.model.viscous_n_s_per_m
+            ),
+            rel(&p[0]),
+        ));
+    }
     step.done(&mut timings);
 
     // 4. Run and compare: the same references and noise seed as `sismo run` gets

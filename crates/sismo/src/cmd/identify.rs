@@ -66,7 +66,7 @@ pub struct FitArgs {
     pub allow_unstable: bool,
 }
 
-fn parse_pair<T: std::str::FromStr>(flag: &str, s: &str, what: &str) -> Result<(T, T)> {
+pub fn parse_pair<T: std::str::FromStr>(flag: &str, s: &str, what: &str) -> Result<(T, T)> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 2 {
         return Err(user(format!("{flag} takes {what}, got '{s}'")));

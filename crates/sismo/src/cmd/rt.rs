@@ -228,6 +228,10 @@ pub fn run_cmd(a: Args) -> Result<()> {
         ("abort_tick", json!(report.abort.map(|(_, t)| t))),
         ("on_overrun", json!(a.overruns.name())),
         (
+            "sensing",
+            sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
+        ),
+        (
             "jitter_us",
             json!({"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns}),
         ),

@@ -384,6 +384,7 @@ pub fn run(a: Args) -> Result<()> {
     warn_limits(&out.summary);
     summary["rig"] = json!(rig_desc);
     summary["noise_seed"] = json!(a.noise_seed);
+    summary["sensing"] = sismo_lab::controllers::sensing_summary(&design, kind, &reference.values);
     summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));
     write_run_csv(&a.out.join("run.csv"), &out.record)?;
     write_text(
@@ -415,6 +416,13 @@ pub fn run(a: Args) -> Result<()> {
         pct(m.srs_within_10pct),
         pct(m.psd_within_3db)
     );
+    if let Some(f) = summary["sensing"]["floor"].as_f64() {
+        println!(
+            "sensing: {} tracks the platform; the sensing path alone (anti-alias lag, the joint) puts {:.2} % between platform and sensor on this reference, the measured index of a platform that tracked exactly",
+            kind.name(),
+            100.0 * f
+        );
+    }
     println!("wrote {}/run.csv and summary.json", a.out.display());
     Ok(())
 }

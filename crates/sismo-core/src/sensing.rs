@@ -1,0 +1,165 @@
+//! The sensing path: what the accelerometer reads of the platform's acceleration.
+//!
+//! A feedforward identified from the measured acceleration learns the sensor, not
+//! the platform. Two known elements sit between them on a typical table:
+//!
+//! * the **anti-alias filter** in front of the ADC, a second-order Butterworth at
+//!   `fc` (`ωc²/(s² + √2·ωc·s + ωc²)`, about 0.64 ms of lag at 350 Hz);
+//! * with the accelerometer on the **drive rod** (as in the founding paper), the
+//!   joint between rod and platform: the platform of mass `m` hangs on the joint's
+//!   spring `k` and damper `c`, so
+//!   `a_rod/a_platform = (m·s² + c·s + k)/(c·s + k) ≈ 1 − (f/f_j)²`,
+//!   `f_j = √(k/m)/2π` (137 Hz on the default rig).
+//!
+//! `S(f) = a_measured/a_platform` is their product. Fed `S·r` instead of `r`, a
+//! feedforward that makes the sensor follow its input makes the platform follow `r`
+//! ([`SensingPath::sensor_target`]). Both elements come from the rig file (its
+//! declared conditioning and geometry); the joint is linear here (the preload
+//! spring), which is what the joint is inside its free play.
+
+use crate::C64;
+use crate::plant::{AccelLocation, RigParams};
+
+/// The joint between drive rod and platform, as the rig file declares it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct JointShape {
+    /// Stiffness inside the free play (preload springs), N/m.
+    pub stiffness_n_per_m: f64,
+    /// Damping, N·s/m.
+    pub damping_n_s_per_m: f64,
+    /// Mass carried by the joint (platform and payload), kg.
+    pub platform_kg: f64,
+}
+
+/// The known path from the platform's acceleration to the measured one.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SensingPath {
+    /// Corner of the second-order Butterworth anti-alias filter, Hz (`None`: none).
+    pub anti_alias_hz: Option<f64>,
+    /// The joint, when the accelerometer is on the rod (`None`: on the platform).
+    pub joint: Option<JointShape>,
+}
+
+impl SensingPath {
+    /// The path a rig file declares: its anti-alias corner, and its joint when the
+    /// accelerometer is on the rod.
+    pub fn from_rig(p: &RigParams) -> SensingPath {
+        let aa = p.sensors.anti_alias_hz;
+        SensingPath {
+            anti_alias_hz: (aa.is_finite() && aa > 0.0).then_some(aa),
+            joint: match p.sensors.accelerometer {
+                AccelLocation::Rod => Some(JointShape {
+                    stiffness_n_per_m: p.joint.preload_stiffness_n_per_m,
+                    damping_n_s_per_m: p.joint.damping_n_s_per_m,
+                    platform_kg: p.table_mass(),
+                }),
+                AccelLocation::Table => None,
+            },
+        }
+    }
+
+    /// `a_measured/a_platform` at `f` Hz.
+    pub fn response(&self, f: f64) -> C64 {
+        let s = C64::new(0.0, 2.0 * std::f64::consts::PI * f);
+        let mut h = C64::new(1.0, 0.0);
+        if let Some(fc) = self.anti_alias_hz {
+            let wc = 2.0 * std::f64::consts::PI * fc;
+            h *= wc * wc / (s * s + s * (std::f64::consts::SQRT_2 * wc) + wc * wc);
+        }
+        if let Some(j) = self.joint {
+            let num = s * s * j.platform_kg + s * j.damping_n_s_per_m + j.stiffness_n_per_m;
+            let den = s * j.damping_n_s_per_m + j.stiffness_n_per_m;
+            if den.norm() > 0.0 {
+                h *= num / den;
+            }
+        }
+        h
+    }
+
+    /// Checks the numbers (positive corner, positive joint stiffness and mass,
+    /// non-negative damping).
+    pub fn validate(&self) -> crate::Result<()> {
+        if let Some(fc) = self.anti_alias_hz
+            && !(fc.is_finite() && fc > 0.0)
+        {
+            return Err(crate::Error::invalid(
+                "sensing.anti_alias_hz",
+                format!("must be positive, got {fc}"),
+            ));
+        }
+        if let Some(j) = self.joint {
+            for (n, v, min_excl) in [
+                ("sensing.joint.stiffness_n_per_m", j.stiffness_n_per_m, true),
+                ("sensing.joint.platform_kg", j.platform_kg, true),
+                (
+                    "sensing.joint.damping_n_s_per_m",
+                    j.damping_n_s_per_m,
+                    false,
+                ),
+            ] {
+                let ok = v.is_finite() && if min_excl { v > 0.0 } else { v >= 0.0 };
+                if !ok {
+                    return Err(crate::Error::invalid(n, format!("out of range: {v}")));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// What the sensor must read for the platform to follow `reference`:
+    /// `S·reference`, filtered offline at `fs`.
+    pub fn sensor_target(&self, reference: &[f64], fs: f64) -> Vec<f64> {
+        crate::filter::apply_response(reference, fs, |f| self.response(f))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_rig_reads_the_platform_late_and_low() {
+        let p = SensingPath::from_rig(&RigParams::default());
+        assert_eq!(p.anti_alias_hz, Some(350.0));
+        let j = p.joint.unwrap();
+        let fj = (j.stiffness_n_per_m / j.platform_kg).sqrt() / (2.0 * std::f64::consts::PI);
+        assert!((fj - 138.2).abs() < 0.5, "{fj}");
+        // Low frequencies: unit gain, the Butterworth's lag √2/ωc.
+        let f = 1.0;
+        let h = p.response(f);
+        let lag = -h.arg() / (2.0 * std::f64::consts::PI * f);
+        let want = std::f64::consts::SQRT_2 / (2.0 * std::f64::consts::PI * 350.0);
+        assert!((lag - want).abs() < 0.02 * want, "{lag} vs {want}");
+        assert!((h.norm() - 1.0).abs() < 1e-4);
+        // At 45 Hz the rod reads 1 − (45/f_j)² of the platform (the filter's gain
+        // is 1 − 3e-4 there).
+        let g = p.response(45.0).norm();
+        let want = 1.0 - (45.0 / fj).powi(2);
+        assert!((g - want).abs() < 2e-3, "{g} vs {want}");
+        // On the platform, only the filter is left.
+        let mut rig = RigParams::default();
+        rig.sensors.accelerometer = AccelLocation::Table;
+        assert_eq!(SensingPath::from_rig(&rig).joint, None);
+        assert!(p.validate().is_ok());
+        let bad = SensingPath {
+            anti_alias_hz: Some(-1.0),
+            joint: None,
+        };
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn the_sensor_target_is_the_sensed_reference() {
+        // Through the path, a 20 Hz sine comes out with the path's gain and phase.
+        let fs = 1000.0;
+        let p = SensingPath::from_rig(&RigParams::default());
+        let w = 2.0 * std::f64::consts::PI * 20.0;
+        let r: Vec<f64> = (0..4000).map(|k| (w * k as f64 / fs).sin()).collect();
+        let t = p.sensor_target(&r, fs);
+        let h = p.response(20.0);
+        for k in 1000..3000 {
+            let want = h.norm() * (w * k as f64 / fs + h.arg()).sin();
+            assert!((t[k] - want).abs() < 1e-3, "{k}: {} vs {want}", t[k]);
+        }
+    }
+}
