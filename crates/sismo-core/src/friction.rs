@@ -357,84 +357,96 @@ pub fn fit_friction(
     let rows = idx.len();
     let force_rms = (f_rows.iter().map(|v| v * v).sum::<f64>() / rows as f64).sqrt();
     let mut best: Option<(f64, FrictionFit)> = None;
-    for shift in 0..=3usize {
-        let v_all = velocity_from_displacement(disp, fs, fv, shift);
-        let pick = |x: &[f64]| -> Vec<f64> { idx.iter().map(|&k| x[k]).collect() };
-        let v = pick(&lowpass(&v_all, fs, fc));
-        let vmax = v_all[skip..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
-        if vmax <= 0.0 {
-            continue;
-        }
-        for &veps in &[5e-5, 1e-4, 2e-4, 5e-4, 1e-3] {
-            let sgn_all: Vec<f64> = v_all.iter().map(|x| (x / veps).tanh()).collect();
-            let sgn = pick(&lowpass(&sgn_all, fs, fc));
-            for j in 0..25 {
-                let vs = 2e-4 * (250.0f64).powf(j as f64 / 24.0);
-                let strib_all: Vec<f64> = v_all
-                    .iter()
-                    .zip(&sgn_all)
-                    .map(|(x, s)| s * (-(x / vs) * (x / vs)).exp())
-                    .collect();
-                let strib = pick(&lowpass(&strib_all, fs, fc));
-                let ca = |k: usize| a_rows[k];
-                let cs = |k: usize| sgn[k];
-                let cst = |k: usize| strib[k];
-                let cv = |k: usize| v[k];
-                // Active set: drop a level that comes out negative and refit.
-                let mut keep = [true; 3];
-                let fit = loop {
-                    let mut cols: Vec<&dyn Fn(usize) -> f64> = vec![&ca];
-                    let terms: [&dyn Fn(usize) -> f64; 3] = [&cs, &cst, &cv];
-                    for (t, on) in terms.iter().zip(keep) {
-                        if on {
-                            cols.push(*t);
-                        }
-                    }
-                    let Some((x, rss)) = lsq(rows, &cols, &f_rows) else {
-                        break None;
-                    };
-                    let mut coef = [0.0f64; 3];
-                    let mut p = 1;
-                    for (t, on) in keep.iter().enumerate() {
-                        if *on {
-                            coef[t] = x[p];
-                            p += 1;
-                        }
-                    }
-                    let worst = (0..3)
-                        .filter(|&t| keep[t] && coef[t] < 0.0)
-                        .min_by(|&a, &b| coef[a].total_cmp(&coef[b]));
-                    match worst {
-                        Some(t) => keep[t] = false,
-                        None => break Some((x[0], coef, rss)),
-                    }
-                };
-                let Some((m, coef, rss)) = fit else { continue };
-                if m.is_nan() || m <= 0.0 {
+    // Two passes over the grid: the displacement latency first (one smoothing
+    // velocity, every third Stribeck velocity), then the whole grid at that latency.
+    const EPS: [f64; 5] = [5e-5, 1e-4, 2e-4, 5e-4, 1e-3];
+    let search =
+        |shifts: &[usize], epss: &[f64], js: &[usize], best: &mut Option<(f64, FrictionFit)>| {
+            for &shift in shifts {
+                let v_all = velocity_from_displacement(disp, fs, fv, shift);
+                let pick = |x: &[f64]| -> Vec<f64> { idx.iter().map(|&k| x[k]).collect() };
+                let v = pick(&lowpass(&v_all, fs, fc));
+                let vmax = v_all[skip..].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                if vmax <= 0.0 {
                     continue;
                 }
-                if best.as_ref().is_none_or(|(b, _)| rss < *b) {
-                    best = Some((
-                        rss,
-                        FrictionFit {
-                            model: FrictionModel {
-                                coulomb_n: coef[0],
-                                static_n: coef[0] + coef[1],
-                                stribeck_velocity_m_per_s: vs,
-                                viscous_n_s_per_m: coef[2],
-                                smoothing_velocity_m_per_s: veps,
-                            },
-                            mass_kg: m,
-                            disp_shift_samples: shift,
-                            residual_rms_n: (rss / rows as f64).sqrt(),
-                            force_rms_n: force_rms,
-                            max_velocity_m_per_s: vmax,
-                            samples: rows,
-                        },
-                    ));
+                for &veps in epss {
+                    let sgn_all: Vec<f64> = v_all.iter().map(|x| (x / veps).tanh()).collect();
+                    let sgn = pick(&lowpass(&sgn_all, fs, fc));
+                    for &j in js {
+                        let vs = 2e-4 * (250.0f64).powf(j as f64 / 24.0);
+                        let strib_all: Vec<f64> = v_all
+                            .iter()
+                            .zip(&sgn_all)
+                            .map(|(x, s)| s * (-(x / vs) * (x / vs)).exp())
+                            .collect();
+                        let strib = pick(&lowpass(&strib_all, fs, fc));
+                        let ca = |k: usize| a_rows[k];
+                        let cs = |k: usize| sgn[k];
+                        let cst = |k: usize| strib[k];
+                        let cv = |k: usize| v[k];
+                        // Active set: drop a level that comes out negative and refit.
+                        let mut keep = [true; 3];
+                        let fit = loop {
+                            let mut cols: Vec<&dyn Fn(usize) -> f64> = vec![&ca];
+                            let terms: [&dyn Fn(usize) -> f64; 3] = [&cs, &cst, &cv];
+                            for (t, on) in terms.iter().zip(keep) {
+                                if on {
+                                    cols.push(*t);
+                                }
+                            }
+                            let Some((x, rss)) = lsq(rows, &cols, &f_rows) else {
+                                break None;
+                            };
+                            let mut coef = [0.0f64; 3];
+                            let mut p = 1;
+                            for (t, on) in keep.iter().enumerate() {
+                                if *on {
+                                    coef[t] = x[p];
+                                    p += 1;
+                                }
+                            }
+                            let worst = (0..3)
+                                .filter(|&t| keep[t] && coef[t] < 0.0)
+                                .min_by(|&a, &b| coef[a].total_cmp(&coef[b]));
+                            match worst {
+                                Some(t) => keep[t] = false,
+                                None => break Some((x[0], coef, rss)),
+                            }
+                        };
+                        let Some((m, coef, rss)) = fit else { continue };
+                        if m.is_nan() || m <= 0.0 {
+                            continue;
+                        }
+                        if best.as_ref().is_none_or(|(b, _)| rss < *b) {
+                            *best = Some((
+                                rss,
+                                FrictionFit {
+                                    model: FrictionModel {
+                                        coulomb_n: coef[0],
+                                        static_n: coef[0] + coef[1],
+                                        stribeck_velocity_m_per_s: vs,
+                                        viscous_n_s_per_m: coef[2],
+                                        smoothing_velocity_m_per_s: veps,
+                                    },
+                                    mass_kg: m,
+                                    disp_shift_samples: shift,
+                                    residual_rms_n: (rss / rows as f64).sqrt(),
+                                    force_rms_n: force_rms,
+                                    max_velocity_m_per_s: vmax,
+                                    samples: rows,
+                                },
+                            ));
+                        }
+                    }
                 }
             }
-        }
+        };
+    let coarse: Vec<usize> = (0..25).step_by(3).collect();
+    search(&[0, 1, 2, 3], &[2e-4], &coarse, &mut best);
+    if let Some(shift) = best.as_ref().map(|(_, f)| f.disp_shift_samples) {
+        let all: Vec<usize> = (0..25).collect();
+        search(&[shift], &EPS, &all, &mut best);
     }
     let (_, fit) = best.ok_or_else(|| {
         Error::invalid(
