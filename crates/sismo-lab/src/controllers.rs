@@ -254,7 +254,14 @@ pub fn build_precision<'a>(
                 (f.path_band_hz[0], f.path_band_hz[1]),
             )
             .map_err(|e| LabError::Design(format!("friction correction: {e}")))?;
-        fed.iter_mut().zip(&c).for_each(|(x, c)| *x -= c);
+        let d = choice.friction_delay_samples;
+        let n = c.len() as i64;
+        for (k, x) in fed.iter_mut().enumerate() {
+            let j = k as i64 - d as i64;
+            if (0..n).contains(&j) {
+                *x -= c[j as usize];
+            }
+        }
     }
     let ctrl =
         TvcController::with_outer_fed(tvc, outer, reference, fed).map_err(LabError::Internal)?;

@@ -472,6 +472,9 @@ pub struct PrecisionChoice {
     /// Friction compensated: the inverse of the friction-conditioned model, fed the
     /// reference minus the friction path's prediction.
     pub friction: bool,
+    /// Shift of the friction correction, samples (positive: applied later), chosen
+    /// on the validation runs.
+    pub friction_delay_samples: i32,
     /// The validation test, in words.
     pub validation: String,
     /// Every candidate's result.

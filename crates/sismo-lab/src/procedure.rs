@@ -334,9 +334,6 @@ pub struct FrictionIdentified {
     pub file: FrictionFile,
 }
 
-/// Top of the friction path as a fraction of Nyquist.
-const FRICTION_PATH_TOP: f64 = 0.9;
-
 /// Low-pass of the velocity that predicts friction along the identification
 /// record, Hz.
 const PATH_VELOCITY_HZ: f64 = 50.0;
@@ -467,7 +464,7 @@ pub fn identify_friction(
         .freqs
         .iter()
         .zip(&path.h_friction)
-        .filter(|(f, _)| **f >= 0.5 * lo && **f <= FRICTION_PATH_TOP * 0.5 * fs)
+        .filter(|(f, _)| **f >= 0.5 * lo && **f <= (1.25 * hi).min(0.5 * fs))
         .map(|(f, h)| [*f, h.re, h.im])
         .collect();
     Ok(Ok(FrictionIdentified {
@@ -476,7 +473,7 @@ pub fn identify_friction(
             test,
             piston_area_m2: area,
             fit: law,
-            path_band_hz: [lo, 0.8 * FRICTION_PATH_TOP * 0.5 * fs],
+            path_band_hz: [lo, hi],
             path: rows,
             model: ModelFileEntry::from_fit(&fitted, 6, 6),
             inverses,
@@ -800,7 +797,8 @@ pub fn choose_precision(
         s.validation_duration_s.max(2.0),
         s.seed.wrapping_add(200)
     );
-    let mut runs = Vec::new();
+    let mut runs: Vec<ValidationRun> = Vec::new();
+    let mut tried: Vec<PrecisionChoice> = Vec::new();
     let mut candidates: Vec<(ControllerKind, bool)> = ControllerKind::PRECISION_CANDIDATES
         .iter()
         .map(|k| (*k, false))
@@ -813,6 +811,41 @@ pub fn choose_precision(
         );
     }
     let noise_seed = s.seed.wrapping_add(300);
+    // Plays one candidate; Ok(false) when it failed in a way that is evidence
+    // against it (refused before the table moved, or the twin diverged). Anything
+    // else — the supervisor's abort (a limit, the link, the operator's stop), a
+    // file, a numerical failure — ends the design: no further test is played after
+    // the table was stopped.
+    let mut play = |choice: PrecisionChoice,
+                    label: String,
+                    design: &mut Design,
+                    runs: &mut Vec<ValidationRun>,
+                    tried: &mut Vec<PrecisionChoice>|
+     -> Result<(), LabError> {
+        let played = crate::controllers::build_precision(design, &choice, &r)
+            .and_then(|mut c| table.play(c.as_mut(), noise_seed, &label));
+        match played {
+            Ok(record) => {
+                let summary = summarise(&record, fs, &lim);
+                if let Some(idx) = summary.rms_index {
+                    runs.push(ValidationRun {
+                        controller: label,
+                        rms_index: idx,
+                        rms_index_true: summary.rms_index_true_accel,
+                    });
+                    tried.push(choice);
+                }
+                Ok(())
+            }
+            Err(e @ (LabError::Refused(_) | LabError::Table(_))) => {
+                design
+                    .notes
+                    .push(format!("precision: {label} failed validation: {e}"));
+                Ok(())
+            }
+            Err(e) => Err(e),
+        }
+    };
     for (kind, friction) in candidates {
         let Some(inverse) = kind.inverse() else {
             continue;
@@ -831,51 +864,64 @@ pub fn choose_precision(
         let choice = PrecisionChoice {
             inverse: inverse.into(),
             friction,
+            friction_delay_samples: 0,
             validation: validation.clone(),
             runs: Vec::new(),
         };
-        let label = candidate_label(kind, friction);
-        let played = crate::controllers::build_precision(design, &choice, &r)
-            .and_then(|mut c| table.play(c.as_mut(), noise_seed, &label));
-        match played {
-            Ok(record) => {
-                let summary = summarise(&record, fs, &lim);
-                if let Some(idx) = summary.rms_index {
-                    runs.push(ValidationRun {
-                        controller: label,
-                        rms_index: idx,
-                        rms_index_true: summary.rms_index_true_accel,
-                    });
-                }
-            }
-            // A candidate refused before the table moved, or one that made the twin
-            // diverge, is evidence against it. Anything else — the supervisor's abort
-            // (a limit, the link, the operator's stop), a file, a numerical failure —
-            // ends the design: no further test is played after the table was stopped.
-            Err(e @ (LabError::Refused(_) | LabError::Table(_))) => design
-                .notes
-                .push(format!("precision: {label} failed validation: {e}")),
-            Err(e) => return Err(e),
+        play(
+            choice,
+            candidate_label(kind, friction),
+            design,
+            &mut runs,
+            &mut tried,
+        )?;
+    }
+    let best_of = |runs: &[ValidationRun]| {
+        runs.iter()
+            .enumerate()
+            .filter(|(_, v)| v.rms_index.is_finite())
+            .min_by(|a, b| a.1.rms_index.total_cmp(&b.1.rms_index))
+            .map(|(i, _)| i)
+    };
+    // The friction correction's timing: the platform meets friction a little after
+    // the reference's velocity says (stiction at reversals); the best friction
+    // candidate is tried with its correction a sample earlier and one or two later.
+    if let Some(i) = best_of(&runs)
+        && tried[i].friction
+    {
+        let base = tried[i].clone();
+        let kind = ControllerKind::PRECISION_CANDIDATES
+            .iter()
+            .copied()
+            .find(|k| k.inverse() == Some(base.inverse.as_str()));
+        for d in [-1, 1, 2] {
+            let choice = PrecisionChoice {
+                friction_delay_samples: d,
+                ..base.clone()
+            };
+            let label = format!(
+                "{}@{d:+}",
+                kind.map(|k| candidate_label(k, true)).unwrap_or_default()
+            );
+            play(choice, label, design, &mut runs, &mut tried)?;
         }
     }
-    let best = runs
-        .iter()
-        .filter(|v| v.rms_index.is_finite())
-        .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
-        .cloned();
-    match best {
-        Some(b) => {
-            let friction = b.controller.ends_with(FRICTION_SUFFIX);
-            let kind = ControllerKind::parse(b.controller.trim_end_matches(FRICTION_SUFFIX))?;
-            let inverse = kind.inverse().unwrap_or_default().to_string();
+    match best_of(&runs) {
+        Some(i) => {
+            let b = runs[i].clone();
+            let choice = tried[i].clone();
             design.notes.push(format!(
-                "precision runs the {inverse} feedforward{} with the generator inverted: {} measured \
+                "precision runs the {} feedforward{} with the generator inverted: {} measured \
                  {:.2} % on the validation test ({validation}), the lowest of {}; the observer is not \
                  used (its nominal plant keeps the generator in the loop)",
-                if friction {
-                    " of the friction-conditioned model, friction compensated,"
+                choice.inverse,
+                if choice.friction {
+                    format!(
+                        " of the friction-conditioned model, friction compensated (correction {:+} samples),",
+                        choice.friction_delay_samples
+                    )
                 } else {
-                    ""
+                    String::new()
                 },
                 b.controller,
                 100.0 * b.rms_index,
@@ -885,10 +931,9 @@ pub fn choose_precision(
                     .join(", ")
             ));
             design.precision = Some(PrecisionChoice {
-                inverse,
-                friction,
                 validation,
                 runs,
+                ..choice
             });
         }
         None => design.notes.push(

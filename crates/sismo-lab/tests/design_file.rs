@@ -75,17 +75,24 @@ fn precision_runs_the_candidate_that_measured_best() {
         .precision
         .as_ref()
         .expect("the design validated its feedforwards");
-    // Every candidate twice: as identified, and friction compensated.
+    // Every candidate twice: as identified, and friction compensated; when a friction
+    // candidate wins, its correction is also tried a sample early and one or two late.
     assert!(d.friction.is_some());
-    assert_eq!(p.runs.len(), 2 * ControllerKind::PRECISION_CANDIDATES.len());
+    let n = ControllerKind::PRECISION_CANDIDATES.len();
+    assert_eq!(p.runs.len(), if p.friction { 2 * n + 3 } else { 2 * n });
     let best = p
         .runs
         .iter()
         .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
         .unwrap();
-    let kind = ControllerKind::parse(best.controller.trim_end_matches(FRICTION_SUFFIX)).unwrap();
+    let (name, delay) = best
+        .controller
+        .split_once('@')
+        .unwrap_or((best.controller.as_str(), "+0"));
+    assert_eq!(delay.parse::<i32>().unwrap(), p.friction_delay_samples);
+    let kind = ControllerKind::parse(name.trim_end_matches(FRICTION_SUFFIX)).unwrap();
     assert_eq!(Some(p.inverse.as_str()), kind.inverse());
-    assert_eq!(p.friction, best.controller.ends_with(FRICTION_SUFFIX));
+    assert_eq!(p.friction, name.ends_with(FRICTION_SUFFIX));
     assert!(kind.inverts_generator());
     assert!(d.notes.iter().any(|n| n.starts_with("precision runs the")));
     // On the twin every candidate's true index is known too, and finite.
@@ -152,6 +159,34 @@ fn a_bad_design_file_is_refused_with_the_reason() {
             "precision inverse",
             Box::new(|v| v["precision"]["inverse"] = "nope".into()),
             "precision.inverse 'nope'",
+        ),
+        (
+            "friction law",
+            Box::new(|v| v["friction"]["fit"]["model"]["static_n"] = (-1.0).into()),
+            "friction.static_n",
+        ),
+        (
+            "friction path",
+            Box::new(|v| v["friction"]["path"][1][0] = 1e6.into()),
+            "friction.path",
+        ),
+        (
+            "precision friction without identification",
+            Box::new(|v| {
+                v["precision"]["friction"] = true.into();
+                v["friction"] = serde_json::Value::Null;
+            }),
+            "friction-conditioned inverses",
+        ),
+        (
+            "sensing",
+            Box::new(|v| v["sensing"]["path"]["anti_alias_hz"] = (-3.0).into()),
+            "sensing.anti_alias_hz",
+        ),
+        (
+            "track",
+            Box::new(|v| v["sensing"]["track"] = "both".into()),
+            "unknown variant `both`",
         ),
         (
             "missing key",
@@ -317,7 +352,7 @@ fn a_validation_run_the_supervisor_stops_ends_the_design_and_a_diverged_one_is_e
         .unwrap()
         .design;
     let p = d.precision.as_ref().unwrap();
-    assert_eq!(p.runs.len(), 5);
+    assert_eq!(p.runs.len(), if p.friction { 8 } else { 5 });
     assert!(p.runs.iter().all(|r| r.controller != "ffinv-zpetc"));
     assert!(p.inverse != "zpetc" || p.friction);
     assert!(

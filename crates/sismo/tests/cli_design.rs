@@ -78,6 +78,18 @@ fn run_from_a_design_reproduces_the_experiment_for_every_controller() {
     let o = sismo(&["run", "--design", "bad.json", "--out", "b"], d);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("bad.json"));
+    // Bad design settings: exit 2 before any test is played, the flag named.
+    for (flag, value) in [
+        ("--track", "both"),
+        ("--friction-duration", "5"),
+        ("--ident-band", "50,20"),
+        ("--ident-band", "2"),
+    ] {
+        let o = sismo(&["design", flag, value, "--out", "never.json"], d);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        assert!(stderr(&o).contains(flag), "{flag} {value}: {}", stderr(&o));
+        assert!(!d.join("never.json").exists());
+    }
 }
 
 /// El Centro at 0.4 g: at 0.5 g the proposed controller's observer drives this twin
@@ -204,7 +216,7 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     // precision's candidates were validated one after another on the same table,
     // each starting where the previous one left it (off centre: the generator
     // inverse restores long-period motion) without a jolt the supervisor aborts.
-    assert_eq!(design["precision"]["runs"].as_array().unwrap().len(), 6);
+    assert!(design["precision"]["runs"].as_array().unwrap().len() >= 6);
     assert!(err.contains("[ffinv-npzi] 5 s of 6 s"), "{err}");
     // The chamber pressures cross the boundary: friction is identified on the rig,
     // the rig file's friction never read (over UDP the design has no rig params).
