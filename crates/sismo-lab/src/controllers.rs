@@ -32,7 +32,9 @@ use crate::LabError;
 use crate::design::{Design, PrecisionChoice, Track};
 use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
-use sismo_rt::controller::{Controller, Feedforward, GeneratorInverted, Proposed, TvcController};
+use sismo_rt::controller::{
+    Controller, Direct, Feedforward, GeneratorInverted, OuterLoop, Proposed, TvcController,
+};
 
 /// A controller of a design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -162,7 +164,18 @@ pub fn build<'a>(
     kind: ControllerKind,
     reference: &'a [f64],
 ) -> Result<Box<dyn Controller + 'a>, LabError> {
-    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    build_driven(design, kind, reference, None)
+}
+
+/// [`build`], with the controller fed `drive` instead of what it would compute from
+/// the reference (an iterated drive, `sismo iterate`); the run is still judged
+/// against `reference`. `drive` must have the reference's length.
+pub fn build_driven<'a>(
+    design: &Design,
+    kind: ControllerKind,
+    reference: &'a [f64],
+    drive: Option<Vec<f64>>,
+) -> Result<Box<dyn Controller + 'a>, LabError> {
     if kind == ControllerKind::Precision {
         let Some(choice) = &design.precision else {
             return Err(LabError::Refused(
@@ -171,10 +184,11 @@ pub fn build<'a>(
                     .into(),
             ));
         };
-        return build_precision(design, choice, reference);
+        return build_precision_driven(design, choice, reference, drive);
     }
+    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
     let Some(inv_name) = kind.inverse_in(design) else {
-        return Ok(Box::new(TvcController::new(tvc, reference)));
+        return boxed(tvc, Direct, reference, drive);
     };
     let inv_name = inv_name.as_str();
     let inv = design.inverse(inv_name)?;
@@ -188,8 +202,7 @@ pub fn build<'a>(
         };
         let step =
             FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
-        let outer = Proposed { step, preview };
-        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
+        return boxed(tvc, Proposed { step, preview }, reference, drive);
     }
     let inverse =
         CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
@@ -201,9 +214,24 @@ pub fn build<'a>(
             inner: outer,
             inverse,
         };
-        return Ok(Box::new(TvcController::with_outer(tvc, outer, reference)));
+        return boxed(tvc, outer, reference, drive);
     }
-    Ok(Box::new(TvcController::with_outer(tvc, outer, reference)))
+    boxed(tvc, outer, reference, drive)
+}
+
+/// The controller, fed `drive` when there is one.
+fn boxed<'a, O: OuterLoop + 'a>(
+    tvc: Tvc,
+    outer: O,
+    reference: &'a [f64],
+    drive: Option<Vec<f64>>,
+) -> Result<Box<dyn Controller + 'a>, LabError> {
+    Ok(match drive {
+        None => Box::new(TvcController::with_outer(tvc, outer, reference)),
+        Some(d) => Box::new(
+            TvcController::with_outer_fed(tvc, outer, reference, d).map_err(LabError::Settings)?,
+        ),
+    })
 }
 
 /// Builds `precision` as `choice` says (the design's own choice, or a candidate
@@ -215,36 +243,29 @@ pub fn build_precision<'a>(
     choice: &PrecisionChoice,
     reference: &'a [f64],
 ) -> Result<Box<dyn Controller + 'a>, LabError> {
-    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
-    let name = choice.inverse.as_str();
-    let friction = if choice.friction {
-        Some(design.friction.as_ref().ok_or_else(|| {
-            LabError::Design(
-                "precision compensates friction but the design has no friction identification"
-                    .into(),
-            )
-        })?)
-    } else {
-        None
-    };
-    let inv = match friction {
-        Some(f) => f.inverse(name, design.fs)?,
-        None => design.inverse(name)?,
-    };
-    let preview = inv.preview;
-    let inverse = CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{name}: {e}")))?;
-    let outer = GeneratorInverted {
-        inner: Feedforward { inverse, preview },
-        inverse: GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
-            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?,
-    };
-    let platform = design.sensing.track == Track::Platform;
-    let mut fed = if platform {
+    build_precision_driven(design, choice, reference, None)
+}
+
+/// What `precision` feeds its feedforward for `reference`: the reference through
+/// the sensing path when it tracks the platform, less the friction correction when
+/// it compensates friction (module docs). The first drive of an iteration.
+pub fn precision_drive(
+    design: &Design,
+    choice: &PrecisionChoice,
+    reference: &[f64],
+) -> Result<Vec<f64>, LabError> {
+    let mut fed = if design.sensing.track == Track::Platform {
         design.sensing.path.sensor_target(reference, design.fs)
     } else {
         reference.to_vec()
     };
-    if let Some(f) = friction {
+    if choice.friction {
+        let f = design.friction.as_ref().ok_or_else(|| {
+            LabError::Design(
+                "precision compensates friction but the design has no friction identification"
+                    .into(),
+            )
+        })?;
         let c = f
             .path(design.fs)?
             .correction(
@@ -263,9 +284,56 @@ pub fn build_precision<'a>(
             }
         }
     }
-    let ctrl =
-        TvcController::with_outer_fed(tvc, outer, reference, fed).map_err(LabError::Internal)?;
-    Ok(Box::new(ctrl))
+    Ok(fed)
+}
+
+fn build_precision_driven<'a>(
+    design: &Design,
+    choice: &PrecisionChoice,
+    reference: &'a [f64],
+    drive: Option<Vec<f64>>,
+) -> Result<Box<dyn Controller + 'a>, LabError> {
+    let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let name = choice.inverse.as_str();
+    let inv = if choice.friction {
+        design
+            .friction
+            .as_ref()
+            .ok_or_else(|| {
+                LabError::Design(
+                    "precision compensates friction but the design has no friction identification"
+                        .into(),
+                )
+            })?
+            .inverse(name, design.fs)?
+    } else {
+        design.inverse(name)?
+    };
+    let preview = inv.preview;
+    let inverse = CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{name}: {e}")))?;
+    let outer = GeneratorInverted {
+        inner: Feedforward { inverse, preview },
+        inverse: GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
+            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?,
+    };
+    let fed = match drive {
+        Some(d) => d,
+        None => precision_drive(design, choice, reference)?,
+    };
+    boxed(tvc, outer, reference, Some(fed))
+}
+
+/// The drive `kind` starts from on `reference`: precision's own fed sequence, or
+/// the reference itself for every other controller.
+pub fn initial_drive(
+    design: &Design,
+    kind: ControllerKind,
+    reference: &[f64],
+) -> Result<Vec<f64>, LabError> {
+    match (kind, &design.precision) {
+        (ControllerKind::Precision, Some(choice)) => precision_drive(design, choice, reference),
+        _ => Ok(reference.to_vec()),
+    }
 }
 
 /// What `kind` makes follow the reference on `design`, and for `precision`

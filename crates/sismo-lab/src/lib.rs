@@ -14,9 +14,11 @@
 //! * [`controllers`]: the controllers a design offers, by name.
 //! * [`table`]: the [`table::Table`] a procedure plays its tests on.
 //! * [`summary`]: what a run scored.
+//! * [`iterate`]: drive iteration (time waveform replication) on any table.
 
 pub mod controllers;
 pub mod design;
+pub mod iterate;
 pub mod procedure;
 pub mod summary;
 pub mod table;

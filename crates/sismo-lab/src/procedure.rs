@@ -6,7 +6,7 @@
 //! evidence behind it (the FRFs and fits) for reports and figures.
 
 use crate::LabError;
-use crate::controllers::{ControllerKind, build};
+use crate::controllers::ControllerKind;
 use crate::design::{
     Design, FORMAT, FORMAT_VERSION, FrictionFile, IdentificationFile, InverseFile, ModelFileEntry,
     ObserverFile, PrecisionChoice, SensingFile, Track, TuningSummary, TvcFile, ValidationRun,
@@ -739,6 +739,20 @@ pub fn run_controller(
     reference: &[f64],
     noise_seed: u64,
 ) -> Result<RunOutcome, LabError> {
+    run_driven(table, design, kind, reference, None, noise_seed)
+}
+
+/// [`run_controller`] with the controller fed `drive` (a drive from
+/// `crate::iterate`) instead of what it computes from the reference; the run is
+/// judged against `reference`.
+pub fn run_driven(
+    table: &mut dyn Table,
+    design: &Design,
+    kind: ControllerKind,
+    reference: &[f64],
+    drive: Option<Vec<f64>>,
+    noise_seed: u64,
+) -> Result<RunOutcome, LabError> {
     let fs = table.fs();
     if (fs - design.fs).abs() > 1e-9 * fs {
         return Err(LabError::Refused(format!(
@@ -746,7 +760,7 @@ pub fn run_controller(
             design.fs
         )));
     }
-    let mut ctrl = build(design, kind, reference)?;
+    let mut ctrl = crate::controllers::build_driven(design, kind, reference, drive)?;
     let record = table.play(ctrl.as_mut(), noise_seed, kind.name())?;
     let summary = summarise(&record, fs, &table.limits());
     Ok(RunOutcome {

@@ -50,6 +50,9 @@ enum Command {
     Run(cmd::run::Args),
     /// Run the controller in real time against a rig behind the I/O boundary.
     Rt(cmd::rt::Args),
+    /// Iterate a controller's drive until the table replicates the reference (time
+    /// waveform replication), on the twin or a rig.
+    Iterate(cmd::iterate::Args),
     /// Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation).
     Twin(cmd::twin::Args),
     /// Print the default rig file, or check one and report ωh, ξh and Kv.
@@ -101,6 +104,7 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd::run::run(a),
         Command::Rig(a) => cmd::rig::run(a),
         Command::Rt(a) => cmd::rt::run_cmd(a),
+        Command::Iterate(a) => cmd::iterate::run(a),
         Command::Twin(a) => cmd::twin::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),

@@ -87,16 +87,7 @@ fn precision_tracks_el_centro_and_its_spectrum() {
     // 0.098 and 0.176). Red if the sensing path were ignored (both designs would
     // then run alike).
     ok(
-        &sismo(
-            &[
-                "design",
-                "--track",
-                "sensor",
-                "--out",
-                "ds.json",
-            ],
-            d,
-        ),
+        &sismo(&["design", "--track", "sensor", "--out", "ds.json"], d),
         "design --track sensor",
     );
     let mut args = vec!["run", "--design", "ds.json", "--controller", "precision"];

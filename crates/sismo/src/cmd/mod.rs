@@ -7,6 +7,7 @@ pub mod experiment;
 pub mod frf;
 pub mod identify;
 pub mod inverse;
+pub mod iterate;
 pub mod rig;
 pub mod rt;
 pub mod run;

@@ -10,7 +10,7 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::plant::Twin;
-use sismo_lab::controllers::build;
+use sismo_lab::controllers::build_driven;
 use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::recorder::Recorder;
@@ -78,6 +78,11 @@ pub struct Args {
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
     overruns: OverrunPolicy,
     /// Output folder.
+    /// Replay a drive saved by `sismo iterate` (its DIR/drive.csv): the reference and
+    /// the drive come from the file; give the design and controller it was iterated
+    /// with.
+    #[arg(long, value_name = "drive.csv")]
+    drive: Option<PathBuf>,
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
 }
@@ -94,7 +99,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         kind,
         params,
         rig_desc,
-        reference,
+        mut reference,
         design,
         design_desc,
         ..
@@ -108,7 +113,9 @@ pub fn run_cmd(a: Args) -> Result<()> {
         out: &a.out,
     })?;
     let fs = design.fs;
-    let mut ctrl = build(&design, kind, &reference.values).map_err(lab)?;
+    let drive =
+        super::run::replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
+    let mut ctrl = build_driven(&design, kind, &reference.values, drive).map_err(lab)?;
     // Open the I/O before the recording starts: a rig that is not there is refused
     // before meta.json and run.csv exist.
     let mut udp: Option<UdpIo> = None;

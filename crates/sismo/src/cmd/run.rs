@@ -14,7 +14,7 @@ use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
 use sismo_core::plant::RigParams;
 use sismo_lab::controllers::{ControllerKind, commanded_generator};
 use sismo_lab::design::Design;
-use sismo_lab::procedure::{DesignSettings, run_controller};
+use sismo_lab::procedure::{DesignSettings, run_driven};
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
 use sismo_rt::offline::RunRecord;
@@ -72,6 +72,11 @@ pub struct Args {
     /// Seed of the twin's sensor noise.
     #[arg(long, default_value_t = 7)]
     pub noise_seed: u64,
+    /// Replay a drive saved by `sismo iterate` (its DIR/drive.csv) without iterating:
+    /// the reference and the drive come from the file (the reference options are not
+    /// used); give the design and controller it was iterated with.
+    #[arg(long, value_name = "drive.csv")]
+    pub drive: Option<PathBuf>,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -329,6 +334,26 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
     })
 }
 
+/// With `--drive FILE`: the file's reference replaces the one built from the
+/// options, and its drive is checked against the rig's limits; returns the drive.
+pub fn replayed_drive(
+    path: Option<&Path>,
+    design: &Design,
+    kind: ControllerKind,
+    params: &RigParams,
+    reference: &mut Reference,
+) -> Result<Option<Vec<f64>>> {
+    let Some(p) = path else {
+        return Ok(None);
+    };
+    let (r, d) = super::iterate::load_drive(p, design.fs)?;
+    sismo_lab::iterate::check_drive(design, kind, &d, &params.limits)
+        .map_err(|e| user(format!("{}: {e}", p.display())))?;
+    reference.values = r;
+    reference.description = format!("the reference of the drive {}", p.display());
+    Ok(Some(d))
+}
+
 /// Prints the limits a run's motion went beyond, and whether the supervisor of a
 /// real-time run would have aborted it.
 pub fn warn_limits(s: &RunSummary) {
@@ -342,7 +367,7 @@ pub fn run(a: Args) -> Result<()> {
         kind,
         params,
         rig_desc,
-        reference,
+        mut reference,
         preview: pv,
         design,
         design_desc,
@@ -355,6 +380,7 @@ pub fn run(a: Args) -> Result<()> {
         reference: &a.reference,
         out: &a.out,
     })?;
+    let drive = replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
     let lim = &params.limits;
     println!("reference: {}", reference.description);
     println!(
@@ -370,8 +396,15 @@ pub fn run(a: Args) -> Result<()> {
         params: params.clone(),
         description: rig_desc.clone(),
     };
-    let out =
-        run_controller(&mut table, &design, kind, &reference.values, a.noise_seed).map_err(lab)?;
+    let out = run_driven(
+        &mut table,
+        &design,
+        kind,
+        &reference.values,
+        drive,
+        a.noise_seed,
+    )
+    .map_err(lab)?;
     let mut summary = serde_json::to_value(&out.summary)?;
     summary["controller"] = json!(kind.name());
     summary["reference"] = json!(reference.description);

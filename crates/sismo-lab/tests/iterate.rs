@@ -1,0 +1,260 @@
+//! Drive iteration on the twin: it converges, it reverts when a run diverges, it
+//! stops by its rules, and it never plays a drive beyond the rig's limits.
+
+mod common;
+
+use sismo_core::plant::LimitParams;
+use sismo_core::signal::{G, Level, random};
+use sismo_lab::LabError;
+use sismo_lab::controllers::{ControllerKind, initial_drive};
+use sismo_lab::iterate::{IterateSettings, Target, check_drive, iterate};
+use sismo_lab::table::{Table, TwinTable};
+use sismo_rt::controller::Controller;
+use sismo_rt::offline::RunRecord;
+
+fn random_reference(seconds: f64) -> Vec<f64> {
+    random(1000.0, seconds, 2.0, 45.0, Level::Peak(0.5 * G), 0.5, 1).unwrap()
+}
+
+/// The twin, with what it reports changed from the `after`-th play on.
+struct Altered {
+    twin: TwinTable,
+    plays: usize,
+    after: usize,
+    accel_gain: f64,
+    limits_scale: f64,
+}
+
+impl Altered {
+    fn new(twin: TwinTable) -> Self {
+        Altered {
+            twin,
+            plays: 0,
+            after: usize::MAX,
+            accel_gain: 1.0,
+            limits_scale: 1.0,
+        }
+    }
+}
+
+impl Table for Altered {
+    fn fs(&self) -> f64 {
+        self.twin.fs()
+    }
+    fn limits(&self) -> LimitParams {
+        let l = self.twin.limits();
+        LimitParams {
+            stroke_m: l.stroke_m * self.limits_scale,
+            velocity_m_per_s: l.velocity_m_per_s * self.limits_scale,
+            accel_m_s2: l.accel_m_s2 * self.limits_scale,
+        }
+    }
+    fn source(&self) -> sismo_lab::design::RigSource {
+        self.twin.source()
+    }
+    fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
+        self.twin.twin_params()
+    }
+    fn piston_area_m2(&self) -> f64 {
+        self.twin.piston_area_m2()
+    }
+    fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
+        self.twin.sensing_path()
+    }
+    fn play(
+        &mut self,
+        ctrl: &mut dyn Controller,
+        noise_seed: u64,
+        what: &str,
+    ) -> Result<RunRecord, LabError> {
+        let mut r = self.twin.play(ctrl, noise_seed, what)?;
+        if self.plays >= self.after {
+            r.accel.iter_mut().for_each(|a| *a *= self.accel_gain);
+        }
+        self.plays += 1;
+        Ok(r)
+    }
+}
+
+#[test]
+fn iteration_brings_the_platform_closer_and_keeps_the_best_drive() {
+    let (params, d) = common::quick_design();
+    let mut table = TwinTable {
+        params,
+        ..common::default_table()
+    };
+    let r = random_reference(10.0);
+    let out = iterate(
+        &mut table,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &IterateSettings::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(out.iterations.len(), 4, "{}", out.stop);
+    assert!(out.stop.contains("maximum of 3"), "{}", out.stop);
+    let t = |i: usize| out.iterations[i].summary.rms_index_true_accel.unwrap();
+    let best = &out.iterations[out.best];
+    // Seen: true 9.6 % → 6.5 % after three iterations; sensed 9.8 % → 6.6 %.
+    assert!(t(out.best) < 0.8 * t(0), "{} vs {}", t(out.best), t(0));
+    assert!(best.rms_index_sensed < 0.8 * out.iterations[0].rms_index_sensed);
+    assert!(
+        out.iterations
+            .iter()
+            .all(|i| best.rms_index_sensed <= i.rms_index_sensed)
+    );
+    assert_eq!(out.drive.len(), r.len());
+    assert_eq!(out.motion.len(), r.len());
+    // The first drive is precision's own; the best one is not.
+    let d0 = initial_drive(&d, ControllerKind::Precision, &r).unwrap();
+    assert!(out.drive.iter().zip(&d0).any(|(a, b)| a != b));
+    // The floor: the sensing path's 11 % on this reference, and 2 mg of noise.
+    let f = out.floor;
+    assert!(f.sensing > 0.09 && f.sensing < 0.13, "{f:?}");
+    assert!(
+        (f.still_rms_m_s2 - 0.002 * G).abs() < 0.3 * 0.002 * G,
+        "{f:?}"
+    );
+    assert!((f.noise_floor - f.sensing.hypot(f.noise)).abs() < 1e-12);
+}
+
+#[test]
+fn a_run_that_diverges_reverts_to_the_best_drive_and_stops() {
+    let (params, d) = common::quick_design();
+    // From the third play (the still test and iteration 0 come first) the table
+    // reports its acceleration upside down: the learned drive is then wrong.
+    let mut table = Altered::new(TwinTable {
+        params,
+        ..common::default_table()
+    });
+    table.after = 2;
+    table.accel_gain = -1.0;
+    let r = random_reference(6.0);
+    let out = iterate(
+        &mut table,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &IterateSettings::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(out.stop.contains("diverged"), "{}", out.stop);
+    assert_eq!(out.iterations.len(), 2);
+    assert_eq!(out.best, 0);
+    let d0 = initial_drive(&d, ControllerKind::Precision, &r).unwrap();
+    assert_eq!(out.drive, d0, "the best drive is the first one");
+}
+
+#[test]
+fn the_stop_rules_end_the_iteration() {
+    let (params, d) = common::quick_design();
+    let table = || TwinTable {
+        params: params.clone(),
+        ..common::default_table()
+    };
+    let r = random_reference(6.0);
+    let run = |s: IterateSettings| {
+        iterate(
+            &mut table(),
+            &d,
+            ControllerKind::Precision,
+            &r,
+            &s,
+            &mut |_| {},
+        )
+        .unwrap()
+    };
+    // A target already met by the first run.
+    let o = run(IterateSettings {
+        target: Some(Target::RmsIndex(0.5)),
+        ..IterateSettings::default()
+    });
+    assert_eq!(o.iterations.len(), 1);
+    assert!(o.stop.contains("target"), "{}", o.stop);
+    let o = run(IterateSettings {
+        target: Some(Target::Srs(0.5)),
+        ..IterateSettings::default()
+    });
+    assert_eq!(o.iterations.len(), 1, "{}", o.stop);
+    // The maximum count.
+    let o = run(IterateSettings {
+        iterations: 1,
+        ..IterateSettings::default()
+    });
+    assert_eq!(o.iterations.len(), 2);
+    assert!(o.stop.contains("maximum of 1"), "{}", o.stop);
+    // No improvement: a gain too small to move the drive.
+    let o = run(IterateSettings {
+        gain: 1e-4,
+        iterations: 10,
+        ..IterateSettings::default()
+    });
+    assert_eq!(o.iterations.len(), 3, "{}", o.stop);
+    assert!(o.stop.contains("no improvement"), "{}", o.stop);
+    // Level scheduling: a quarter, a half, then full level; only full level counts.
+    let o = run(IterateSettings {
+        start_level: 0.25,
+        iterations: 3,
+        ..IterateSettings::default()
+    });
+    let levels: Vec<f64> = o.iterations.iter().map(|i| i.level).collect();
+    assert_eq!(levels, vec![0.25, 0.5, 1.0, 1.0]);
+    assert!(o.best >= 2);
+    // Settings out of range are refused.
+    for bad in [
+        IterateSettings {
+            gain: 0.0,
+            ..IterateSettings::default()
+        },
+        IterateSettings {
+            start_level: 1.5,
+            ..IterateSettings::default()
+        },
+    ] {
+        let e = iterate(
+            &mut table(),
+            &d,
+            ControllerKind::Precision,
+            &r,
+            &bad,
+            &mut |_| {},
+        );
+        assert!(matches!(e, Err(LabError::Settings(_))), "{e:?}");
+    }
+}
+
+#[test]
+fn a_drive_beyond_the_rig_s_limits_is_never_played() {
+    let (params, d) = common::quick_design();
+    let mut table = Altered::new(TwinTable {
+        params,
+        ..common::default_table()
+    });
+    // A rig with a tenth of the limits: the first drive already does not fit.
+    table.limits_scale = 0.1;
+    let r = random_reference(6.0);
+    match iterate(
+        &mut table,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &IterateSettings::default(),
+        &mut |_| {},
+    ) {
+        Err(LabError::Refused(m)) => {
+            assert!(
+                m.contains("was not played") && m.contains("would fit"),
+                "{m}"
+            );
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+    // Only the still test moved the table.
+    assert_eq!(table.plays, 1);
+    let lim = table.limits();
+    let e = check_drive(&d, ControllerKind::Precision, &r, &lim).unwrap_err();
+    assert!(e.to_string().contains("scaled by 0."), "{e}");
+}

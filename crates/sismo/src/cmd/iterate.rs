@@ -1,0 +1,386 @@
+//! `sismo iterate`: drive iteration (time waveform replication) on the twin or a rig.
+
+use super::design::{Backend, connect_udp, parse_io};
+use super::run::{PrepareArgs, Prepared, prepare, warn_limits, write_run_csv};
+use crate::model_io::write_text;
+use crate::plots::{self, Line};
+use crate::reference_io::RefArgs;
+use crate::table::{read_columns, write_csv};
+use crate::{lab, user};
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use serde_json::json;
+use sismo_lab::iterate::{IterateSettings, Target, iterate};
+use sismo_lab::table::{RtTable, Table, TwinTable};
+use sismo_rt::safety::OverrunPolicy;
+use sismo_rt::udp::LinkBudget;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+/// Iterate the drive of a controller until the table replicates the reference.
+///
+/// Plays the reference with a controller of a design (precision by default), measures,
+/// corrects the drive with an inverse of the measured frequency response (the FRF
+/// from drive to measured acceleration, re-estimated from the iterations' own runs,
+/// learning only where it is coherent and in the reference's band), and plays again,
+/// with a gain of G, G/2, G/3 … so that later iterations average rather than learn
+/// the sensor's noise. When the design tracks the platform, the drive is corrected
+/// toward the reference seen through the sensing path, so the platform converges.
+///
+/// Every drive is checked against the rig's limits before it is played and refused
+/// with the scale that would fit; a run that diverges (worse than 1.25 × the best)
+/// ends the iteration with the best drive kept. --start-level starts at a fraction of
+/// the level (labs start fragile specimens at 25 %) and doubles it each iteration.
+///
+/// Writes DIR/iterations.json (each iteration's indices and metrics), DIR/drive.csv
+/// (the best drive: time_s, reference_m_s2, motion_m_s2 the motion asked of the
+/// controller, drive_m_s2 what its feedforward was fed), DIR/summary.json (the best
+/// run's figures, the noise floor a perfect table would measure and how it was
+/// measured, why it stopped), DIR/convergence.png|svg and DIR/iter_K/run.csv.
+/// `sismo run --drive DIR/drive.csv` and `sismo rt --drive …` replay the drive.
+///
+/// Example: sismo design --out d.json && sismo iterate --design d.json --reference
+/// elcentro --time-scale 0.5 --peak 0.5 --iterations 3 --out it/elc
+#[derive(ClapArgs, Debug)]
+pub struct Args {
+    /// Controller whose drive is iterated (any of `sismo run --help`).
+    #[arg(long, value_name = "NAME", default_value = "precision")]
+    pub controller: String,
+    /// Design file from `sismo design` [default: design on the rig's twin first].
+    #[arg(long, value_name = "FILE.json")]
+    pub design: Option<PathBuf>,
+    #[command(flatten)]
+    pub reference: RefArgs,
+    /// Rig file (the twin's physics offline; the limits every drive is checked
+    /// against) [default: the design's twin, else the embedded default].
+    #[arg(long, value_name = "FILE.toml")]
+    pub rig: Option<PathBuf>,
+    /// The table: twin (offline, lock-step) or udp://HOST:PORT (a rig, in real time).
+    #[arg(long, value_name = "SCHEME", default_value = "twin")]
+    pub io: String,
+    /// Most iterations after the first run.
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub iterations: usize,
+    /// Stop at this target: an RMS index in percent (5 means 5 %), or srs:FRACTION
+    /// or psd:FRACTION (e.g. srs:0.95: 95 % of the response-spectrum ordinates
+    /// within ±10 %).
+    #[arg(long, value_name = "PCT|srs:F|psd:F")]
+    pub target: Option<String>,
+    /// Learning gain G (γ = G, G/2, G/3, …), in (0, 1.5].
+    #[arg(long, value_name = "G", default_value_t = 1.0)]
+    pub gain: f64,
+    /// Level of the first run as a fraction of the reference, doubled each iteration
+    /// up to 1 (0.25 for a fragile specimen).
+    #[arg(long, value_name = "FRACTION", default_value_t = 1.0)]
+    pub start_level: f64,
+    /// Seed of the twin's sensor noise for the first run (each iteration adds one).
+    #[arg(long, default_value_t = 7)]
+    pub noise_seed: u64,
+    /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Over UDP: what a loop overrun does (abort on a real table; record only for a
+    /// twin that steps once per command).
+    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = super::design::parse_overruns)]
+    pub overruns: OverrunPolicy,
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+fn parse_target(s: &str) -> Result<Target> {
+    let bad = || {
+        user(format!(
+            "--target '{s}': use a percentage (5 for an RMS index of 5 %), srs:FRACTION or psd:FRACTION"
+        ))
+    };
+    let frac = |v: &str| -> Result<f64> {
+        v.parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite() && *x > 0.0 && *x <= 1.0)
+            .ok_or_else(bad)
+    };
+    if let Some(v) = s.strip_prefix("srs:") {
+        return Ok(Target::Srs(frac(v)?));
+    }
+    if let Some(v) = s.strip_prefix("psd:") {
+        return Ok(Target::Psd(frac(v)?));
+    }
+    let p: f64 = s.parse().map_err(|_| bad())?;
+    if !(p.is_finite() && p > 0.0 && p < 100.0) {
+        return Err(bad());
+    }
+    Ok(Target::RmsIndex(p / 100.0))
+}
+
+/// Reads a drive file (`sismo iterate`'s drive.csv): the reference and the drive,
+/// m/s² per tick at `fs`; the time column must step at 1/fs.
+pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    let c = read_columns(path, &["time_s", "reference_m_s2", "drive_m_s2"])?;
+    let (t, r, d) = (&c.data[0], &c.data[1], &c.data[2]);
+    if r.len() < 2 {
+        return Err(user(format!(
+            "{}: a drive needs at least two rows",
+            path.display()
+        )));
+    }
+    let dt = t[1] - t[0];
+    if (dt * fs - 1.0).abs() > 1e-6 {
+        return Err(user(format!(
+            "{}: the drive steps at {dt} s but the rig runs at {fs} Hz; iterate again for this rig",
+            path.display()
+        )));
+    }
+    Ok((r.clone(), d.clone()))
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let backend = parse_io(&a.io)?;
+    let overruns = a.overruns;
+    let settings = IterateSettings {
+        iterations: a.iterations,
+        target: a.target.as_deref().map(parse_target).transpose()?,
+        gain: a.gain,
+        start_level: a.start_level,
+        noise_seed: a.noise_seed,
+        ..IterateSettings::default()
+    };
+    if !(a.gain.is_finite() && a.gain > 0.0 && a.gain <= 1.5) {
+        return Err(user(format!("--gain must lie in (0, 1.5], got {}", a.gain)));
+    }
+    if !(a.start_level.is_finite() && a.start_level > 0.0 && a.start_level <= 1.0) {
+        return Err(user(format!(
+            "--start-level must lie in (0, 1], got {}",
+            a.start_level
+        )));
+    }
+    if a.iterations > 50 {
+        return Err(user(format!(
+            "--iterations: at most 50, got {}",
+            a.iterations
+        )));
+    }
+    let Prepared {
+        kind,
+        params,
+        rig_desc,
+        reference,
+        design,
+        design_desc,
+        ..
+    } = prepare(&PrepareArgs {
+        controller: &a.controller,
+        design: a.design.as_deref(),
+        rig: a.rig.as_deref(),
+        gsig: None,
+        tvc: None,
+        reference: &a.reference,
+        out: &a.out,
+    })?;
+    println!("reference: {}", reference.description);
+    let mut progress = |s: &str| eprintln!("[iterate] {s}");
+    let outcome = match backend {
+        Backend::Twin => {
+            let mut table = TwinTable {
+                params: params.clone(),
+                description: rig_desc.clone(),
+            };
+            iterate(
+                &mut table,
+                &design,
+                kind,
+                &reference.values,
+                &settings,
+                &mut progress,
+            )
+        }
+        Backend::Udp(addr) => {
+            let mut io = connect_udp(
+                addr,
+                Some(design.fs),
+                LinkBudget::default(),
+                &format!("--io {}", a.io),
+            )?;
+            let stop = Arc::new(AtomicBool::new(false));
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, Arc::clone(&stop))
+                    .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
+            }
+            let result = {
+                let mut table = RtTable {
+                    io: &mut io,
+                    params: params.clone(),
+                    io_name: a.io.clone(),
+                    realtime: a.realtime,
+                    progress: true,
+                    stop,
+                    overruns,
+                };
+                let t: &mut dyn Table = &mut table;
+                iterate(
+                    t,
+                    &design,
+                    kind,
+                    &reference.values,
+                    &settings,
+                    &mut progress,
+                )
+            };
+            io.bye();
+            result
+        }
+    }
+    .map_err(lab)?;
+    // Every iteration's run, and the table of them.
+    let mut rows = Vec::new();
+    for it in &outcome.iterations {
+        write_run_csv(
+            &a.out.join(format!("iter_{}", it.iteration)).join("run.csv"),
+            &it.record,
+        )?;
+        let mut v = serde_json::to_value(it.summary.metrics)?;
+        v["iteration"] = json!(it.iteration);
+        v["rms_index_sensed"] = json!(it.rms_index_sensed);
+        v["level"] = json!(it.level);
+        v["gain_after"] = json!(it.gain);
+        v["rms_index_in_band_60hz"] = json!(it.summary.rms_index_in_band_60hz);
+        v["limits_exceeded"] = json!(it.summary.limits_exceeded);
+        rows.push(v);
+    }
+    write_text(
+        &a.out.join("iterations.json"),
+        &serde_json::to_string_pretty(&rows)?,
+    )?;
+    let fs = design.fs;
+    write_csv(
+        &a.out.join("drive.csv"),
+        &["time_s", "reference_m_s2", "motion_m_s2", "drive_m_s2"],
+        (0..outcome.drive.len()).map(|k| {
+            vec![
+                k as f64 / fs,
+                reference.values[k],
+                outcome.motion[k],
+                outcome.drive[k],
+            ]
+        }),
+    )?;
+    let best = &outcome.iterations[outcome.best];
+    warn_limits(&best.summary);
+    let mut summary = serde_json::to_value(&best.summary)?;
+    summary["controller"] = json!(kind.name());
+    summary["design"] = json!(design_desc);
+    summary["reference"] = json!(reference.description);
+    summary["rig"] = json!(rig_desc);
+    summary["io"] = json!(a.io);
+    summary["best_iteration"] = json!(best.iteration);
+    // `sismo run --drive DIR/drive.csv --noise-seed N` replays the best run exactly.
+    summary["noise_seed"] = json!(a.noise_seed.wrapping_add(best.iteration as u64));
+    summary["rms_index_sensed"] = json!(best.rms_index_sensed);
+    summary["iterations_played"] = json!(outcome.iterations.len());
+    summary["stopped"] = json!(outcome.stop);
+    summary["noise_floor"] = json!(outcome.floor.noise_floor);
+    summary["noise_floor_how"] = json!({
+        "method": "√(sensing² + noise²): sensing = RMS index of the reference through the design's sensing path (0 when the sensor is tracked); noise = RMS of the measured acceleration on a still test (the controller on a zero reference, first 0.5 s left out) over the reference's RMS",
+        "sensing": outcome.floor.sensing,
+        "noise": outcome.floor.noise,
+        "still_rms_m_s2": outcome.floor.still_rms_m_s2,
+        "still_s": outcome.floor.still_s,
+    });
+    summary["settings"] = json!({
+        "iterations": a.iterations, "target": a.target, "gain": a.gain,
+        "start_level": a.start_level, "noise_seed": a.noise_seed,
+    });
+    summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));
+    write_text(
+        &a.out.join("summary.json"),
+        &serde_json::to_string_pretty(&summary)?,
+    )?;
+    // The convergence figure.
+    let x: Vec<f64> = outcome
+        .iterations
+        .iter()
+        .map(|i| i.iteration as f64)
+        .collect();
+    let meas: Vec<f64> = outcome
+        .iterations
+        .iter()
+        .map(|i| 100.0 * i.summary.rms_index.unwrap_or(f64::NAN))
+        .collect();
+    let sensed: Vec<f64> = outcome
+        .iterations
+        .iter()
+        .map(|i| 100.0 * i.rms_index_sensed)
+        .collect();
+    let truth: Vec<f64> = outcome
+        .iterations
+        .iter()
+        .filter_map(|i| i.summary.rms_index_true_accel.map(|v| 100.0 * v))
+        .collect();
+    let floor = vec![100.0 * outcome.floor.noise_floor; x.len()];
+    let mut lines = vec![
+        Line {
+            name: "measured",
+            x: &x,
+            y: &meas,
+        },
+        Line {
+            name: "measured against the sensed reference",
+            x: &x,
+            y: &sensed,
+        },
+        Line {
+            name: "noise floor (measured, perfect table)",
+            x: &x,
+            y: &floor,
+        },
+    ];
+    if truth.len() == x.len() {
+        lines.insert(
+            2,
+            Line {
+                name: "true (platform)",
+                x: &x,
+                y: &truth,
+            },
+        );
+    }
+    plots::lines(
+        &a.out.join("convergence"),
+        &format!(
+            "Drive iteration: {} on {}",
+            kind.name(),
+            reference.description
+        ),
+        "iteration",
+        "RMS index (eq. 27), %",
+        &lines,
+    )?;
+    let pct = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    for it in &outcome.iterations {
+        println!(
+            "iteration {} ({:.0} % level): RMS index {:.2} % against the sensed reference, {} measured, {} true",
+            it.iteration,
+            100.0 * it.level,
+            100.0 * it.rms_index_sensed,
+            pct(it.summary.rms_index),
+            pct(it.summary.rms_index_true_accel)
+        );
+    }
+    println!(
+        "best: iteration {} ({} measured, {} true); noise floor {:.2} %; stopped: {}",
+        best.iteration,
+        pct(best.summary.rms_index),
+        pct(best.summary.rms_index_true_accel),
+        100.0 * outcome.floor.noise_floor,
+        outcome.stop
+    );
+    println!(
+        "wrote {}/iterations.json, drive.csv, summary.json, convergence.png|svg and iter_*/run.csv",
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! `sismo iterate` through the binary: on the twin offline (its files, a replay of
+//! the saved drive to the last digit, bad options refused) and over UDP against
+//! `sismo twin --listen` in real time.
+
+mod common;
+use common::*;
+
+const RANDOM: [&str; 8] = [
+    "--reference",
+    "random",
+    "--band",
+    "2,45",
+    "--peak",
+    "0.5",
+    "--duration",
+    "8",
+];
+
+#[test]
+fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    design_on_twin(d, "40", "d.json");
+    let mut args = vec!["iterate", "--design", "d.json", "--iterations", "2"];
+    args.extend_from_slice(&RANDOM);
+    args.extend_from_slice(&["--out", "it"]);
+    let o = sismo(&args, d);
+    ok(&o, "iterate");
+    let it = d.join("it");
+    let rows = json(&it.join("iterations.json"));
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r["iteration"], k);
+        for key in [
+            "rms_index",
+            "rms_index_true",
+            "rms_index_sensed",
+            "srs_within_10pct",
+            "psd_within_3db",
+            "correlation",
+        ] {
+            assert!(r[key].as_f64().is_some_and(f64::is_finite), "{key}: {r}");
+        }
+        assert!(it.join(format!("iter_{k}")).join("run.csv").exists());
+    }
+    let sensed = |k: usize| rows[k]["rms_index_sensed"].as_f64().unwrap();
+    assert!(sensed(2) < sensed(0), "{rows:?}");
+    let s = json(&it.join("summary.json"));
+    let best = s["best_iteration"].as_u64().unwrap() as usize;
+    assert_eq!(s["rms_index"], rows[best]["rms_index"]);
+    let floor = s["noise_floor"].as_f64().unwrap();
+    assert!(floor > 0.05 && floor < 0.2, "{s}");
+    assert!(
+        s["noise_floor_how"]["method"]
+            .as_str()
+            .unwrap()
+            .contains("still test")
+    );
+    assert!(it.join("convergence.png").exists() && it.join("convergence.svg").exists());
+    // The saved drive replays the best run exactly (same noise seed).
+    let seed = s["noise_seed"].as_u64().unwrap().to_string();
+    let o = sismo(
+        &[
+            "run",
+            "--design",
+            "d.json",
+            "--controller",
+            "precision",
+            "--drive",
+            "it/drive.csv",
+            "--noise-seed",
+            &seed,
+            "--out",
+            "replay",
+        ],
+        d,
+    );
+    ok(&o, "run --drive");
+    let r = json(&d.join("replay").join("summary.json"));
+    assert_eq!(r["rms_index"], s["rms_index"]);
+    assert_eq!(r["rms_index_true_accel"], s["rms_index_true_accel"]);
+    // Bad options and files: exit 2, nothing played.
+    for (flag, value) in [
+        ("--target", "abc"),
+        ("--target", "srs:2"),
+        ("--gain", "0"),
+        ("--start-level", "0"),
+        ("--iterations", "99"),
+    ] {
+        let mut args = vec!["iterate", "--design", "d.json", flag, value];
+        args.extend_from_slice(&RANDOM);
+        args.extend_from_slice(&["--out", "never"]);
+        let o = sismo(&args, d);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(stderr(&o).contains(flag), "{flag}: {}", stderr(&o));
+        assert!(!d.join("never").join("summary.json").exists());
+    }
+    std::fs::write(
+        d.join("bad_drive.csv"),
+        "time_s,reference_m_s2,drive_m_s2\n0,0,0\n0.002,0,0\n0.004,0,0\n",
+    )
+    .unwrap();
+    let o = sismo(
+        &[
+            "run",
+            "--design",
+            "d.json",
+            "--controller",
+            "precision",
+            "--drive",
+            "bad_drive.csv",
+            "--out",
+            "bad",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad_drive.csv"), "{}", stderr(&o));
+}
+
+#[test]
+fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    design_on_twin(d, "40", "d.json");
+    let (mut server, addr) = twin(d, &[]);
+    let io = format!("udp://{addr}");
+    let mut args = vec![
+        "iterate",
+        "--design",
+        "d.json",
+        "--io",
+        &io,
+        "--overruns",
+        "record",
+        "--iterations",
+        "1",
+        "--reference",
+        "random",
+        "--band",
+        "2,45",
+        "--peak",
+        "0.5",
+        "--duration",
+        "6",
+    ];
+    args.extend_from_slice(&["--out", "udp"]);
+    let o = sismo(&args, d);
+    ok(&o, "iterate over udp");
+    server.wait().unwrap();
+    let err = stderr(&o);
+    assert!(err.contains("[iteration 1]"), "{err}");
+    let rows = json(&d.join("udp").join("iterations.json"));
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    let sensed = |k: usize| rows[k]["rms_index_sensed"].as_f64().unwrap();
+    assert!(sensed(1) < sensed(0), "{rows:?}");
+    // The twin over UDP reports the platform: the true index is there too.
+    assert!(rows[1]["rms_index_true"].as_f64().is_some());
+}
