@@ -17,6 +17,7 @@ use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::{Gaussian, Level, band_limited_noise, random};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
 use sismo_lab::controllers::{ControllerKind, build};
+use sismo_lab::iterate::{ModelTracking, PooledFrf, correction, learning_band};
 use sismo_lab::procedure::{DesignSettings, design};
 use sismo_lab::table::TwinTable;
 use std::hint::black_box;
@@ -69,6 +70,18 @@ fn items() -> Vec<Item> {
             what: "one tick of the proposed controller built from the default design, through the Controller interface: fused ZMETC feedforward + DOB + TVC law",
             per_call: CTRL_STEPS,
             setup: setup_ctrl_proposed,
+        },
+        Item {
+            name: "ctrl_step_precision",
+            what: "one tick of precision built from the default design, through the Controller interface: its feedforward (friction-conditioned inverse) + generator inverse + TVC law, fed its precomputed sequence",
+            per_call: CTRL_STEPS,
+            setup: setup_ctrl_precision,
+        },
+        Item {
+            name: "iterate_correction_60s",
+            what: "one iteration's learning step on a 60 s record at 1 kHz: the pair's cross-spectra added to the pooled FRF, the correction W·E/T̂ (FFT of the error, 2^17 points, measured and model FRF blended) and the update",
+            per_call: 1,
+            setup: setup_iterate_correction,
         },
         Item {
             name: "ctrl_step_tvc",
@@ -143,13 +156,7 @@ const CTRL_STEPS: u64 = 1000;
 /// A controller of the default design (`sismo design` on the embedded twin), stepped
 /// through `dyn Controller` on recorded-like measurements.
 fn setup_ctrl_kind(kind: ControllerKind) -> Box<dyn FnMut()> {
-    let mut table = TwinTable {
-        params: RigParams::default(),
-        description: "embedded default".into(),
-    };
-    let d = design(&mut table, &DesignSettings::default(), &mut |_| {})
-        .expect("the default twin designs")
-        .design;
+    let d = default_design();
     let r = band_limited_noise(CTRL_STEPS as usize, 1000.0, 2.0, 45.0, 9).expect("valid band");
     let m: Vec<Measurement> = r
         .iter()
@@ -173,6 +180,41 @@ fn setup_ctrl_kind(kind: ControllerKind) -> Box<dyn FnMut()> {
 
 fn setup_ctrl_proposed() -> Box<dyn FnMut()> {
     setup_ctrl_kind(ControllerKind::Proposed)
+}
+
+fn setup_ctrl_precision() -> Box<dyn FnMut()> {
+    setup_ctrl_kind(ControllerKind::Precision)
+}
+
+fn setup_iterate_correction() -> Box<dyn FnMut()> {
+    let fs = 1000.0;
+    let d = default_design();
+    let r = random(fs, 60.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.5, 1).expect("valid");
+    let mut g = Gaussian::new(3);
+    let y: Vec<f64> = r.iter().map(|v| 0.9 * v + 0.02 * g.sample()).collect();
+    let model = ModelTracking::of(&d, ControllerKind::Precision).expect("a valid design");
+    let band = learning_band(&r, fs);
+    let mut virt = r.clone();
+    let mut frf = PooledFrf::new(fs, r.len()).expect("valid");
+    Box::new(move || {
+        frf.add(black_box(&virt), black_box(&y))
+            .expect("valid pair");
+        let err: Vec<f64> = r.iter().zip(&y).map(|(a, b)| a - b).collect();
+        let c = correction(&err, fs, band, &frf, model.as_ref());
+        virt.iter_mut().zip(&c).for_each(|(v, c)| *v += 0.5 * c);
+        black_box(&virt);
+    })
+}
+
+/// The default design (`sismo design` on the embedded twin).
+fn default_design() -> sismo_lab::design::Design {
+    let mut table = TwinTable {
+        params: RigParams::default(),
+        description: "embedded default".into(),
+    };
+    design(&mut table, &DesignSettings::default(), &mut |_| {})
+        .expect("the default twin designs")
+        .design
 }
 
 fn setup_ctrl_tvc() -> Box<dyn FnMut()> {

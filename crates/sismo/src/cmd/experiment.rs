@@ -17,6 +17,7 @@ use sismo_core::control::TvcGains;
 use sismo_core::control::tvc_tune::TvcLoopModel;
 use sismo_core::plant::linearise;
 use sismo_lab::controllers::ControllerKind;
+use sismo_lab::iterate::{IterateSettings, iterate};
 use sismo_lab::procedure::{DesignSettings, RunOutcome, compare, design};
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
@@ -464,6 +465,7 @@ pub fn run(a: Args) -> Result<()> {
     let generators = [gsig, d.generator_inverse.effective()];
     let (r_random, _) = checked_reference(&params, &random_args, &generators)?;
     let (r_eq, _) = checked_reference(&params, &record_args, &generators)?;
+    let offered = sismo_lab::controllers::available(d);
     let (compared, skipped) = compare(
         &mut table,
         d,
@@ -492,6 +494,82 @@ pub fn run(a: Args) -> Result<()> {
             rec: record,
             summary,
         });
+    }
+    // Drive iteration of precision on both references (3 iterations), beside the
+    // runs without iteration; its convergence as a figure.
+    let mut conv: Vec<(&str, Vec<f64>, Vec<f64>)> = Vec::new();
+    if offered.contains(&ControllerKind::Precision) {
+        for (rname, r) in [("random", &r_random.values), ("earthquake", &r_eq.values)] {
+            let it = iterate(
+                &mut table,
+                d,
+                ControllerKind::Precision,
+                r,
+                &IterateSettings {
+                    noise_seed: a.noise_seed,
+                    ..IterateSettings::default()
+                },
+                &mut |_| {},
+            )
+            .map_err(lab)?;
+            conv.push((
+                rname,
+                it.iterations
+                    .iter()
+                    .map(|i| 100.0 * i.rms_index_sensed)
+                    .collect(),
+                it.iterations
+                    .iter()
+                    .map(|i| 100.0 * i.summary.rms_index_true_accel.unwrap_or(f64::NAN))
+                    .collect(),
+            ));
+            let best = it
+                .iterations
+                .into_iter()
+                .nth(it.best)
+                .ok_or_else(|| anyhow::anyhow!("the iteration kept no run"))?;
+            let name = format!("precision-it{}", best.iteration);
+            write_run_csv(&runs_dir.join(format!("{rname}-{name}.csv")), &best.record)?;
+            results.push(RunResult {
+                reference: rname,
+                controller: name,
+                lead: best.record.lead,
+                rec: best.record,
+                summary: best.summary,
+            });
+        }
+        let xs: Vec<Vec<f64>> = conv
+            .iter()
+            .map(|(_, s, _)| (0..s.len()).map(|k| k as f64).collect())
+            .collect();
+        let names: Vec<(String, String)> = conv
+            .iter()
+            .map(|(r, _, _)| (format!("{r}: sensed"), format!("{r}: true (platform)")))
+            .collect();
+        let mut lines = Vec::new();
+        for (i, (_, s, t)) in conv.iter().enumerate() {
+            lines.push(Line {
+                name: &names[i].0,
+                x: &xs[i],
+                y: s,
+            });
+            lines.push(Line {
+                name: &names[i].1,
+                x: &xs[i],
+                y: t,
+            });
+        }
+        let p = plots::lines(
+            &fig_dir.join("fig17_iteration"),
+            "Fig. 17: drive iteration of precision",
+            "iteration",
+            "RMS index (eq. 27), %",
+            &lines,
+        )?;
+        figures.push((
+            "Fig. 17 — drive iteration: the index against the sensed reference and the platform's, per iteration".into(),
+            rel(&p[0]),
+        ));
     }
     // Time histories: a 1 s window in the middle, reference and each main controller.
     for rname in ["random", "earthquake"] {
