@@ -571,6 +571,8 @@ pub fn run(a: Args) -> Result<()> {
             rel(&p[0]),
         ));
     }
+    // Each reference's rows together, the iterated one after the others.
+    results.sort_by_key(|r| r.reference != "random");
     // Time histories: a 1 s window in the middle, reference and each main controller.
     for rname in ["random", "earthquake"] {
         let group: Vec<&RunResult> = results
