@@ -6,6 +6,27 @@
 //! what to do), 1 anything else (a controlled abort, a numerical step that did not
 //! converge, an I/O failure of the machine).
 
+/// `println!` that ends the program quietly when its reader has gone
+/// (`sismo … | head`): a closed pipe is the reader's choice, never a panic.
+macro_rules! println {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = writeln!(std::io::stdout(), $($t)*) {
+            $crate::stdout_failed(e);
+        }
+    }};
+}
+
+/// `print!`, the same way.
+macro_rules! print {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout(), $($t)*) {
+            $crate::stdout_failed(e);
+        }
+    }};
+}
+
 mod bench;
 mod cmd;
 mod frf_io;
@@ -67,6 +88,17 @@ enum Command {
     Dob(cmd::dob::Args),
     /// Run the benchmarks and print their figures.
     Bench(bench::Args),
+}
+
+/// Standard output failed: a reader that went away (broken pipe) ends the program
+/// with the shell's status for SIGPIPE (141) and no message; anything else is an
+/// error of the machine (exit 1).
+pub fn stdout_failed(e: std::io::Error) -> ! {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        std::process::exit(141);
+    }
+    eprintln!("error: cannot write to standard output: {e}");
+    std::process::exit(1);
 }
 
 /// An error caused by what the user asked for (exit code 2).

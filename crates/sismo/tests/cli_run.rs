@@ -220,6 +220,22 @@ fn bad_input_is_refused_before_anything_runs() {
         &["run", "--reference", "random", "--peak", "3", "--out", "x"],
         "velocity limit",
     );
+    // Every limit it goes beyond is named, with its factor.
+    let o = sismo(
+        &["run", "--reference", "random", "--peak", "3", "--out", "x"],
+        d,
+    );
+    assert!(
+        err(&o).contains("beyond the limits: velocity"),
+        "{}",
+        err(&o)
+    );
+    // A negative number is a value, refused as one (not taken for a flag).
+    refused(
+        d,
+        &["run", "--reference", "random", "--peak", "-1", "--out", "x"],
+        "--peak must lie in (0, 20] g, got -1",
+    );
     refused(
         d,
         &[
@@ -258,6 +274,8 @@ fn bad_input_is_refused_before_anything_runs() {
         &["run", "--reference", "bad.AT2", "--out", "x"],
         "NPTS = 4",
     );
+    // A refused run leaves no output folder behind.
+    assert!(!d.join("x").exists());
     refused(
         d,
         &["run", "--reference", "nothing-here.at2", "--out", "x"],
@@ -281,4 +299,26 @@ fn bad_input_is_refused_before_anything_runs() {
         "cannot create output folder",
     );
     assert!(!d.join("x/run.csv").exists());
+}
+
+#[test]
+fn a_reader_that_goes_away_ends_the_program_quietly() {
+    // `sismo demo | head -1`: the pipe closes while sismo still prints.
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(bin())
+        .arg("demo")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(!first.is_empty());
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    assert_eq!(out.status.code(), Some(141), "{e}");
 }

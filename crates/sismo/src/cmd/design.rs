@@ -40,6 +40,7 @@ use std::sync::atomic::AtomicBool;
 /// --ident-duration seconds, with a progress line); the rig file then supplies only
 /// the table's limits and sensor ranges.
 #[derive(ClapArgs, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// The table: twin (the digital twin, offline) or udp://HOST:PORT (a rig, or
     /// `sismo twin --listen`, in real time).

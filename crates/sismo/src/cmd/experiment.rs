@@ -45,6 +45,7 @@ use std::time::Instant;
 /// Examples: sismo experiment            (everything on the embedded twin);
 /// sismo experiment --reference my-record.AT2 --peak 0.3 --rig my-rig.toml
 #[derive(ClapArgs, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Rig file [default: the embedded twin of the paper's table].
     #[arg(long, value_name = "FILE.toml")]

@@ -43,6 +43,7 @@ use std::sync::atomic::AtomicBool;
 /// Example: sismo design --out d.json && sismo iterate --design d.json --reference
 /// elcentro --time-scale 0.5 --peak 0.5 --iterations 3 --out it/elc
 #[derive(ClapArgs, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Controller whose drive is iterated (any of `sismo run --help`).
     #[arg(long, value_name = "NAME", default_value = "precision")]
@@ -62,7 +63,8 @@ pub struct Args {
     /// Most iterations after the first run.
     #[arg(long, value_name = "N", default_value_t = 3)]
     pub iterations: usize,
-    /// Stop at this target: an RMS index in percent (5 means 5 %), or srs:FRACTION
+    /// Stop at this target: an RMS index in percent (5 means 5 %; against the
+    /// reference as the sensor should read it when the design tracks the platform), or srs:FRACTION
     /// or psd:FRACTION (e.g. srs:0.95: 95 % of the response-spectrum ordinates
     /// within ±10 %).
     #[arg(long, value_name = "PCT|srs:F|psd:F")]

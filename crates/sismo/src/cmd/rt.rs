@@ -39,6 +39,7 @@ use std::time::Duration;
 /// sismo twin --listen 127.0.0.1:47000 & sismo rt --design d.json --controller proposed
 /// --io udp://127.0.0.1:47000 --reference elcentro --time-scale 0.5 --out runs/hil
 #[derive(ClapArgs, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// I/O backend: twin (in-process digital twin) or udp://HOST:PORT.
     #[arg(long, value_name = "SCHEME", default_value = "twin")]

@@ -41,6 +41,7 @@ use std::path::{Path, PathBuf};
 /// summary.json has the RMS indices and, under "metrics", what labs judge a test by:
 /// peak error, correlation, response spectrum and PSD agreement.
 #[derive(ClapArgs, Debug)]
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Controller: tvc, ffinv (ZMETC, the paper's), ffinv-zpetc, ffinv-npzi,
     /// ffinv-preview, proposed (ZMETC + observer, the paper's), proposed-zpetc, or
@@ -141,14 +142,25 @@ pub fn checked_reference(
     }
     let pv = worst.ok_or_else(|| anyhow::anyhow!("no generator to check the reference with"))?;
     if !pv.fits() {
+        // Every limit it goes beyond, with its factor.
+        let beyond: Vec<String> = [
+            ("stroke", pv.peak_disp_m / lim.stroke_m),
+            ("velocity", pv.peak_vel_m_s / lim.velocity_m_per_s),
+            ("acceleration", pv.peak_accel_m_s2 / lim.accel_m_s2),
+        ]
+        .iter()
+        .filter(|(_, f)| *f > 1.0)
+        .map(|(n, f)| format!("{n} {f:.2}×"))
+        .collect();
         return Err(user(format!(
-            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g); \
+            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
              scale it by {:.3} or less (for example --peak {:.3}) or time-compress a record",
             reference.description,
             pv.binding,
             pv.peak_disp_m * 1e3,
             pv.peak_vel_m_s,
             pv.peak_accel_m_s2 / G,
+            beyond.join(", "),
             pv.scale_to_fit,
             pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99
         )));
@@ -288,7 +300,6 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
              (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
         ));
     }
-    prepare_out_dir(a.out)?;
     let loaded = a.design.map(load_design).transpose()?;
     let (params, rig_desc) = rig_for(a.rig, loaded.as_ref())?;
     let settings = DesignSettings {
@@ -302,6 +313,9 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         .map_or(settings.generator_inverse, |d| d.generator_inverse);
     let (reference, preview) =
         checked_reference(&params, a.reference, &[commanded_generator(gsig, gi, kind)])?;
+    // The output folder once the request is known to be playable: a refusal leaves
+    // nothing behind.
+    prepare_out_dir(a.out)?;
     let (design, design_desc) = match (loaded, a.design) {
         (Some(d), Some(p)) => (d, p.display().to_string()),
         _ => {
