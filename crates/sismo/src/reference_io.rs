@@ -1,6 +1,6 @@
 //! Building a reference from command-line arguments.
 
-use crate::table::read_columns;
+use crate::table::{read_columns, read_header};
 use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
@@ -22,7 +22,8 @@ const NORTHRIDGE: &str =
 pub struct RefArgs {
     /// random, multisine, sine, sweep, elcentro (1940, embedded), northridge
     /// (1994 aftershock, embedded), or a file: PEER .AT2, or CSV with a header whose
-    /// first column is time in s and second the acceleration in g.
+    /// first column is time in s and second the acceleration — in m/s² when its name
+    /// ends in _m_s2, in g otherwise (name it _g to say so).
     #[arg(long, value_name = "KIND|FILE", default_value = "random")]
     pub reference: String,
     /// Band of random and multisine references, Hz; sweep from LO to HI.
@@ -71,22 +72,35 @@ fn band(s: &str) -> Result<(f64, f64)> {
     }
 }
 
+/// Unit of a record column from its name's suffix: `_m_s2` (or `m/s2`, `m/s^2`)
+/// is m/s², `_g` (or `(g)`) is g; a name without a unit is read as g, as documented,
+/// and said on stderr. Returns the factor to g.
+fn column_unit_to_g(path: &Path, name: &str) -> f64 {
+    let n = name.to_ascii_lowercase();
+    if n.ends_with("_m_s2") || n.ends_with("m/s2") || n.ends_with("m/s^2") || n.ends_with("(m/s2)")
+    {
+        1.0 / G
+    } else if n.ends_with("_g") || n.ends_with("(g)") || n == "g" {
+        1.0
+    } else {
+        eprintln!(
+            "note: {}: column '{name}' names no unit; read as g (name it accel_g or accel_m_s2 to say)",
+            path.display()
+        );
+        1.0
+    }
+}
+
 fn record_from_csv(path: &Path) -> Result<(f64, Vec<f64>)> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| user(format!("cannot read {}: {e}", path.display())))?;
-    let header = text
-        .lines()
-        .find(|l| !l.trim().is_empty() && !l.starts_with('#'));
-    let names: Vec<String> = header
-        .map(|h| h.split(',').map(|s| s.trim().to_string()).collect())
-        .unwrap_or_default();
+    let names = read_header(path)?;
     if names.len() < 2 {
         return Err(user(format!(
-            "{}: a record CSV needs a header and two columns (time in s, acceleration in g); found {} column(s)",
+            "{}: a record CSV needs a header and two columns (time in s, acceleration in g or m/s²); found {} column(s)",
             path.display(),
             names.len()
         )));
     }
+    let to_g = column_unit_to_g(path, &names[1]);
     let c = read_columns(path, &[&names[0], &names[1]])?;
     let (t, a) = (&c.data[0], &c.data[1]);
     if t.len() < 2 {
@@ -112,7 +126,7 @@ fn record_from_csv(path: &Path) -> Result<(f64, Vec<f64>)> {
             )));
         }
     }
-    Ok((dt, a.clone()))
+    Ok((dt, a.iter().map(|v| v * to_g).collect()))
 }
 
 impl RefArgs {
@@ -231,6 +245,21 @@ impl RefArgs {
                 };
                 let dt_scaled = dt * self.time_scale;
                 let mut v = record_to_reference(&vals, dt, self.time_scale, fs)?;
+                if (v.len() as f64) < 0.5 * fs {
+                    return Err(user(format!(
+                        "{name}: the record lasts {:.3} s at time scale {}; a test needs at least 0.5 s",
+                        v.len() as f64 / fs,
+                        self.time_scale
+                    )));
+                }
+                // What is left once the baseline is removed must move the table.
+                let left = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                if left <= 1e-6 * G {
+                    return Err(user(format!(
+                        "{name}: the record's peak is {:.3e} g after baseline correction: there is nothing to play (is the acceleration column the right one, and in g or m/s²?)",
+                        left / G
+                    )));
+                }
                 if let Some(l) = level {
                     scale_to(&mut v, l)?;
                 }

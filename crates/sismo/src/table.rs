@@ -10,16 +10,22 @@ pub struct Columns {
     pub data: Vec<Vec<f64>>,
 }
 
-/// Reads the named columns of `path`. Every cell of those columns must be a finite
-/// number; the error names the file, the line and the column otherwise.
-pub fn read_columns(path: &Path, names: &[&str]) -> Result<Columns> {
-    let text =
+/// The header row of `path` (a UTF-8 byte-order mark is dropped; lines may end
+/// in LF, CRLF or CR; `#` starts a comment line), checked: not empty, no two
+/// columns of the same name (which would make a column ambiguous), and not a row
+/// of numbers (a file without a header would lose its first row and be read by
+/// position). Returns the reader positioned after it.
+fn open_csv(path: &Path) -> Result<(csv::Reader<std::io::Cursor<Vec<u8>>>, csv::StringRecord)> {
+    let mut text =
         std::fs::read(path).map_err(|e| user(format!("cannot read {}: {e}", path.display())))?;
+    if text.starts_with(&[0xEF, 0xBB, 0xBF]) {
+        text.drain(..3);
+    }
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_reader(text.as_slice());
+        .from_reader(std::io::Cursor::new(text));
     let headers = rdr
         .headers()
         .map_err(|e| {
@@ -35,6 +41,34 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Columns> {
             path.display()
         )));
     }
+    if headers.iter().all(|h| h.parse::<f64>().is_ok()) {
+        return Err(user(format!(
+            "{}: the first line is numbers ({}), not column names; add a header row naming the columns (for example time_s,accel_g)",
+            path.display(),
+            headers.iter().collect::<Vec<_>>().join(",")
+        )));
+    }
+    for (i, h) in headers.iter().enumerate() {
+        if headers.iter().skip(i + 1).any(|o| o == h) {
+            return Err(user(format!(
+                "{}: two columns are named '{h}'; name every column once so that none is read for another",
+                path.display()
+            )));
+        }
+    }
+    Ok((rdr, headers))
+}
+
+/// The column names of `path`'s header row (checked as [`read_columns`] does).
+pub fn read_header(path: &Path) -> Result<Vec<String>> {
+    Ok(open_csv(path)?.1.iter().map(str::to_string).collect())
+}
+
+/// Reads the named columns of `path`. Every cell of those columns must be a finite
+/// number; the error names the file, the line and the column otherwise. One reader
+/// for every command: see [`open_csv`] for what the header must be.
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Columns> {
+    let (mut rdr, headers) = open_csv(path)?;
     let mut idx = Vec::with_capacity(names.len());
     for name in names {
         match headers.iter().position(|h| h == *name) {

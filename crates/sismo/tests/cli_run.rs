@@ -262,7 +262,38 @@ fn bad_input_is_refused_before_anything_runs() {
     refused(
         d,
         &["run", "--reference", "empty.csv", "--out", "x"],
-        "two columns",
+        "empty or has no header",
+    );
+    // Files whose shape would be misread: refused, the reason named.
+    std::fs::write(d.join("dup.csv"), "t,t\n0,0.1\n0.01,0.2\n").unwrap();
+    refused(
+        d,
+        &["run", "--reference", "dup.csv", "--out", "x"],
+        "two columns are named 't'",
+    );
+    std::fs::write(d.join("nohead.csv"), "0,0.1\n0.01,0.2\n0.02,0.1\n").unwrap();
+    refused(
+        d,
+        &["run", "--reference", "nohead.csv", "--out", "x"],
+        "not column names",
+    );
+    let short: String = std::iter::once("time_s,accel_g\n".to_string())
+        .chain((0..5).map(|k| format!("{},{}\n", k as f64 * 0.01, 0.1 * (k % 2) as f64)))
+        .collect();
+    std::fs::write(d.join("short.csv"), short).unwrap();
+    refused(
+        d,
+        &["run", "--reference", "short.csv", "--out", "x"],
+        "at least 0.5 s",
+    );
+    let flat: String = std::iter::once("time_s,accel_g\n".to_string())
+        .chain((0..200).map(|k| format!("{},0.3\n", k as f64 * 0.01)))
+        .collect();
+    std::fs::write(d.join("flat.csv"), flat).unwrap();
+    refused(
+        d,
+        &["run", "--reference", "flat.csv", "--out", "x"],
+        "nothing to play",
     );
     std::fs::write(
         d.join("bad.AT2"),
@@ -321,4 +352,43 @@ fn a_reader_that_goes_away_ends_the_program_quietly() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!e.contains("panicked"), "{e}");
     assert_eq!(out.status.code(), Some(141), "{e}");
+}
+
+#[test]
+fn a_record_s_unit_comes_from_its_column_name_and_any_line_ending_reads() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let g = 9.80665;
+    let a = |k: usize| 0.2 * (0.05 * k as f64).sin() * (0.001 * k as f64).cos();
+    // In g, LF endings.
+    let in_g: String = std::iter::once("time_s,accel_g\n".to_string())
+        .chain((0..2000).map(|k| format!("{},{}\n", k as f64 * 0.005, a(k))))
+        .collect();
+    std::fs::write(d.join("g.csv"), in_g).unwrap();
+    // The same record in m/s², with a byte-order mark and CR-only endings.
+    let mut in_si = vec![0xEF, 0xBB, 0xBF];
+    in_si.extend_from_slice(b"time_s,accel_m_s2\r");
+    for k in 0..2000 {
+        in_si.extend_from_slice(format!("{},{}\r", k as f64 * 0.005, a(k) * g).as_bytes());
+    }
+    std::fs::write(d.join("si.csv"), in_si).unwrap();
+    for (f, out) in [("g.csv", "g"), ("si.csv", "si")] {
+        ok(
+            &sismo(
+                &["run", "--controller", "tvc", "--reference", f, "--out", out],
+                d,
+            ),
+            f,
+        );
+    }
+    let (rg, rs) = (
+        column(d, "g", "reference_m_s2"),
+        column(d, "si", "reference_m_s2"),
+    );
+    assert_eq!(rg.len(), rs.len());
+    let peak = rg.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(peak > 1.0, "{peak}");
+    for (x, y) in rg.iter().zip(&rs) {
+        assert!((x - y).abs() <= 1e-9 * peak, "{x} vs {y}");
+    }
 }
