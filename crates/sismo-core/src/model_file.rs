@@ -15,6 +15,13 @@ use crate::tf::{Domain, Tf};
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
+/// The highest model order a model file may have (a table model is order 6–12;
+/// the fits and inverses are quadratic to cubic in it).
+pub const MAX_MODEL_ORDER: usize = 100;
+/// The largest `delay` or `preview` a model file may ask for, samples (10 s at
+/// 1 kHz).
+pub const MAX_MODEL_SHIFT: usize = 10_000;
+
 /// The fields every model file has.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelFile {
@@ -54,6 +61,7 @@ impl ModelFile {
     /// The transfer function `num/den`, validated (without the delay/preview shift,
     /// which the caller applies where it knows how: see [`ModelFile::shift`]).
     pub fn to_tf(&self) -> Result<Tf> {
+        self.check_bounds()?;
         if self.num.is_empty() {
             return Err(Error::invalid(
                 "num",
@@ -73,6 +81,32 @@ impl ModelFile {
         )
     }
 
+    /// Refuses sizes that no real model has before anything is sized by them: at
+    /// most [`MAX_MODEL_ORDER`] coefficients in `num` and `den`, and `delay` and
+    /// `preview` of at most [`MAX_MODEL_SHIFT`] samples.
+    pub fn check_bounds(&self) -> Result<()> {
+        for (name, len) in [("num", self.num.len()), ("den", self.den.len())] {
+            if len > MAX_MODEL_ORDER + 1 {
+                return Err(Error::invalid(
+                    name,
+                    format!(
+                        "has {len} coefficients; at most {} (order {MAX_MODEL_ORDER}) are accepted",
+                        MAX_MODEL_ORDER + 1
+                    ),
+                ));
+            }
+        }
+        for (name, v) in [("delay", self.delay), ("preview", self.preview)] {
+            if v > MAX_MODEL_SHIFT {
+                return Err(Error::invalid(
+                    name,
+                    format!("is {v} samples; at most {MAX_MODEL_SHIFT} are accepted"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Net shift in samples: positive = preview (advance), negative = delay.
     pub fn shift(&self) -> isize {
         self.preview as isize - self.delay as isize
@@ -81,6 +115,7 @@ impl ModelFile {
     /// The model with a pure delay folded into the denominator (error if the file
     /// asks for preview, which no causal polynomial can represent).
     pub fn to_causal_tf(&self) -> Result<Tf> {
+        self.check_bounds()?;
         if self.preview > self.delay {
             return Err(Error::invalid(
                 "preview",

@@ -305,6 +305,69 @@ fn bad_input_is_refused_before_anything_runs() {
         &["run", "--reference", "bad.AT2", "--out", "x"],
         "NPTS = 4",
     );
+    // Sizes that come from a file are bounded before anything is allocated.
+    std::fs::write(
+        d.join("huge.AT2"),
+        "PEER\nEv\nUNITS OF G\nNPTS= 1000000000000, DT= .01 SEC\n .1 .2 .3\n",
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--reference", "huge.AT2", "--out", "x"],
+        "beyond the 10000000 samples",
+    );
+    std::fs::write(
+        d.join("slow.AT2"),
+        "PEER\nEv\nUNITS OF G\nNPTS= 4, DT= 1000.0 SEC\n .1 .2 -.3 .1\n",
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--reference", "slow.AT2", "--out", "x"],
+        "at most 3600 s",
+    );
+    std::fs::write(
+        d.join("slow.csv"),
+        "time_s,accel_g\n0,0.1\n5000,-0.2\n10000,0.1\n",
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--reference", "slow.csv", "--out", "x"],
+        "at most 3600 s",
+    );
+    std::fs::write(
+        d.join("fast.toml"),
+        default.replace("sample_rate_hz = 1000.0", "sample_rate_hz = 1e9"),
+    )
+    .unwrap();
+    refused(
+        d,
+        &["run", "--rig", "fast.toml", "--out", "x"],
+        "simulation.sample_rate_hz",
+    );
+    for (name, body, needle) in [
+        (
+            "delay.json",
+            r#"{"fs": 1000, "num": [1.0], "den": [1.0, -0.5], "delay": 10000000000}"#,
+            "delay",
+        ),
+        (
+            "order.json",
+            &format!(
+                r#"{{"fs": 1000, "num": [1.0], "den": [{}]}}"#,
+                vec!["0.001"; 1001].join(",")
+            ),
+            "at most 101",
+        ),
+    ] {
+        std::fs::write(d.join(name), body).unwrap();
+        refused(
+            d,
+            &["inverse", "--model", name, "--out", "inv.json"],
+            needle,
+        );
+    }
     // A refused run leaves no output folder behind.
     assert!(!d.join("x").exists());
     refused(

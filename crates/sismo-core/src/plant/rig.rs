@@ -480,6 +480,12 @@ impl RigParams {
         }
         positive("simulation.sample_rate_hz", self.simulation.sample_rate_hz)?;
         let fs = self.simulation.sample_rate_hz;
+        if !(100.0..=100_000.0).contains(&fs) {
+            return Err(Error::invalid(
+                "simulation.sample_rate_hz",
+                format!("must lie in [100, 100000] Hz (a controller's rate), got {fs}"),
+            ));
+        }
         positive("sensors.anti_alias_hz", self.sensors.anti_alias_hz)?;
         if self.sensors.anti_alias_hz >= fs / 2.0 {
             return Err(Error::invalid(

@@ -23,6 +23,10 @@ fn bad(line: usize, what: String) -> Error {
     Error::invalid("AT2", format!("line {line}: {what}"))
 }
 
+/// The most samples a record may hold (an hour at 2.8 kHz; 80 MB of f64): a
+/// header asking for more is refused before anything is allocated.
+pub const MAX_RECORD_SAMPLES: usize = 10_000_000;
+
 /// Parses the fourth header line, either `NPTS= n, DT= dt SEC` or `n dt NPTS, DT`.
 fn parse_npts_dt(line: &str, lineno: usize) -> Result<(usize, f64)> {
     let up = line.to_ascii_uppercase();
@@ -108,7 +112,14 @@ pub fn parse_at2(text: &str) -> Result<Record> {
     if n == 0 {
         return Err(bad(4, "NPTS is 0: the record is empty".into()));
     }
-    let mut values = Vec::with_capacity(n);
+    if n > MAX_RECORD_SAMPLES {
+        return Err(bad(
+            4,
+            format!("NPTS = {n} is beyond the {MAX_RECORD_SAMPLES} samples a record may hold"),
+        ));
+    }
+    // Sized by what the file holds, never by what its header claims.
+    let mut values = Vec::with_capacity(n.min(text.len() / 2 + 1));
     for (i, l) in lines.iter().enumerate().skip(4) {
         for tok in l.split_whitespace() {
             let v: f64 = tok

@@ -11,10 +11,10 @@ mod at2;
 mod reference;
 
 pub use crate::noise::Gaussian;
-pub use at2::{Record, parse_at2};
+pub use at2::{MAX_RECORD_SAMPLES, Record, parse_at2};
 pub use reference::{
-    Level, baseline_correct, multisine, random, record_to_reference, resample, scale_to, sine,
-    sweep,
+    Level, MAX_RECORD_SECONDS, baseline_correct, multisine, random, record_to_reference, resample,
+    scale_to, sine, sweep,
 };
 
 /// Standard gravity, m/s² (used only to read records in g).

@@ -157,8 +157,13 @@ pub fn sweep(
     Ok(x)
 }
 
+/// The longest record that can be played, s.
+pub const MAX_RECORD_SECONDS: f64 = 3600.0;
+
 /// Band-limited (FFT) resampling of a record sampled every `dt` s to `fs` Hz.
-/// The record is treated as periodic, so taper it first.
+/// The record is treated as periodic, so taper it first. Refuses a record longer
+/// than [`MAX_RECORD_SECONDS`] or one that would need more than
+/// `MAX_RECORD_SAMPLES` samples, before allocating.
 pub fn resample(x: &[f64], dt: f64, fs: f64) -> Result<Vec<f64>> {
     if x.len() < 2 {
         return Err(Error::invalid("record", "needs at least 2 samples"));
@@ -167,7 +172,26 @@ pub fn resample(x: &[f64], dt: f64, fs: f64) -> Result<Vec<f64>> {
         return Err(Error::invalid("resample", "dt and fs must be positive"));
     }
     let n = x.len();
-    let m = ((n as f64) * dt * fs).round() as usize;
+    let seconds = n as f64 * dt;
+    if seconds > MAX_RECORD_SECONDS {
+        return Err(Error::invalid(
+            "record",
+            format!(
+                "lasts {seconds:.0} s ({n} samples at a step of {dt} s); at most {MAX_RECORD_SECONDS} s can be played — check the time step"
+            ),
+        ));
+    }
+    let m_f = (seconds * fs).round();
+    if m_f > super::at2::MAX_RECORD_SAMPLES as f64 {
+        return Err(Error::invalid(
+            "record",
+            format!(
+                "would need {m_f:.0} samples at {fs} Hz; at most {} are allowed",
+                super::at2::MAX_RECORD_SAMPLES
+            ),
+        ));
+    }
+    let m = m_f as usize;
     if m < 2 {
         return Err(Error::invalid(
             "resample",
