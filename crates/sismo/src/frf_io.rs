@@ -41,10 +41,16 @@ pub struct FrfArgs {
 impl FrfArgs {
     /// Validates the settings into a Welch configuration.
     pub fn welch(&self) -> Result<WelchConfig> {
-        if !(self.fs.is_finite() && self.fs > 0.0) {
+        if !(self.fs.is_finite() && (1.0..=1e6).contains(&self.fs)) {
             return Err(user(format!(
-                "--fs must be a positive sample rate in Hz, got {}",
+                "--fs must be a sample rate in [1, 1e6] Hz, got {}",
                 self.fs
+            )));
+        }
+        if self.nperseg > 1 << 22 {
+            return Err(user(format!(
+                "--nperseg {} is beyond 4194304 samples a segment may hold",
+                self.nperseg
             )));
         }
         if !(0.0..1.0).contains(&self.overlap) {
@@ -113,8 +119,41 @@ impl FrfArgs {
                  (lower --nperseg or record longer)"
             );
         }
+        // A channel that does not move, or one whose power overflows, gives no FRF.
+        for (name, x) in [(&self.input_col, u), (&self.output_col, y)] {
+            let m = x.iter().sum::<f64>() / n as f64;
+            let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64;
+            if !var.is_finite() {
+                return Err(user(format!(
+                    "{}: column '{name}' has values too large to square ({:.3e}); rescale the record",
+                    self.input.display(),
+                    x.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+                )));
+            }
+            if var <= 0.0 {
+                return Err(user(format!(
+                    "{}: column '{name}' is constant: there is no excitation or response to estimate an FRF from",
+                    self.input.display()
+                )));
+            }
+        }
         let mut plan = WelchPlan::new(cfg)?;
-        Ok(plan.cross_spectra(u, y)?.frf(self.fs))
+        let est = plan.cross_spectra(u, y)?.frf(self.fs);
+        let bad = (0..est.freqs.len()).find(|&k| {
+            !(est.h1[k].re.is_finite()
+                && est.h1[k].im.is_finite()
+                && est.h2[k].re.is_finite()
+                && est.h2[k].im.is_finite()
+                && est.coherence[k].is_finite())
+        });
+        if let Some(k) = bad {
+            return Err(user(format!(
+                "{}: the FRF is not finite at {:.3} Hz (a sample far beyond the others, or an input without power there); repair the record",
+                self.input.display(),
+                est.freqs[k]
+            )));
+        }
+        Ok(est)
     }
 }
 

@@ -250,6 +250,75 @@ fn bad_input_is_refused_with_exit_code_2() {
     let mut a = id(&["--out", "m.json"]);
     a[4] = "-5".into();
     run(a, "--fs");
+    let mut a = id(&["--out", "m.json"]);
+    a[4] = "1e308".into();
+    run(a, "--fs must be a sample rate in [1, 1e6] Hz");
+    // Numerics that would emit garbage: a constant channel, a cell too large to
+    // square, and a fit that does not describe the data.
+    let mut rows = String::from("t,cmd,acc\n");
+    for k in 0..4000 {
+        rows.push_str(&format!(
+            "{},{},0\n",
+            k as f64 / 1000.0,
+            ((k * 7919) % 13) as f64
+        ));
+    }
+    std::fs::write(d.join("flat.csv"), &rows).unwrap();
+    let mut a = id(&["--out", "m.json"]);
+    a[2] = "flat.csv".into();
+    run(a, "column 'acc' is constant");
+    let mut big = String::from("t,cmd,acc\n");
+    for k in 0..4000 {
+        let v = if k == 100 {
+            1e308
+        } else {
+            ((k * 31) % 17) as f64
+        };
+        big.push_str(&format!(
+            "{},{},{}\n",
+            k as f64 / 1000.0,
+            ((k * 7919) % 13) as f64,
+            v
+        ));
+    }
+    std::fs::write(d.join("big.csv"), &big).unwrap();
+    let mut a = id(&["--out", "m.json"]);
+    a[2] = "big.csv".into();
+    run(a, "too large");
+    let mut fa = vec![
+        "frf",
+        "--input",
+        "big.csv",
+        "--fs",
+        "1000",
+        "--input-col",
+        "cmd",
+    ];
+    fa.extend_from_slice(&["--output-col", "acc", "--nperseg", "256", "--out", "f.csv"]);
+    expect_refusal(d, &fa, "too large");
+    assert!(!d.join("f.csv").exists());
+    // Output unrelated to the input: nothing to identify.
+    let mut g = Gaussian::new(3);
+    let mut noise = String::from("t,cmd,acc\n");
+    for k in 0..20000 {
+        noise.push_str(&format!(
+            "{},{},{}\n",
+            k as f64 / 1000.0,
+            g.sample(),
+            g.sample()
+        ));
+    }
+    std::fs::write(d.join("noise.csv"), &noise).unwrap();
+    let mut a = id(&[
+        "--nperseg",
+        "512",
+        "--min-coherence",
+        "0",
+        "--out",
+        "m.json",
+    ]);
+    a[2] = "noise.csv".into();
+    run(a, "does not describe the data");
     assert!(!d.join("m.json").exists());
 }
 

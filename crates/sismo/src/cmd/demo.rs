@@ -101,6 +101,7 @@ pub fn run(a: Args) -> Result<()> {
         sk_iter: 20,
         refine_iter: 30,
         allow_unstable: false,
+        allow_poor_fit: false,
     };
     let r = fit_and_report(&est, &fit)?;
     let model_path = a.out.join("model.json");

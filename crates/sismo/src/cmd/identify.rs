@@ -64,6 +64,10 @@ pub struct FitArgs {
     /// Keep poles outside the unit circle instead of reflecting them inside.
     #[arg(long)]
     pub allow_unstable: bool,
+    /// Write the model even when the fit leaves more than 50 % RMS error over the
+    /// band (by default such a fit is refused: it does not describe the data).
+    #[arg(long)]
+    pub allow_poor_fit: bool,
 }
 
 pub fn parse_pair<T: std::str::FromStr>(flag: &str, s: &str, what: &str) -> Result<(T, T)> {
@@ -227,12 +231,40 @@ pub fn fit_and_report(est: &FrfEstimate, fit: &FitArgs) -> Result<FitReport> {
     Ok(r)
 }
 
+/// RMS relative FRF error above which a fit is refused without `--allow-poor-fit`.
+pub const MAX_FIT_RMS_ERROR: f64 = 0.5;
+
+/// Refuses a fit that does not describe the data, or a model called stable with a
+/// pole on the unit circle (|p| within 1e-9 of 1), unless the flags allow them.
+pub fn check_fit(r: &FitReport, fit: &FitArgs) -> Result<()> {
+    if !(r.rms_rel_error.is_finite() && r.max_rel_error.is_finite()) {
+        return Err(user("the fit's error is not finite; no model written"));
+    }
+    if r.rms_rel_error > MAX_FIT_RMS_ERROR && !fit.allow_poor_fit {
+        return Err(user(format!(
+            "the fit leaves {:.1} % RMS error over the band (more than {:.0} %): it does not describe the data; \
+             no model written (check the columns and the band, change --orders, or keep it with --allow-poor-fit)",
+            100.0 * r.rms_rel_error,
+            100.0 * MAX_FIT_RMS_ERROR
+        )));
+    }
+    let pmax = r.poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    if pmax >= 1.0 - 1e-9 && !fit.allow_unstable {
+        return Err(user(format!(
+            "the fitted model has a pole at |p| = {pmax:.9}, on or outside the unit circle: not stable; \
+             no model written (change --orders or --band, or keep it with --allow-unstable)"
+        )));
+    }
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
     // Validate every setting before reading the data.
     a.frf.welch()?;
     a.fit.options(a.frf.fs)?;
     let est = a.frf.estimate()?;
     let r = fit_and_report(&est, &a.fit)?;
+    check_fit(&r, &a.fit)?;
     write_identified(&a.out, &r, est.segments)?;
     println!("wrote {}", a.out.display());
     if let Some(p) = &a.frf_out {
