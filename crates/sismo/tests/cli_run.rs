@@ -199,6 +199,35 @@ fn bad_input_is_refused_before_anything_runs() {
     )
     .unwrap();
     refused(d, &["rig", "--rig", "vol.toml"], "cylinder.dead_volume_m3");
+    // Values that parse but no table has: every problem named at once, no hang, no
+    // panic in the twin.
+    let many = default
+        .replace("min_pa = 0.0", "min_pa = 3e7")
+        .replace("bulk_modulus_pa = 700000000.0", "bulk_modulus_pa = 1e300")
+        .replace("accel_range_m_s2 = 49.03325", "accel_range_m_s2 = 5e-324");
+    assert_ne!(many, default, "the edits must apply");
+    std::fs::write(d.join("many.toml"), many).unwrap();
+    for args in [
+        &["rig", "--rig", "many.toml"][..],
+        &["run", "--rig", "many.toml", "--out", "x"][..],
+    ] {
+        let o = sismo(args, d);
+        assert_eq!(o.status.code(), Some(2), "{}", err(&o));
+        for needle in [
+            "3 problems",
+            "hydraulics.min_pa",
+            "hydraulics.bulk_modulus_pa",
+            "sensors.accel_range_m_s2",
+        ] {
+            assert!(err(&o).contains(needle), "{needle}: {}", err(&o));
+        }
+    }
+    std::fs::write(
+        d.join("relief.toml"),
+        default.replace("relief_pa = 23000000.0", "relief_pa = inf"),
+    )
+    .unwrap();
+    refused(d, &["rig", "--rig", "relief.toml"], "hydraulics.relief_pa");
     // A reference beyond the rig's limits: refused with the scale that fits.
     refused(
         d,

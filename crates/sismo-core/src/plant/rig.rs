@@ -347,13 +347,14 @@ impl RigParams {
 
     /// Checks every value; errors name the key as written in the rig file.
     pub fn validate(&self) -> Result<()> {
-        positive("mass.platform_kg", self.mass.platform_kg)?;
-        non_negative("mass.payload_kg", self.mass.payload_kg)?;
-        positive("mass.rod_kg", self.mass.rod_kg)?;
-        positive("cylinder.bore_m", self.cylinder.bore_m)?;
-        positive("cylinder.rod_m", self.cylinder.rod_m)?;
+        let mut errs: Vec<Error> = Vec::new();
+        errs.extend(positive("mass.platform_kg", self.mass.platform_kg).err());
+        errs.extend(non_negative("mass.payload_kg", self.mass.payload_kg).err());
+        errs.extend(positive("mass.rod_kg", self.mass.rod_kg).err());
+        errs.extend(positive("cylinder.bore_m", self.cylinder.bore_m).err());
+        errs.extend(positive("cylinder.rod_m", self.cylinder.rod_m).err());
         if self.cylinder.rod_m >= self.cylinder.bore_m {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "cylinder.rod_m",
                 format!(
                     "the rod ({} m) must be thinner than the bore ({} m)",
@@ -361,33 +362,42 @@ impl RigParams {
                 ),
             ));
         }
-        positive("cylinder.half_stroke_m", self.cylinder.half_stroke_m)?;
-        positive("cylinder.dead_volume_m3", self.cylinder.dead_volume_m3)?;
-        positive("hydraulics.supply_pa", self.hydraulics.supply_pa)?;
-        non_negative("hydraulics.tank_pa", self.hydraulics.tank_pa)?;
+        errs.extend(positive("cylinder.half_stroke_m", self.cylinder.half_stroke_m).err());
+        errs.extend(positive("cylinder.dead_volume_m3", self.cylinder.dead_volume_m3).err());
+        errs.extend(positive("hydraulics.supply_pa", self.hydraulics.supply_pa).err());
+        errs.extend(non_negative("hydraulics.tank_pa", self.hydraulics.tank_pa).err());
         if self.hydraulics.tank_pa >= self.hydraulics.supply_pa {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "hydraulics.tank_pa",
                 "must be below the supply pressure",
             ));
         }
-        positive(
-            "hydraulics.bulk_modulus_pa",
-            self.hydraulics.bulk_modulus_pa,
-        )?;
-        non_negative(
-            "hydraulics.internal_leakage_m3_per_s_pa",
-            self.hydraulics.internal_leakage_m3_per_s_pa,
-        )?;
-        non_negative(
-            "hydraulics.external_leakage_m3_per_s_pa",
-            self.hydraulics.external_leakage_m3_per_s_pa,
-        )?;
-        non_negative("hydraulics.min_pa", self.hydraulics.min_pa)?;
+        errs.extend(
+            positive(
+                "hydraulics.bulk_modulus_pa",
+                self.hydraulics.bulk_modulus_pa,
+            )
+            .err(),
+        );
+        errs.extend(
+            non_negative(
+                "hydraulics.internal_leakage_m3_per_s_pa",
+                self.hydraulics.internal_leakage_m3_per_s_pa,
+            )
+            .err(),
+        );
+        errs.extend(
+            non_negative(
+                "hydraulics.external_leakage_m3_per_s_pa",
+                self.hydraulics.external_leakage_m3_per_s_pa,
+            )
+            .err(),
+        );
+        errs.extend(non_negative("hydraulics.min_pa", self.hydraulics.min_pa).err());
         if self.hydraulics.relief_pa.is_nan()
             || self.hydraulics.relief_pa <= self.hydraulics.supply_pa
         {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "hydraulics.relief_pa",
                 format!(
                     "must be above the supply pressure ({} Pa), got {}",
@@ -395,14 +405,14 @@ impl RigParams {
                 ),
             ));
         }
-        positive("valve.rated_flow_m3_per_s", self.valve.rated_flow_m3_per_s)?;
-        positive("valve.rated_drop_pa", self.valve.rated_drop_pa)?;
-        positive("valve.rated_current_a", self.valve.rated_current_a)?;
-        positive("valve.natural_freq_hz", self.valve.natural_freq_hz)?;
-        positive("valve.damping", self.valve.damping)?;
-        non_negative("valve.underlap", self.valve.underlap)?;
+        errs.extend(positive("valve.rated_flow_m3_per_s", self.valve.rated_flow_m3_per_s).err());
+        errs.extend(positive("valve.rated_drop_pa", self.valve.rated_drop_pa).err());
+        errs.extend(positive("valve.rated_current_a", self.valve.rated_current_a).err());
+        errs.extend(positive("valve.natural_freq_hz", self.valve.natural_freq_hz).err());
+        errs.extend(positive("valve.damping", self.valve.damping).err());
+        errs.extend(non_negative("valve.underlap", self.valve.underlap).err());
         if !(0.0..0.5).contains(&self.valve.dead_zone) {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "valve.dead_zone",
                 format!(
                     "must lie in [0, 0.5) of rated command, got {}",
@@ -414,93 +424,114 @@ impl RigParams {
             || self.valve.spool_stop < 1.0
             || self.valve.spool_stop.is_infinite()
         {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "valve.spool_stop",
                 "must be at least 1 (full opening)",
             ));
         }
-        positive("valve.laminar_drop_pa", self.valve.laminar_drop_pa)?;
-        non_negative("friction.coulomb_n", self.friction.coulomb_n)?;
-        non_negative("friction.static_n", self.friction.static_n)?;
-        positive(
-            "friction.stribeck_velocity_m_per_s",
-            self.friction.stribeck_velocity_m_per_s,
-        )?;
-        non_negative(
-            "friction.viscous_n_s_per_m",
-            self.friction.viscous_n_s_per_m,
-        )?;
-        positive(
-            "friction.smoothing_velocity_m_per_s",
-            self.friction.smoothing_velocity_m_per_s,
-        )?;
-        positive("joint.stiffness_n_per_m", self.joint.stiffness_n_per_m)?;
-        non_negative("joint.clearance_m", self.joint.clearance_m)?;
-        non_negative(
-            "joint.preload_stiffness_n_per_m",
-            self.joint.preload_stiffness_n_per_m,
-        )?;
-        non_negative("joint.damping_n_s_per_m", self.joint.damping_n_s_per_m)?;
-        positive(
-            "end_stops.stiffness_n_per_m",
-            self.end_stops.stiffness_n_per_m,
-        )?;
-        non_negative(
-            "end_stops.damping_n_s_per_m",
-            self.end_stops.damping_n_s_per_m,
-        )?;
-        non_negative("specimen.mass_kg", self.specimen.mass_kg)?;
+        errs.extend(positive("valve.laminar_drop_pa", self.valve.laminar_drop_pa).err());
+        errs.extend(non_negative("friction.coulomb_n", self.friction.coulomb_n).err());
+        errs.extend(non_negative("friction.static_n", self.friction.static_n).err());
+        errs.extend(
+            positive(
+                "friction.stribeck_velocity_m_per_s",
+                self.friction.stribeck_velocity_m_per_s,
+            )
+            .err(),
+        );
+        errs.extend(
+            non_negative(
+                "friction.viscous_n_s_per_m",
+                self.friction.viscous_n_s_per_m,
+            )
+            .err(),
+        );
+        errs.extend(
+            positive(
+                "friction.smoothing_velocity_m_per_s",
+                self.friction.smoothing_velocity_m_per_s,
+            )
+            .err(),
+        );
+        errs.extend(positive("joint.stiffness_n_per_m", self.joint.stiffness_n_per_m).err());
+        errs.extend(non_negative("joint.clearance_m", self.joint.clearance_m).err());
+        errs.extend(
+            non_negative(
+                "joint.preload_stiffness_n_per_m",
+                self.joint.preload_stiffness_n_per_m,
+            )
+            .err(),
+        );
+        errs.extend(non_negative("joint.damping_n_s_per_m", self.joint.damping_n_s_per_m).err());
+        errs.extend(
+            positive(
+                "end_stops.stiffness_n_per_m",
+                self.end_stops.stiffness_n_per_m,
+            )
+            .err(),
+        );
+        errs.extend(
+            non_negative(
+                "end_stops.damping_n_s_per_m",
+                self.end_stops.damping_n_s_per_m,
+            )
+            .err(),
+        );
+        errs.extend(non_negative("specimen.mass_kg", self.specimen.mass_kg).err());
         if self.specimen.mass_kg > 0.0 {
-            positive("specimen.frequency_hz", self.specimen.frequency_hz)?;
-            non_negative("specimen.damping_ratio", self.specimen.damping_ratio)?;
+            errs.extend(positive("specimen.frequency_hz", self.specimen.frequency_hz).err());
+            errs.extend(non_negative("specimen.damping_ratio", self.specimen.damping_ratio).err());
         }
-        non_negative(
-            "sensors.accel_noise_rms_m_s2",
-            self.sensors.accel_noise_rms_m_s2,
-        )?;
-        positive("sensors.accel_range_m_s2", self.sensors.accel_range_m_s2)?;
-        non_negative("sensors.disp_noise_rms_m", self.sensors.disp_noise_rms_m)?;
-        positive("sensors.disp_range_m", self.sensors.disp_range_m)?;
+        errs.extend(
+            non_negative(
+                "sensors.accel_noise_rms_m_s2",
+                self.sensors.accel_noise_rms_m_s2,
+            )
+            .err(),
+        );
+        errs.extend(positive("sensors.accel_range_m_s2", self.sensors.accel_range_m_s2).err());
+        errs.extend(non_negative("sensors.disp_noise_rms_m", self.sensors.disp_noise_rms_m).err());
+        errs.extend(positive("sensors.disp_range_m", self.sensors.disp_range_m).err());
         for (name, bits) in [
             ("sensors.adc_bits", self.sensors.adc_bits),
             ("sensors.dac_bits", self.sensors.dac_bits),
         ] {
             if !(4..=32).contains(&bits) {
-                return Err(Error::invalid(
+                errs.push(Error::invalid(
                     name,
                     format!("must lie in 4..=32, got {bits}"),
                 ));
             }
         }
         if self.sensors.disp_latency_samples > 10 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "sensors.disp_latency_samples",
                 "above 10 samples is not a displacement sensor",
             ));
         }
-        positive("simulation.sample_rate_hz", self.simulation.sample_rate_hz)?;
+        errs.extend(positive("simulation.sample_rate_hz", self.simulation.sample_rate_hz).err());
         let fs = self.simulation.sample_rate_hz;
         if !(100.0..=100_000.0).contains(&fs) {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "simulation.sample_rate_hz",
                 format!("must lie in [100, 100000] Hz (a controller's rate), got {fs}"),
             ));
         }
-        positive("sensors.anti_alias_hz", self.sensors.anti_alias_hz)?;
+        errs.extend(positive("sensors.anti_alias_hz", self.sensors.anti_alias_hz).err());
         if self.sensors.anti_alias_hz >= fs / 2.0 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "sensors.anti_alias_hz",
                 format!("must lie below the Nyquist frequency {} Hz", fs / 2.0),
             ));
         }
         if !(1..=1000).contains(&self.simulation.substeps) {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "simulation.substeps",
                 format!("must lie in 1..=1000, got {}", self.simulation.substeps),
             ));
         }
         if self.simulation.computation_delay_samples > 1 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "simulation.computation_delay_samples",
                 "must be 0 (command applied at once) or 1 (applied at the next sample)",
             ));
@@ -512,7 +543,7 @@ impl RigParams {
         let friction_rate = self.friction.static_n.max(self.friction.coulomb_n)
             / (self.friction.smoothing_velocity_m_per_s * self.table_mass());
         if friction_rate * h > 2.5 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "friction.smoothing_velocity_m_per_s",
                 format!(
                     "the smoothed friction acts as a damper of rate {friction_rate:.3e} 1/s, too stiff for \
@@ -525,7 +556,7 @@ impl RigParams {
         let mu = self.mass.rod_kg * self.table_mass() / (self.mass.rod_kg + self.table_mass());
         let joint_w = (self.joint.stiffness_n_per_m / mu).sqrt();
         if joint_w * h > 2.0 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",
                 format!(
                     "the rod-platform mode at {:.0} Hz is too fast for the integration step {h:.2e} s; \
@@ -536,16 +567,16 @@ impl RigParams {
         }
         let es_w = (self.end_stops.stiffness_n_per_m / self.mass.rod_kg).sqrt();
         if es_w * h > 2.5 {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "end_stops.stiffness_n_per_m",
                 format!("too stiff for the integration step {h:.2e} s; raise simulation.substeps"),
             ));
         }
-        positive("limits.stroke_m", self.limits.stroke_m)?;
-        positive("limits.velocity_m_per_s", self.limits.velocity_m_per_s)?;
-        positive("limits.accel_m_s2", self.limits.accel_m_s2)?;
+        errs.extend(positive("limits.stroke_m", self.limits.stroke_m).err());
+        errs.extend(positive("limits.velocity_m_per_s", self.limits.velocity_m_per_s).err());
+        errs.extend(positive("limits.accel_m_s2", self.limits.accel_m_s2).err());
         if self.limits.stroke_m > self.cylinder.half_stroke_m {
-            return Err(Error::invalid(
+            errs.push(Error::invalid(
                 "limits.stroke_m",
                 format!(
                     "the software stroke limit ({} m) exceeds the cylinder's half stroke ({} m)",
@@ -553,6 +584,116 @@ impl RigParams {
                 ),
             ));
         }
-        Ok(())
+        // Physical ranges beyond "positive": values no table has would make the
+        // integrator or the linearisation run away.
+        for (name, v, max) in [
+            ("mass.platform_kg", self.mass.platform_kg, 1e6),
+            ("mass.payload_kg", self.mass.payload_kg, 1e6),
+            ("mass.rod_kg", self.mass.rod_kg, 1e5),
+            ("hydraulics.supply_pa", self.hydraulics.supply_pa, 1e9),
+            (
+                "hydraulics.bulk_modulus_pa",
+                self.hydraulics.bulk_modulus_pa,
+                1e11,
+            ),
+            ("valve.damping", self.valve.damping, 10.0),
+            ("valve.natural_freq_hz", self.valve.natural_freq_hz, 1e5),
+            ("valve.underlap", self.valve.underlap, 0.5),
+            (
+                "friction.viscous_n_s_per_m",
+                self.friction.viscous_n_s_per_m,
+                1e8,
+            ),
+            ("friction.static_n", self.friction.static_n, 1e7),
+            (
+                "joint.stiffness_n_per_m",
+                self.joint.stiffness_n_per_m,
+                1e13,
+            ),
+            (
+                "joint.preload_stiffness_n_per_m",
+                self.joint.preload_stiffness_n_per_m,
+                1e13,
+            ),
+            ("joint.damping_n_s_per_m", self.joint.damping_n_s_per_m, 1e9),
+            (
+                "end_stops.stiffness_n_per_m",
+                self.end_stops.stiffness_n_per_m,
+                1e13,
+            ),
+            ("specimen.mass_kg", self.specimen.mass_kg, 1e6),
+            (
+                "sensors.accel_range_m_s2",
+                self.sensors.accel_range_m_s2,
+                1e5,
+            ),
+            ("sensors.disp_range_m", self.sensors.disp_range_m, 10.0),
+            (
+                "limits.velocity_m_per_s",
+                self.limits.velocity_m_per_s,
+                10.0,
+            ),
+            ("limits.accel_m_s2", self.limits.accel_m_s2, 1e3),
+        ] {
+            if v > max {
+                errs.push(Error::invalid(
+                    name,
+                    format!("{v} is beyond the {max:e} no table has"),
+                ));
+            }
+        }
+        if !self.hydraulics.relief_pa.is_finite() {
+            errs.push(Error::invalid(
+                "hydraulics.relief_pa",
+                format!(
+                    "must be a finite pressure, got {}",
+                    self.hydraulics.relief_pa
+                ),
+            ));
+        }
+        if self.hydraulics.min_pa > self.hydraulics.tank_pa {
+            errs.push(Error::invalid(
+                "hydraulics.min_pa",
+                format!(
+                    "the lowest chamber pressure ({} Pa) must not exceed the tank pressure ({} Pa)",
+                    self.hydraulics.min_pa, self.hydraulics.tank_pa
+                ),
+            ));
+        }
+        // The sensors must cover what the limits allow, or a run inside the limits
+        // would clip its own measurement.
+        if self.sensors.accel_range_m_s2 < self.limits.accel_m_s2 {
+            errs.push(Error::invalid(
+                "sensors.accel_range_m_s2",
+                format!(
+                    "the accelerometer's range ({} m/s²) is below the acceleration limit ({} m/s²)",
+                    self.sensors.accel_range_m_s2, self.limits.accel_m_s2
+                ),
+            ));
+        }
+        if self.sensors.disp_range_m < self.limits.stroke_m {
+            errs.push(Error::invalid(
+                "sensors.disp_range_m",
+                format!(
+                    "the displacement sensor's range ({} m) is below the stroke limit ({} m)",
+                    self.sensors.disp_range_m, self.limits.stroke_m
+                ),
+            ));
+        }
+        // Every problem at once, so one edit fixes the file.
+        match errs.len() {
+            0 => Ok(()),
+            1 => Err(errs.remove(0)),
+            n => Err(Error::invalid(
+                "rig",
+                format!(
+                    "{n} problems: {}",
+                    errs.iter()
+                        .map(|e| e.to_string())
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                ),
+            )),
+        }
     }
 }
