@@ -350,9 +350,15 @@ pub fn run(a: Args) -> Result<()> {
     plots::lines(
         &a.out.join("convergence"),
         &format!(
-            "Drive iteration: {} on {}",
+            "Drive iteration of {} on {}",
             kind.name(),
-            reference.description
+            // The reference's name up to its details, so the title fits the figure.
+            reference
+                .description
+                .split([',', '('])
+                .next()
+                .unwrap_or("the reference")
+                .trim()
         ),
         "iteration",
         "RMS index (eq. 27), %",
