@@ -67,3 +67,38 @@ fn a_rig_at_another_sample_rate_is_refused() {
     assert!(err.to_string().contains("1000 Hz"), "{err}");
     let _ = handle.join();
 }
+
+#[test]
+fn strays_sent_to_the_controller_never_reach_its_loop() {
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        serve_twin(
+            &server,
+            &RigParams::default(),
+            7,
+            Faults::default(),
+            Duration::from_millis(500),
+        )
+        .unwrap()
+    });
+    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default()).unwrap();
+    let me = io.local_addr().unwrap();
+    assert!(me.ip().is_loopback(), "bound to {me} for a rig on loopback");
+    let stray = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut buf = [0u8; MAX_LEN];
+    for k in 0..300u64 {
+        // Garbage, and well-formed sensor datagrams of the right session and echo
+        // from another socket, before every exchange.
+        stray.send_to(b"not a sismo datagram", me).unwrap();
+        let n = Datagram::new(Kind::Sensors, 42, k + 1, 0, k + 1, &[9.0, 9.0]).encode(&mut buf);
+        stray.send_to(&buf[..n], me).unwrap();
+        let m = io.exchange(0.0).unwrap();
+        assert!(m.accel.abs() < 1.0, "a stray's sensors were taken: {m:?}");
+    }
+    io.bye();
+    handle.join().unwrap();
+    assert_eq!(io.stats.received, 300);
+    assert_eq!(io.stats.lost, 0);
+    assert_eq!(io.stats.foreign + io.stats.malformed, 0, "{:?}", io.stats);
+}

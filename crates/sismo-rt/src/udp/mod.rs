@@ -215,12 +215,20 @@ impl UdpIo {
         fs: Option<f64>,
         budget: LinkBudget,
     ) -> std::io::Result<Self> {
-        let local: SocketAddr = if peer.is_ipv4() {
-            "0.0.0.0:0".parse().map_err(std::io::Error::other)?
-        } else {
-            "[::]:0".parse().map_err(std::io::Error::other)?
-        };
+        // On the rig's own interface (loopback for a rig on this machine), and
+        // connected to it: the kernel then delivers datagrams from the rig's address
+        // only, so a stray sender on the network never reaches the loop or spends its
+        // link budget.
+        let local: SocketAddr = match peer {
+            SocketAddr::V4(a) if a.ip().is_loopback() => "127.0.0.1:0",
+            SocketAddr::V4(_) => "0.0.0.0:0",
+            SocketAddr::V6(a) if a.ip().is_loopback() => "[::1]:0",
+            SocketAddr::V6(_) => "[::]:0",
+        }
+        .parse()
+        .map_err(std::io::Error::other)?;
         let sock = UdpSocket::bind(local)?;
+        sock.connect(peer)?;
         sock.set_read_timeout(Some(Duration::from_millis(200)))?;
         let origin = Instant::now();
         let mut tx = [0u8; MAX_LEN];
@@ -269,6 +277,11 @@ impl UdpIo {
             std::io::ErrorKind::TimedOut,
             format!("no rig answered at {peer} (is `sismo twin --listen {peer}` running?)"),
         ))
+    }
+
+    /// The controller's own address (the rig's interface, an ephemeral port).
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.sock.local_addr()
     }
 
     /// Ends the session (best effort).
