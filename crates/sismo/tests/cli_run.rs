@@ -228,6 +228,13 @@ fn bad_input_is_refused_before_anything_runs() {
     )
     .unwrap();
     refused(d, &["rig", "--rig", "relief.toml"], "hydraulics.relief_pa");
+    // Limits beyond what the hydraulics can do.
+    std::fs::write(
+        d.join("fastlim.toml"),
+        default.replace("velocity_m_per_s = 0.34", "velocity_m_per_s = 0.9"),
+    )
+    .unwrap();
+    refused(d, &["rig", "--rig", "fastlim.toml"], "the valve can drive");
     // A reference beyond the rig's limits: refused with the scale that fits.
     refused(
         d,

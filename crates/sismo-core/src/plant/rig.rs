@@ -680,6 +680,34 @@ impl RigParams {
                 ),
             ));
         }
+        // The limits within what the hydraulics can do: the no-load velocity of the
+        // valve fully open, and the acceleration of the whole supply pressure across
+        // the piston on the moving mass.
+        let area = self.piston_area();
+        let drop = self.hydraulics.supply_pa - self.hydraulics.tank_pa;
+        if area > 0.0 && drop > 0.0 && self.valve.rated_drop_pa > 0.0 && self.moving_mass() > 0.0 {
+            let v_max =
+                self.valve.rated_flow_m3_per_s * (drop / self.valve.rated_drop_pa).sqrt() / area;
+            if self.limits.velocity_m_per_s > v_max {
+                errs.push(Error::invalid(
+                    "limits.velocity_m_per_s",
+                    format!(
+                        "{} m/s is beyond the {v_max:.3} m/s the valve can drive (rated flow fully open, no load)",
+                        self.limits.velocity_m_per_s
+                    ),
+                ));
+            }
+            let a_max = area * drop / self.moving_mass();
+            if self.limits.accel_m_s2 > a_max {
+                errs.push(Error::invalid(
+                    "limits.accel_m_s2",
+                    format!(
+                        "{} m/s² is beyond the {a_max:.1} m/s² the supply pressure can give the moving mass",
+                        self.limits.accel_m_s2
+                    ),
+                ));
+            }
+        }
         // Every problem at once, so one edit fixes the file.
         match errs.len() {
             0 => Ok(()),
