@@ -72,6 +72,19 @@ fn quick_experiment_writes_a_complete_report() {
         );
     }
     assert_eq!(r["checks"]["ffinv_beats_tvc_on_both"], true);
+    // precision's drive iterated: a row per reference, right after precision's, no
+    // worse on the platform, and the friction and iteration figures.
+    for reference in ["random", "earthquake"] {
+        let pos = |name: &str| {
+            runs.iter().position(|x| {
+                x["reference"] == reference && x["controller"].as_str().unwrap().starts_with(name)
+            })
+        };
+        let (p, it) = (pos("precision").unwrap(), pos("precision-it").unwrap());
+        assert_eq!(it, p + 1, "{reference}: the iterated row follows precision's");
+        let t = |i: usize| runs[i]["rms_index_true_accel"].as_f64().unwrap();
+        assert!(t(it) <= t(p), "{reference}: iterated {} vs {}", t(it), t(p));
+    }
     // Every figure exists as a valid PNG and SVG.
     let figs = r["figures"].as_array().unwrap();
     assert!(figs.len() >= 8);
@@ -86,6 +99,8 @@ fn quick_experiment_writes_a_complete_report() {
         html.contains("<table")
             && html.contains("144.92")
             && html.contains("fig8_identification.png")
+            && html.contains("fig16_friction.png")
+            && html.contains("fig17_iteration.png")
     );
     assert!(!html.contains("NaN"));
     // The design is a short table with a link to the file, not a JSON dump, and it
