@@ -20,7 +20,9 @@ use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
 use sismo_core::control::{
     DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, Tvc, TvcConfig, preview_limits,
 };
-use sismo_core::friction::{FrictionPath, fit_friction, velocity_from_displacement};
+use sismo_core::friction::{
+    FrictionPath, fit_friction, measured_friction, velocity_from_displacement,
+};
 use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
 use sismo_core::inverse::{InverseMethod, StableInverse, design as design_inverse};
 use sismo_core::plant::LimitParams;
@@ -334,6 +336,30 @@ pub struct FrictionIdentified {
     pub file: FrictionFile,
 }
 
+impl FrictionIdentified {
+    /// The friction force the test measured against the velocity, through the fit's
+    /// own filters (`sismo_core::friction::measured_friction`), for figures: (m/s, N).
+    pub fn measured(&self, fs: f64) -> (Vec<f64>, Vec<f64>) {
+        let force = cylinder_force(&self.record, self.file.piston_area_m2);
+        measured_friction(
+            &force,
+            &self.record.accel,
+            &self.record.disp,
+            fs,
+            &self.file.fit,
+        )
+    }
+}
+
+/// The cylinder's force `A·(pa − pb)` along a record, N.
+fn cylinder_force(rec: &RunRecord, area: f64) -> Vec<f64> {
+    rec.pa
+        .iter()
+        .zip(&rec.pb)
+        .map(|(a, b)| area * (a - b))
+        .collect()
+}
+
 /// Low-pass of the velocity that predicts friction along the identification
 /// record, Hz.
 const PATH_VELOCITY_HZ: f64 = 50.0;
@@ -390,12 +416,7 @@ pub fn identify_friction(
                 .into(),
         ));
     }
-    let force: Vec<f64> = record
-        .pa
-        .iter()
-        .zip(&record.pb)
-        .map(|(a, b)| area * (a - b))
-        .collect();
+    let force = cylinder_force(&record, area);
     let test = format!(
         "TVC alone, {FRICTION_TEST_HZ} Hz sines under sin² envelopes of {:.1} s at velocity \
          amplitudes {} mm/s, seed {}",

@@ -207,64 +207,21 @@ where
     Ok(())
 }
 
+/// Line plots on linear axes, over measured `points` drawn as grey dots when given
+/// (the curves then drawn thicker, a fit over its data).
 fn draw_lines<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
     xlabel: &str,
     ylabel: &str,
+    points: Option<&Line<'_>>,
     lines: &[Line<'_>],
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
-    let (xlo, xhi) = range(lines.iter().flat_map(|l| l.x.iter().copied()));
-    let (ylo, yhi) = range(lines.iter().flat_map(|l| l.y.iter().copied()));
-    let mut ch = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .margin_right(30)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(xlo..xhi, ylo..yhi)
-        .map_err(|e| anyhow!("{e:?}"))?;
-    ch.configure_mesh()
-        .x_desc(xlabel)
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
-    for (i, l) in lines.iter().enumerate() {
-        let col = COLOURS[i % COLOURS.len()];
-        // Thin long records to at most ~4000 points per line for file size.
-        let step = (l.x.len() / 4000).max(1);
-        ch.draw_series(LineSeries::new(
-            l.x.iter().zip(l.y).step_by(step).map(|(x, y)| (*x, *y)),
-            col.stroke_width(1),
-        ))
-        .map_err(|e| anyhow!("{e:?}"))?
-        .label(l.name)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
-    }
-    legend(&mut ch)?;
-    root.present().map_err(|e| anyhow!("{e:?}"))?;
-    Ok(())
-}
-
-/// Points (the first line, drawn as dots) under curves, on linear axes.
-fn draw_points_and_lines<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    points: &Line<'_>,
-    lines: &[Line<'_>],
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
-    let all = || std::iter::once(points).chain(lines.iter());
+    let all = || points.into_iter().chain(lines.iter());
     let (xlo, xhi) = range(all().flat_map(|l| l.x.iter().copied()));
     let (ylo, yhi) = range(all().flat_map(|l| l.y.iter().copied()));
     let mut ch = ChartBuilder::on(&root)
@@ -281,25 +238,28 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    let grey = RGBColor(150, 150, 150);
-    let step = (points.x.len() / 4000).max(1);
-    ch.draw_series(
-        points
-            .x
-            .iter()
-            .zip(points.y)
-            .step_by(step)
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .map(|(x, y)| Circle::new((*x, *y), 1, grey.filled())),
-    )
-    .map_err(|e| anyhow!("{e:?}"))?
-    .label(points.name)
-    .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
+    if let Some(p) = points {
+        let grey = RGBColor(150, 150, 150);
+        let step = (p.x.len() / 4000).max(1);
+        ch.draw_series(
+            p.x.iter()
+                .zip(p.y)
+                .step_by(step)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| Circle::new((*x, *y), 1, grey.filled())),
+        )
+        .map_err(|e| anyhow!("{e:?}"))?
+        .label(p.name)
+        .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
+    }
+    let width = if points.is_some() { 2 } else { 1 };
     for (i, l) in lines.iter().enumerate() {
         let col = COLOURS[i % COLOURS.len()];
+        // Thin long records to at most ~4000 points per line for file size.
+        let step = (l.x.len() / 4000).max(1);
         ch.draw_series(LineSeries::new(
-            l.x.iter().zip(l.y).map(|(x, y)| (*x, *y)),
-            col.stroke_width(2),
+            l.x.iter().zip(l.y).step_by(step).map(|(x, y)| (*x, *y)),
+            col.stroke_width(width),
         ))
         .map_err(|e| anyhow!("{e:?}"))?
         .label(l.name)
@@ -308,22 +268,6 @@ where
     legend(&mut ch)?;
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
-}
-
-/// Writes `stem.png` and `stem.svg` of measured points under fitted curves;
-/// returns both paths.
-pub fn points_and_lines(
-    stem: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    points: &Line<'_>,
-    curves: &[Line<'_>],
-) -> Result<[PathBuf; 2]> {
-    png_and_svg!(
-        stem,
-        draw_points_and_lines(title, xlabel, ylabel, points, curves)
-    )
 }
 
 /// Spectra on log–log axes (frequency, and a positive quantity).
@@ -400,6 +344,22 @@ pub fn bode(stem: &Path, title: &str, curves: &[BodeCurve<'_>]) -> Result<[PathB
     png_and_svg!(stem, draw_bode(title, curves))
 }
 
+/// Writes `stem.png` and `stem.svg` of measured points under fitted curves;
+/// returns both paths.
+pub fn points_and_lines(
+    stem: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    points: &Line<'_>,
+    curves: &[Line<'_>],
+) -> Result<[PathBuf; 2]> {
+    png_and_svg!(
+        stem,
+        draw_lines(title, xlabel, ylabel, Some(points), curves)
+    )
+}
+
 /// Writes `stem.png` and `stem.svg` of line plots; returns both paths.
 pub fn lines(
     stem: &Path,
@@ -408,5 +368,5 @@ pub fn lines(
     ylabel: &str,
     curves: &[Line<'_>],
 ) -> Result<[PathBuf; 2]> {
-    png_and_svg!(stem, draw_lines(title, xlabel, ylabel, curves))
+    png_and_svg!(stem, draw_lines(title, xlabel, ylabel, None, curves))
 }

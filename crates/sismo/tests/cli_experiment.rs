@@ -81,7 +81,11 @@ fn quick_experiment_writes_a_complete_report() {
             })
         };
         let (p, it) = (pos("precision").unwrap(), pos("precision-it").unwrap());
-        assert_eq!(it, p + 1, "{reference}: the iterated row follows precision's");
+        assert_eq!(
+            it,
+            p + 1,
+            "{reference}: the iterated row follows precision's"
+        );
         let t = |i: usize| runs[i]["rms_index_true_accel"].as_f64().unwrap();
         assert!(t(it) <= t(p), "{reference}: iterated {} vs {}", t(it), t(p));
     }

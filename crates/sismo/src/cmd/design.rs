@@ -11,7 +11,7 @@ use sismo_core::plant::RigParams;
 use sismo_lab::controllers::available;
 use sismo_lab::design::{Design, Track};
 use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
-use sismo_lab::table::{RtTable, TwinTable};
+use sismo_lab::table::{RtTable, Table, TwinTable};
 use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::{Path, PathBuf};
@@ -248,6 +248,46 @@ fn step_printer() -> impl FnMut(&str) {
     move |s: &str| eprintln!("[design {:5.1} s] {s}", t0.elapsed().as_secs_f64())
 }
 
+/// How a procedure plays on a rig over UDP: the loop paced by the clock under the
+/// supervisor, progress lines, and the operator's stop (SIGINT or SIGTERM: a
+/// controlled abort at the next tick).
+pub struct RigSession<'a> {
+    /// The rig file (limits, sensor ranges).
+    pub params: &'a RigParams,
+    /// `--io` as given.
+    pub io_name: &'a str,
+    /// `--realtime`.
+    pub realtime: bool,
+    /// `--overruns`.
+    pub overruns: OverrunPolicy,
+}
+
+impl RigSession<'_> {
+    /// Runs `f` on the rig behind `io` as a [`RtTable`], then ends the session (Bye)
+    /// whatever `f` returned.
+    pub fn run<T>(&self, io: &mut UdpIo, f: impl FnOnce(&mut dyn Table) -> Result<T>) -> Result<T> {
+        let stop = Arc::new(AtomicBool::new(false));
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, Arc::clone(&stop))
+                .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
+        }
+        let result = {
+            let mut table = RtTable {
+                io: &mut *io,
+                params: self.params.clone(),
+                io_name: self.io_name.to_string(),
+                realtime: self.realtime,
+                progress: true,
+                stop,
+                overruns: self.overruns,
+            };
+            f(&mut table)
+        };
+        io.bye();
+        result
+    }
+}
+
 /// Designs on the twin of `params`.
 pub fn design_on_twin(
     params: &RigParams,
@@ -329,24 +369,13 @@ pub fn run(a: Args) -> Result<()> {
                 sismo_rt::io::Io::fs(&io),
                 a.ident_duration + 30.0
             );
-            let stop = Arc::new(AtomicBool::new(false));
-            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-                signal_hook::flag::register(sig, Arc::clone(&stop))
-                    .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
-            }
-            let result = {
-                let mut table = RtTable {
-                    io: &mut io,
-                    params: params.clone(),
-                    io_name: a.io.clone(),
-                    realtime: a.realtime,
-                    progress: true,
-                    stop,
-                    overruns: a.overruns,
-                };
-                design(&mut table, &s, &mut step_printer()).map_err(lab)
+            let rig = RigSession {
+                params: &params,
+                io_name: &a.io,
+                realtime: a.realtime,
+                overruns: a.overruns,
             };
-            io.bye();
+            let result = rig.run(&mut io, |t| design(t, &s, &mut step_printer()).map_err(lab));
             result?
         }
     };

@@ -389,17 +389,8 @@ pub fn run(a: Args) -> Result<()> {
         rel(&p[0]),
     ));
     if let Some(fr) = &outcome.friction {
-        let rec = &fr.record;
         let fit = &fr.file.fit;
-        let area = fr.file.piston_area_m2;
-        let force: Vec<f64> = rec
-            .pa
-            .iter()
-            .zip(&rec.pb)
-            .map(|(a, b)| area * (a - b))
-            .collect();
-        let (v, f) =
-            sismo_core::friction::measured_friction(&force, &rec.accel, &rec.disp, fs, fit);
+        let (v, f) = fr.measured(fs);
         // The Stribeck region and the viscous slope: ±8 Stribeck velocities.
         let window = 8.0 * fit.model.stribeck_velocity_m_per_s;
         let skip = fs as usize;

@@ -11,12 +11,10 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_lab::iterate::{IterateSettings, Target, iterate};
-use sismo_lab::table::{RtTable, Table, TwinTable};
+use sismo_lab::table::TwinTable;
 use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::udp::LinkBudget;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 /// Iterate the drive of a controller until the table replicates the reference.
 ///
@@ -196,6 +194,7 @@ pub fn run(a: Args) -> Result<()> {
                 &settings,
                 &mut progress,
             )
+            .map_err(lab)?
         }
         Backend::Udp(addr) => {
             let mut io = connect_udp(
@@ -204,22 +203,13 @@ pub fn run(a: Args) -> Result<()> {
                 LinkBudget::default(),
                 &format!("--io {}", a.io),
             )?;
-            let stop = Arc::new(AtomicBool::new(false));
-            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-                signal_hook::flag::register(sig, Arc::clone(&stop))
-                    .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
-            }
-            let result = {
-                let mut table = RtTable {
-                    io: &mut io,
-                    params: params.clone(),
-                    io_name: a.io.clone(),
-                    realtime: a.realtime,
-                    progress: true,
-                    stop,
-                    overruns,
-                };
-                let t: &mut dyn Table = &mut table;
+            let rig = super::design::RigSession {
+                params: &params,
+                io_name: &a.io,
+                realtime: a.realtime,
+                overruns,
+            };
+            rig.run(&mut io, |t| {
                 iterate(
                     t,
                     &design,
@@ -228,12 +218,10 @@ pub fn run(a: Args) -> Result<()> {
                     &settings,
                     &mut progress,
                 )
-            };
-            io.bye();
-            result
+                .map_err(lab)
+            })?
         }
-    }
-    .map_err(lab)?;
+    };
     // Every iteration's run, and the table of them.
     let mut rows = Vec::new();
     for it in &outcome.iterations {
