@@ -2,6 +2,7 @@
 //! the reason, and the measured tuning finds the twin's oil column without reading
 //! its parameters.
 
+#[macro_use]
 mod common;
 
 use sismo_core::plant::linearise;
@@ -294,24 +295,7 @@ struct FailingTable {
 }
 
 impl Table for FailingTable {
-    fn fs(&self) -> f64 {
-        self.twin.fs()
-    }
-    fn limits(&self) -> sismo_core::plant::LimitParams {
-        self.twin.limits()
-    }
-    fn source(&self) -> sismo_lab::design::RigSource {
-        self.twin.source()
-    }
-    fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
-        self.twin.twin_params()
-    }
-    fn piston_area_m2(&self) -> f64 {
-        self.twin.piston_area_m2()
-    }
-    fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
-        self.twin.sensing_path()
-    }
+    forward_table!(twin);
     fn play(
         &mut self,
         ctrl: &mut dyn sismo_rt::controller::Controller,
@@ -372,24 +356,7 @@ struct HiddenFriction {
 }
 
 impl Table for HiddenFriction {
-    fn fs(&self) -> f64 {
-        self.declared.fs()
-    }
-    fn limits(&self) -> sismo_core::plant::LimitParams {
-        self.declared.limits()
-    }
-    fn source(&self) -> sismo_lab::design::RigSource {
-        self.declared.source()
-    }
-    fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
-        self.declared.twin_params()
-    }
-    fn piston_area_m2(&self) -> f64 {
-        self.declared.piston_area_m2()
-    }
-    fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
-        self.declared.sensing_path()
-    }
+    forward_table!(declared);
     fn play(
         &mut self,
         ctrl: &mut dyn sismo_rt::controller::Controller,
@@ -447,24 +414,7 @@ fn a_table_without_pressures_gets_no_friction_compensation() {
     /// The twin, its chamber pressures hidden as a rig without transducers reports them.
     struct NoPressures(TwinTable);
     impl Table for NoPressures {
-        fn fs(&self) -> f64 {
-            self.0.fs()
-        }
-        fn limits(&self) -> sismo_core::plant::LimitParams {
-            self.0.limits()
-        }
-        fn source(&self) -> sismo_lab::design::RigSource {
-            self.0.source()
-        }
-        fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
-            self.0.twin_params()
-        }
-        fn piston_area_m2(&self) -> f64 {
-            self.0.piston_area_m2()
-        }
-        fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
-            self.0.sensing_path()
-        }
+        forward_table!(0);
         fn play(
             &mut self,
             ctrl: &mut dyn sismo_rt::controller::Controller,

@@ -60,16 +60,7 @@ fn precision_tracks_el_centro_and_its_spectrum() {
     // above the sensing floor of this broadband reference (11.3 %: a platform that
     // tracked exactly would measure that much through the path). Seen: 0.127
     // measured, 0.097 true.
-    let random = [
-        "--reference",
-        "random",
-        "--band",
-        "2,45",
-        "--peak",
-        "0.5",
-        "--duration",
-        "30",
-    ];
+    let random = random_reference("30");
     let r = run("precision", &random, "random");
     let (rm, rt) = (
         r["metrics"]["rms_index"].as_f64().unwrap(),

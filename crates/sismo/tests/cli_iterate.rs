@@ -5,17 +5,6 @@
 mod common;
 use common::*;
 
-const RANDOM: [&str; 8] = [
-    "--reference",
-    "random",
-    "--band",
-    "2,45",
-    "--peak",
-    "0.5",
-    "--duration",
-    "8",
-];
-
 #[test]
 fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
     let _machine = one_at_a_time();
@@ -23,7 +12,7 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
     let d = tmp.path();
     design_on_twin(d, "40", "d.json");
     let mut args = vec!["iterate", "--design", "d.json", "--iterations", "2"];
-    args.extend_from_slice(&RANDOM);
+    args.extend_from_slice(&random_reference("8"));
     args.extend_from_slice(&["--out", "it"]);
     let o = sismo(&args, d);
     ok(&o, "iterate");
@@ -90,7 +79,7 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
         ("--iterations", "99"),
     ] {
         let mut args = vec!["iterate", "--design", "d.json", flag, value];
-        args.extend_from_slice(&RANDOM);
+        args.extend_from_slice(&random_reference("8"));
         args.extend_from_slice(&["--out", "never"]);
         let o = sismo(&args, d);
         assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
@@ -138,15 +127,8 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
         "record",
         "--iterations",
         "1",
-        "--reference",
-        "random",
-        "--band",
-        "2,45",
-        "--peak",
-        "0.5",
-        "--duration",
-        "6",
     ];
+    args.extend_from_slice(&random_reference("6"));
     args.extend_from_slice(&["--out", "udp"]);
     let o = sismo(&args, d);
     ok(&o, "iterate over udp");

@@ -31,3 +31,29 @@ pub fn quick_design() -> (RigParams, Design) {
         .design;
     (table.params, d)
 }
+
+/// The methods of `Table` other than `play`, forwarded to the field `$f` (a name or
+/// a tuple index): a test table then writes only how it plays.
+#[allow(unused_macros)]
+macro_rules! forward_table {
+    ($f:tt) => {
+        fn fs(&self) -> f64 {
+            self.$f.fs()
+        }
+        fn limits(&self) -> sismo_core::plant::LimitParams {
+            self.$f.limits()
+        }
+        fn source(&self) -> sismo_lab::design::RigSource {
+            self.$f.source()
+        }
+        fn twin_params(&self) -> Option<&sismo_core::plant::RigParams> {
+            self.$f.twin_params()
+        }
+        fn piston_area_m2(&self) -> f64 {
+            self.$f.piston_area_m2()
+        }
+        fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
+            self.$f.sensing_path()
+        }
+    };
+}

@@ -105,3 +105,18 @@ pub fn design_on_twin(dir: &Path, seconds: &str, out: &str) {
         "design",
     );
 }
+
+/// The random reference options of the README's accuracy tables: 0.5 g, 2–45 Hz,
+/// `seconds` long.
+pub fn random_reference(seconds: &str) -> [&str; 8] {
+    [
+        "--reference",
+        "random",
+        "--band",
+        "2,45",
+        "--peak",
+        "0.5",
+        "--duration",
+        seconds,
+    ]
+}
