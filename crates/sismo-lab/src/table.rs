@@ -7,8 +7,9 @@ use sismo_core::plant::{LimitParams, RigParams, Twin};
 use sismo_core::sensing::SensingPath;
 use sismo_rt::controller::Controller;
 use sismo_rt::io::Io;
+use sismo_rt::live::LiveView;
 use sismo_rt::offline::{RunRecord, run_twin};
-use sismo_rt::rt::{MemorySink, RtConfig, run};
+use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -111,6 +112,8 @@ pub struct RtTable<'a> {
     pub stop: Arc<AtomicBool>,
     /// What a loop overrun does (abort on a real table).
     pub overruns: OverrunPolicy,
+    /// A live view (the dashboard) fed every run's rows, if one is open.
+    pub view: Option<&'a mut dyn LiveView>,
 }
 
 impl Table for RtTable<'_> {
@@ -147,7 +150,7 @@ impl Table for RtTable<'_> {
             overruns: self.overruns,
             ..SafetyLimits::for_rig_at(&self.params, fs)
         };
-        let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
+        let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let total = ctrl.ticks() as f64 / fs;
         let done = Arc::new(AtomicBool::new(false));
         let printer = self.progress.then(|| {
@@ -166,18 +169,23 @@ impl Table for RtTable<'_> {
                 }
             })
         });
-        let report = run(
-            self.io,
-            ctrl,
-            RtConfig {
-                period: Duration::from_secs_f64(1.0 / fs),
-                realtime: self.realtime,
-                priority: 80,
-            },
-            &mut sink,
-            limits,
-            &self.stop,
-        );
+        let cfg = RtConfig {
+            period: Duration::from_secs_f64(1.0 / fs),
+            realtime: self.realtime,
+            priority: 80,
+        };
+        let report = match self.view.as_deref_mut() {
+            Some(view) => {
+                view.begin(what, fs, ctrl.ticks(), &limits);
+                let report = {
+                    let mut sink = Tee(&mut memory, view.sink());
+                    run(self.io, ctrl, cfg, &mut sink, limits, &self.stop)
+                };
+                view.end(&report.abort_text().unwrap_or_else(|| "completed".into()));
+                report
+            }
+            None => run(self.io, ctrl, cfg, &mut memory, limits, &self.stop),
+        };
         done.store(true, Ordering::Relaxed);
         if let Some(h) = printer {
             let _ = h.join();
@@ -187,6 +195,6 @@ impl Table for RtTable<'_> {
                 "{what}: controlled abort: {why}"
             )));
         }
-        Ok(sink.to_record(ctrl.lead()))
+        Ok(memory.to_record(ctrl.lead()))
     }
 }

@@ -14,7 +14,8 @@ use sismo_core::plant::{RigParams, Twin};
 use sismo_lab::controllers::{ControllerKind, available, build};
 use sismo_rt::controller::Controller;
 use sismo_rt::io::{Io, TwinIo};
-use sismo_rt::rt::{MemorySink, RtConfig, run};
+use sismo_rt::live::live_feed;
+use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
 use std::net::UdpSocket;
@@ -36,7 +37,12 @@ fn allocations_of_rt_run(
     params: &RigParams,
     ticks: usize,
 ) -> u32 {
-    let mut sink = MemorySink::with_capacity(ticks + 2000);
+    let mut memory = MemorySink::with_capacity(ticks + 2000);
+    // The dashboard's live feed too, with no viewer draining it: its queue fills up
+    // within the run and the rows past that are lost for the viewer, without an
+    // allocation.
+    let (mut live, feed) = live_feed(64);
+    let mut sink = Tee(&mut memory, &mut live);
     let stop = AtomicBool::new(false);
     let cfg = RtConfig {
         period: Duration::from_secs_f64(1.0 / params.simulation.sample_rate_hz),
@@ -52,6 +58,11 @@ fn allocations_of_rt_run(
     let report = assert_no_alloc(|| run(io, ctrl, cfg, &mut sink, limits, &stop));
     assert!(report.abort.is_none(), "{:?}", report.abort_text());
     assert_eq!(report.ticks, ticks);
+    assert_eq!(
+        report.dropped, 0,
+        "a full live feed counted as dropped rows"
+    );
+    assert_eq!(feed.lost() as usize, ticks - 64);
     violation_count()
 }
 

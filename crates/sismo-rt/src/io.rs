@@ -33,6 +33,11 @@ pub trait Io {
     fn name(&self) -> &'static str;
     /// The sample rate the rig runs at, Hz.
     fn fs(&self) -> f64;
+    /// Answers lost on the link so far (a link that cannot lose any, such as the
+    /// in-process twin, reports 0). Allocation-free.
+    fn lost(&self) -> u64 {
+        0
+    }
 }
 
 /// The in-process twin, in lock-step with the loop.

@@ -191,8 +191,13 @@ pub mod ch {
     pub const WORK_US: usize = 16;
     /// `saturated` (1 when the TVC clamped the valve command this tick, else 0).
     pub const SATURATED: usize = 17;
+    /// `safety_phase` (the supervisor's phase after this tick's check, as
+    /// [`crate::safety::Phase::code`]: 0 running, 1 ramp-down, 2 hold, 3 stopped).
+    pub const PHASE: usize = 18;
+    /// `link_lost` (answers lost on the link so far; 0 for the in-process twin).
+    pub const LINK_LOST: usize = 19;
     /// Channels in a row.
-    pub const COUNT: usize = 18;
+    pub const COUNT: usize = 20;
 }
 
 /// Channels the loop records, in this order (a channel the rig does not report,
@@ -216,6 +221,8 @@ pub const CHANNELS: [&str; ch::COUNT] = [
     "late_us",
     "work_us",
     "saturated",
+    "safety_phase",
+    "link_lost",
 ];
 
 /// Runs the controller's whole run (`ctrl.ticks()` ticks) under the safety
@@ -305,6 +312,8 @@ pub fn run(
         row[ch::LATE_US] = w.late_ns as f64 / 1000.0;
         row[ch::WORK_US] = work_ns as f64 / 1000.0;
         row[ch::SATURATED] = if tick.saturated { 1.0 } else { 0.0 };
+        row[ch::PHASE] = f64::from(phase.code());
+        row[ch::LINK_LOST] = io.lost() as f64;
         if !sink.push(&row) {
             dropped += 1;
         }

@@ -207,6 +207,31 @@ pub enum Phase {
     Stopped,
 }
 
+impl Phase {
+    /// The phase as recorded in the `safety_phase` channel: 0 running, 1 ramp-down,
+    /// 2 hold, 3 stopped.
+    pub fn code(self) -> u8 {
+        match self {
+            Phase::Running => 0,
+            Phase::RampDown(_) => 1,
+            Phase::Hold(_) => 2,
+            Phase::Stopped => 3,
+        }
+    }
+
+    /// The name of a [`Phase::code`] ("running", "ramp-down", "hold", "stopped"),
+    /// "unknown" for any other number.
+    pub fn code_name(code: f64) -> &'static str {
+        match code as i64 {
+            0 => "running",
+            1 => "ramp-down",
+            2 => "hold",
+            3 => "stopped",
+            _ => "unknown",
+        }
+    }
+}
+
 /// Per-tick supervision state. Allocation-free.
 #[derive(Debug, Clone)]
 pub struct Supervisor {

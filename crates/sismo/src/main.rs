@@ -29,6 +29,7 @@ macro_rules! print {
 
 mod bench;
 mod cmd;
+mod dashboard;
 mod frf_io;
 mod model_io;
 mod plots;

@@ -301,6 +301,9 @@ impl UdpIo {
 }
 
 impl Io for UdpIo {
+    fn lost(&self) -> u64 {
+        self.stats.lost
+    }
     fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
         self.seq += 1;
         let mut tx = [0u8; MAX_LEN];

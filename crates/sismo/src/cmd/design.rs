@@ -1,6 +1,7 @@
 //! `sismo design`: the paper's §4 procedure on a table, saved as a design file.
 
 use super::run::{parse_gsig, parse_tune};
+use crate::dashboard::Dashboard;
 use crate::reference_io::G;
 use crate::rig_io::load_rig;
 use crate::{lab, user};
@@ -110,6 +111,10 @@ pub struct Args {
     /// which steps once per command whatever the clock says.
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
     pub overruns: OverrunPolicy,
+    /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
+    /// --help`).
+    #[command(flatten)]
+    pub dashboard: super::design::DashboardArgs,
     /// Where to write the design.
     #[arg(long, value_name = "FILE.json", default_value = "design.json")]
     pub out: PathBuf,
@@ -262,15 +267,69 @@ pub struct RigSession<'a> {
     pub overruns: OverrunPolicy,
 }
 
-impl RigSession<'_> {
-    /// Runs `f` on the rig behind `io` as a [`RtTable`], then ends the session (Bye)
-    /// whatever `f` returned.
-    pub fn run<T>(&self, io: &mut UdpIo, f: impl FnOnce(&mut dyn Table) -> Result<T>) -> Result<T> {
-        let stop = Arc::new(AtomicBool::new(false));
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&stop))
-                .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
+/// The operator's stop request: SIGINT (Ctrl-C) and SIGTERM set it, as does the
+/// dashboard's Stop; the loop then aborts in a controlled way at its next tick.
+pub fn stop_flag() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
+    }
+    Ok(stop)
+}
+
+/// `--dashboard` and `--dashboard-remote`, for every command that runs the loop in
+/// real time.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DashboardArgs {
+    /// Serve a live view of the run in the browser on ADDR (e.g. 127.0.0.1:8750; port
+    /// 0 picks a free one): traces, the running RMS index, the supervisor's phase and
+    /// margins, loop lateness, and an operator Stop (the same controlled ramp-down as
+    /// Ctrl-C). The address with its per-run token is printed at the start; see
+    /// docs/dashboard.md.
+    #[arg(long, value_name = "ADDR")]
+    pub dashboard: Option<std::net::SocketAddr>,
+    /// Allow --dashboard on an address other than loopback (the page and its Stop
+    /// travel in plain HTTP, guarded only by the token).
+    #[arg(long)]
+    pub dashboard_remote: bool,
+}
+
+impl DashboardArgs {
+    /// Refuses --dashboard where nothing runs in real time (the in-process twin of
+    /// `design` and `iterate` runs offline, faster than the clock).
+    pub fn only_on_a_rig(&self, backend: &Backend) -> Result<()> {
+        if self.dashboard.is_some() && matches!(backend, Backend::Twin) {
+            return Err(user(
+                "--dashboard shows runs as they happen, but with --io twin these runs are computed \
+                 offline, faster than real time; serve the twin with `sismo twin --listen 127.0.0.1:47000` \
+                 and give --io udp://127.0.0.1:47000 to watch them",
+            ));
         }
+        Ok(())
+    }
+
+    /// Starts the dashboard if asked for and prints its address.
+    pub fn open(&self, stop: &Arc<AtomicBool>, title: &str) -> Result<Option<Dashboard>> {
+        let Some(addr) = self.dashboard else {
+            return Ok(None);
+        };
+        let d = Dashboard::start(addr, self.dashboard_remote, Arc::clone(stop), title)?;
+        println!("dashboard: {}", d.url());
+        Ok(Some(d))
+    }
+}
+
+impl RigSession<'_> {
+    /// Runs `f` on the rig behind `io` as a [`RtTable`], every run shown on `view`
+    /// (the dashboard) if given, then ends the session (Bye) whatever `f` returned.
+    pub fn run<T>(
+        &self,
+        io: &mut UdpIo,
+        stop: Arc<AtomicBool>,
+        view: Option<&mut Dashboard>,
+        f: impl FnOnce(&mut dyn Table) -> Result<T>,
+    ) -> Result<T> {
         let result = {
             let mut table = RtTable {
                 io: &mut *io,
@@ -280,6 +339,7 @@ impl RigSession<'_> {
                 progress: true,
                 stop,
                 overruns: self.overruns,
+                view: view.map(|d| d as &mut dyn sismo_rt::live::LiveView),
             };
             f(&mut table)
         };
@@ -355,6 +415,7 @@ pub fn print_design(d: &Design) {
 pub fn run(a: Args) -> Result<()> {
     let s = settings(&a)?;
     let backend = parse_io(&a.io)?;
+    a.dashboard.only_on_a_rig(&backend)?;
     let params = load_rig(a.rig.as_deref())?;
     if let Some(dir) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -375,7 +436,16 @@ pub fn run(a: Args) -> Result<()> {
                 realtime: a.realtime,
                 overruns: a.overruns,
             };
-            let result = rig.run(&mut io, |t| design(t, &s, &mut step_printer()).map_err(lab));
+            let stop = stop_flag()?;
+            let mut view = a
+                .dashboard
+                .open(&stop, &format!("sismo design · {}", a.io))?;
+            let result = rig.run(&mut io, stop, view.as_mut(), |t| {
+                design(t, &s, &mut step_printer()).map_err(lab)
+            });
+            if let Some(v) = &view {
+                v.finish();
+            }
             result?
         }
     };

@@ -84,6 +84,10 @@ pub struct Args {
     /// twin that steps once per command).
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = super::design::parse_overruns)]
     pub overruns: OverrunPolicy,
+    /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
+    /// --help`).
+    #[command(flatten)]
+    pub dashboard: super::design::DashboardArgs,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -137,6 +141,7 @@ pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
 
 pub fn run(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
+    a.dashboard.only_on_a_rig(&backend)?;
     let overruns = a.overruns;
     let settings = IterateSettings {
         iterations: a.iterations,
@@ -209,7 +214,16 @@ pub fn run(a: Args) -> Result<()> {
                 realtime: a.realtime,
                 overruns,
             };
-            rig.run(&mut io, |t| {
+            let stop = super::design::stop_flag()?;
+            let mut view = a.dashboard.open(
+                &stop,
+                &format!(
+                    "sismo iterate · {} · {}",
+                    kind.name(),
+                    reference.description
+                ),
+            )?;
+            let outcome = rig.run(&mut io, stop, view.as_mut(), |t| {
                 iterate(
                     t,
                     &design,
@@ -219,7 +233,11 @@ pub fn run(a: Args) -> Result<()> {
                     &mut progress,
                 )
                 .map_err(lab)
-            })?
+            });
+            if let Some(v) = &view {
+                v.finish();
+            }
+            outcome?
         }
     };
     // Every iteration's run, and the table of them.

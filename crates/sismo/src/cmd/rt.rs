@@ -1,7 +1,7 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
 use super::design::parse_overruns;
-use super::design::{Backend, connect_udp, parse_io};
+use super::design::{Backend, DashboardArgs, connect_udp, parse_io, stop_flag};
 use super::run::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
@@ -13,13 +13,12 @@ use sismo_core::plant::Twin;
 use sismo_lab::controllers::build_driven;
 use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
+use sismo_rt::live::LiveView;
 use sismo_rt::recorder::Recorder;
 use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 /// Run the controller in real time, paced by the clock, against a rig behind the I/O
@@ -78,12 +77,14 @@ pub struct Args {
     /// which steps once per command whatever the clock says.
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
     overruns: OverrunPolicy,
-    /// Output folder.
     /// Replay a drive saved by `sismo iterate` (its DIR/drive.csv): the reference and
     /// the drive come from the file; give the design and controller it was iterated
     /// with.
     #[arg(long, value_name = "drive.csv")]
     drive: Option<PathBuf>,
+    #[command(flatten)]
+    dashboard: DashboardArgs,
+    /// Output folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
 }
@@ -182,33 +183,39 @@ pub fn run_cmd(a: Args) -> Result<()> {
         ..SafetyLimits::for_rig_at(&params, fs)
     };
     let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
+    // Operator stop: SIGINT (Ctrl-C), SIGTERM or the dashboard's Stop sets the flag;
+    // the loop aborts in a controlled way at the next tick.
+    let stop = stop_flag()?;
+    let mut dashboard = a.dashboard.open(
+        &stop,
+        &format!("sismo rt · {} · {}", kind.name(), reference.description),
+    )?;
     println!(
         "{}: recording {} ticks at {fs} Hz to {}",
         kind.name(),
         ctrl.ticks(),
         a.out.join("run.csv").display()
     );
-    // Operator stop: SIGINT (Ctrl-C) or SIGTERM sets the flag; the loop aborts in a
-    // controlled way at the next tick.
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, Arc::clone(&stop))
-            .map_err(|e| anyhow::anyhow!("cannot install the stop handler: {e}"))?;
-    }
-    let report = {
-        let mut sink = Tee(&mut rec, &mut memory);
-        run(
-            io,
-            ctrl.as_mut(),
-            RtConfig {
-                period: Duration::from_secs_f64(1.0 / fs),
-                realtime: a.realtime,
-                priority: 80,
-            },
-            &mut sink,
-            limits,
-            &stop,
-        )
+    let cfg = RtConfig {
+        period: Duration::from_secs_f64(1.0 / fs),
+        realtime: a.realtime,
+        priority: 80,
+    };
+    let report = match dashboard.as_mut() {
+        Some(d) => {
+            d.begin(kind.name(), fs, ctrl.ticks(), &limits);
+            let report = {
+                let mut view = Tee(&mut memory, d.sink());
+                let mut sink = Tee(&mut rec, &mut view);
+                run(io, ctrl.as_mut(), cfg, &mut sink, limits, &stop)
+            };
+            d.end(&report.abort_text().unwrap_or_else(|| "completed".into()));
+            report
+        }
+        None => {
+            let mut sink = Tee(&mut rec, &mut memory);
+            run(io, ctrl.as_mut(), cfg, &mut sink, limits, &stop)
+        }
     };
     let stats = rec.finish().map_err(|e| user(e.to_string()))?;
     let link = udp.as_mut().map(|u| {
@@ -281,6 +288,9 @@ pub fn run_cmd(a: Args) -> Result<()> {
         pct(tracking.rms_index),
         pct(tracking.rms_index_true_accel)
     );
+    if let Some(d) = &dashboard {
+        d.finish();
+    }
     if let Some(why) = report.abort_text() {
         // A controlled abort: the record and the summary are complete; exit code 1.
         return Err(anyhow::anyhow!("controlled abort: {why}"));
