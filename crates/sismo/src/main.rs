@@ -34,6 +34,7 @@ mod frf_io;
 mod model_io;
 mod plots;
 mod reference_io;
+mod report;
 mod rig_io;
 mod table;
 

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
 use sismo_core::C64;
 use std::path::{Path, PathBuf};
@@ -28,6 +29,140 @@ const COLOURS: [RGBColor; 7] = [
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
 ];
+
+/// The colour of a curve: every controller, and the reference, has its own in every
+/// figure (TVC is always red, the reference always black); other curves take the
+/// palette in order.
+fn colour(name: &str, i: usize) -> RGBColor {
+    let fixed = [
+        ("reference", RGBColor(0, 0, 0)),
+        ("tvc", RGBColor(214, 39, 40)),
+        ("ffinv", RGBColor(31, 119, 180)),
+        ("proposed", RGBColor(44, 160, 44)),
+        ("ffinv-zpetc", RGBColor(255, 127, 14)),
+        ("proposed-zpetc", RGBColor(140, 86, 75)),
+        ("ffinv-preview", RGBColor(227, 119, 194)),
+        ("ffinv-npzi", RGBColor(188, 189, 34)),
+        ("precision", RGBColor(148, 103, 189)),
+    ];
+    if let Some((_, c)) = fixed.iter().find(|(n, _)| *n == name) {
+        return *c;
+    }
+    if name.starts_with("precision-it") {
+        return RGBColor(23, 190, 207);
+    }
+    COLOURS[i % COLOURS.len()]
+}
+
+/// Every integer multiple of a power of ten in `[lo, hi]`, with whether it is a
+/// decade.
+fn log_ticks(lo: f64, hi: f64) -> Vec<(f64, bool)> {
+    let mut out = Vec::new();
+    if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
+        return out;
+    }
+    let mut e = lo.log10().floor() as i32;
+    while 10f64.powi(e) <= hi * (1.0 + 1e-9) {
+        for m in 1..10 {
+            let v = m as f64 * 10f64.powi(e);
+            if v >= lo * (1.0 - 1e-9) && v <= hi * (1.0 + 1e-9) {
+                out.push((v, m == 1));
+            }
+        }
+        e += 1;
+    }
+    out
+}
+
+/// The grid and labels of a logarithmic frequency axis, drawn by hand (plotters'
+/// own leave out the labels below 10 Hz and bunch lines near 10 and 100): a light
+/// line at every integer multiple of a power of ten, a darker one at each decade,
+/// labels at 1, 2 and 5 of each decade when `labels`.
+fn log_x_grid<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
+    ch: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, Y>>,
+    (lo, hi): (f64, f64),
+    (ylo, yhi): (f64, f64),
+    labels: bool,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (v, decade) in log_ticks(lo, hi) {
+        let col = if decade {
+            RGBColor(170, 170, 170)
+        } else {
+            RGBColor(222, 222, 222)
+        };
+        ch.draw_series(std::iter::once(PathElement::new(
+            vec![(v, ylo), (v, yhi)],
+            col.stroke_width(1),
+        )))
+        .map_err(|e| anyhow!("{e:?}"))?;
+        let text = log_label(&v);
+        if labels && !text.is_empty() {
+            let style = TextStyle::from(("sans-serif", 13).into_font())
+                .pos(Pos::new(HPos::Center, VPos::Top));
+            ch.draw_series(std::iter::once(
+                EmptyElement::at((v, ylo)) + Text::new(text, (0, 6), style),
+            ))
+            .map_err(|e| anyhow!("{e:?}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// The same for a logarithmic ordinate (spectra): lines across, labels at the left.
+fn log_y_grid<DB: DrawingBackend>(
+    ch: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
+    (xlo, xhi): (f64, f64),
+    (lo, hi): (f64, f64),
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (v, decade) in log_ticks(lo, hi) {
+        let col = if decade {
+            RGBColor(170, 170, 170)
+        } else {
+            RGBColor(222, 222, 222)
+        };
+        ch.draw_series(std::iter::once(PathElement::new(
+            vec![(xlo, v), (xhi, v)],
+            col.stroke_width(1),
+        )))
+        .map_err(|e| anyhow!("{e:?}"))?;
+        let text = log_label(&v);
+        if !text.is_empty() {
+            let style = TextStyle::from(("sans-serif", 13).into_font())
+                .pos(Pos::new(HPos::Right, VPos::Center));
+            ch.draw_series(std::iter::once(
+                EmptyElement::at((xlo, v)) + Text::new(text, (-6, 0), style),
+            ))
+            .map_err(|e| anyhow!("{e:?}"))?;
+        }
+    }
+    Ok(())
+}
+
+/// Labels of a logarithmic axis at 1, 2 and 5 of each decade only (the grid keeps
+/// every integer multiple): readable below 10 Hz, not crowded above 50.
+fn log_label(v: &f64) -> String {
+    if !(v.is_finite() && *v > 0.0) {
+        return String::new();
+    }
+    let e = v.log10().floor();
+    let mant = v / 10f64.powf(e);
+    let near = |m: f64| (mant - m).abs() < 1e-6 * m;
+    if !(near(1.0) || near(2.0) || near(5.0)) {
+        return String::new();
+    }
+    if *v >= 1.0 {
+        format!("{v:.0}")
+    } else {
+        let digits = (-e) as usize;
+        format!("{v:.digits$}")
+    }
+}
 
 /// One curve of a Bode plot.
 pub struct BodeCurve<'a> {
@@ -103,19 +238,61 @@ where
     Ok(())
 }
 
-/// Runs `draw(root, args…)` on a bitmap and on an SVG backend, writing `stem.png`
-/// and `stem.svg`; evaluates to both paths.
+/// Runs `draw(root, args…)` on an SVG backend and writes `stem.svg` and `stem.png`
+/// through [`write_figure`]; evaluates to both paths.
 macro_rules! png_and_svg {
     ($stem:expr, $draw:ident ( $($arg:expr),* $(,)? )) => {{
         ensure_font();
-        let png = $stem.with_extension("png");
-        let svg = $stem.with_extension("svg");
-        $draw(BitMapBackend::new(&png, SIZE).into_drawing_area(), $($arg),*)
-            .with_context(|| format!("drawing {}", png.display()))?;
-        $draw(SVGBackend::new(&svg, SIZE).into_drawing_area(), $($arg),*)
-            .with_context(|| format!("drawing {}", svg.display()))?;
-        Ok([png, svg])
+        let mut text = String::new();
+        $draw(SVGBackend::with_string(&mut text, SIZE).into_drawing_area(), $($arg),*)
+            .with_context(|| format!("drawing {}", $stem.display()))?;
+        write_figure($stem, &text)
     }};
+}
+
+/// The embedded font as a font database for the SVG renderer.
+fn font_db() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static DB: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> =
+        std::sync::OnceLock::new();
+    DB.get_or_init(|| {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_font_data(FONT.to_vec());
+        std::sync::Arc::new(db)
+    })
+    .clone()
+}
+
+/// Writes a figure drawn as SVG: its text set in the embedded DejaVu Sans and
+/// turned into outlines, so the SVG looks the same in every viewer (it names no
+/// font), and the PNG rendered from the same outlines (plotters' own bitmap text
+/// drops each glyph's side bearing, which ran words together).
+fn write_figure(stem: &Path, svg: &str) -> Result<[PathBuf; 2]> {
+    let png = stem.with_extension("png");
+    let svg_path = stem.with_extension("svg");
+    let svg = svg.replace("font-family=\"sans-serif\"", "font-family=\"DejaVu Sans\"");
+    let opt = resvg::usvg::Options {
+        font_family: "DejaVu Sans".into(),
+        fontdb: font_db(),
+        ..resvg::usvg::Options::default()
+    };
+    let tree = resvg::usvg::Tree::from_str(&svg, &opt)
+        .map_err(|e| anyhow!("figure {}: {e}", svg_path.display()))?;
+    std::fs::write(
+        &svg_path,
+        tree.to_string(&resvg::usvg::WriteOptions::default()),
+    )
+    .with_context(|| format!("writing {}", svg_path.display()))?;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(SIZE.0, SIZE.1)
+        .ok_or_else(|| anyhow!("figure {}: no pixmap of {SIZE:?}", png.display()))?;
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .save_png(&png)
+        .map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
+    Ok([png, svg_path])
 }
 
 fn draw_bode<DB: DrawingBackend>(
@@ -160,22 +337,36 @@ where
         .map_err(|e| anyhow!("{e:?}"))?;
     mag.configure_mesh()
         .y_desc("magnitude (dB)")
+        .disable_x_mesh()
+        .x_labels(0)
+        .x_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    for (i, c) in curves.iter().enumerate() {
+    log_x_grid(&mut mag, (fmin, fmax), (mlo, mhi), true)?;
+    // The first curve (what the others are compared with) is drawn wide and light
+    // underneath, so a curve on top of it never hides it.
+    let style = |i: usize| -> ShapeStyle {
         let col = COLOURS[i % COLOURS.len()];
+        if i == 0 && curves.len() > 1 {
+            col.mix(0.45).stroke_width(6)
+        } else {
+            col.stroke_width(2)
+        }
+    };
+    for (i, c) in curves.iter().enumerate() {
+        let st = style(i);
         mag.draw_series(LineSeries::new(
             c.freqs
                 .iter()
                 .zip(&mags[i])
                 .filter(|(f, _)| **f > 0.0)
                 .map(|(f, m)| (*f, *m)),
-            col.stroke_width(2),
+            st,
         ))
         .map_err(|e| anyhow!("{e:?}"))?
         .label(c.name)
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], st));
     }
     legend(&mut mag)?;
     let mut ph = ChartBuilder::on(&bottom)
@@ -188,18 +379,21 @@ where
     ph.configure_mesh()
         .x_desc("frequency (Hz)")
         .y_desc("phase (deg)")
+        .disable_x_mesh()
+        .x_labels(0)
+        .x_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
+    log_x_grid(&mut ph, (fmin, fmax), (plo, phi), true)?;
     for (i, c) in curves.iter().enumerate() {
-        let col = COLOURS[i % COLOURS.len()];
         ph.draw_series(LineSeries::new(
             c.freqs
                 .iter()
                 .zip(&phases[i])
                 .filter(|(f, _)| **f > 0.0)
                 .map(|(f, p)| (*f, *p)),
-            col.stroke_width(2),
+            style(i),
         ))
         .map_err(|e| anyhow!("{e:?}"))?;
     }
@@ -254,7 +448,7 @@ where
     }
     let width = if points.is_some() { 2 } else { 1 };
     for (i, l) in lines.iter().enumerate() {
-        let col = COLOURS[i % COLOURS.len()];
+        let col = colour(l.name, i);
         // Thin long records to at most ~4000 points per line for file size.
         let step = (l.x.len() / 4000).max(1);
         ch.draw_series(LineSeries::new(
@@ -307,11 +501,19 @@ where
     ch.configure_mesh()
         .x_desc("frequency (Hz)")
         .y_desc(ylabel)
+        .disable_x_mesh()
+        .disable_y_mesh()
+        .x_labels(0)
+        .y_labels(0)
+        .x_label_formatter(&|_| String::new())
+        .y_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
+    log_x_grid(&mut ch, (xlo, xhi), (ylo, yhi), true)?;
+    log_y_grid(&mut ch, (xlo, xhi), (ylo, yhi))?;
     for (i, l) in lines.iter().enumerate() {
-        let col = COLOURS[i % COLOURS.len()];
+        let col = colour(l.name, i);
         let pts = l.x.iter().zip(l.y).filter(|(x, y)| pos(x) && pos(y));
         ch.draw_series(LineSeries::new(
             pts.map(|(x, y)| (*x, *y)),

@@ -29,7 +29,8 @@ pub struct RefArgs {
     /// Band of random and multisine references, Hz; sweep from LO to HI.
     #[arg(long, value_name = "LO,HI", default_value = "2,45")]
     pub band: String,
-    /// Peak acceleration in g: scales a synthetic reference or a record to it.
+    /// Peak acceleration in g: scales a synthetic reference or a record to it
+    /// [default: 0.5 g for a synthetic reference; a record plays at its own peak].
     #[arg(long, value_name = "G")]
     pub peak: Option<f64>,
     /// RMS acceleration in g (random and multisine, instead of --peak).

@@ -1,5 +1,7 @@
 //! End-to-end test of `sismo experiment --quick` through the real binary.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -111,6 +113,33 @@ fn quick_experiment_writes_a_complete_report() {
     // comes after the figures.
     assert!(html.contains("href=\"design.json\"") && !html.contains("<pre>"));
     assert!(html.find("<figure").unwrap() < html.find("<h2>Design</h2>").unwrap());
+    common::report_is_readable(&exp);
+    // Every run's CSV is linked from the table; the unstable displacement-only loop
+    // of Fig. 6 is not drawn as if it had a frequency response.
+    assert!(html.contains("href=\"runs/earthquake-tvc.csv\""));
+    let fig6 = figs
+        .iter()
+        .find(|f| f["png"].as_str().unwrap().contains("fig6"))
+        .unwrap();
+    let cap = fig6["caption"].as_str().unwrap();
+    assert!(
+        cap.contains("unstable") && cap.contains("not drawn") || cap.contains("damps"),
+        "{cap}"
+    );
+}
+
+#[test]
+fn the_run_csvs_can_be_left_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["experiment", "--quick", "--no-run-csv", "--out", "exp"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let exp = tmp.path().join("exp");
+    assert!(!exp.join("runs").exists());
+    common::report_is_readable(&exp);
 }
 
 #[test]

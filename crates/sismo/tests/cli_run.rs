@@ -129,6 +129,16 @@ fn rig_prints_its_default_and_reports_the_linearisation() {
     assert!(o.status.success(), "{}", err(&o));
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("moving mass 690 kg"), "{out}");
+    // The root at the origin (the table's position) has no damping ratio, and says
+    // why; every other line has one in [0, 1].
+    assert!(out.contains("integrator: the table's position"), "{out}");
+    for l in out
+        .lines()
+        .filter(|l| l.contains("ζ ") && !l.contains("integrator"))
+    {
+        let z: f64 = l.rsplit("ζ ").next().unwrap().trim().parse().unwrap();
+        assert!((0.0..=1.0).contains(&z), "{l}");
+    }
     let o = sismo(
         &[
             "run",

@@ -6,6 +6,7 @@ use super::run::{checked_reference, parse_gsig, parse_tune, prepare_out_dir, wri
 use crate::model_io::write_text;
 use crate::plots::{self, BodeCurve, Line};
 use crate::reference_io::RefArgs;
+use crate::report::{self as html, Figure, esc, rig_summary};
 use crate::rig_io::load_rig;
 use crate::{lab, user};
 use anyhow::Result;
@@ -86,6 +87,12 @@ pub struct Args {
     /// above the generator's corner, where the loop from a_ref has no gain.
     #[arg(long, value_name = "HZ", default_value_t = 1.0)]
     hp: f64,
+    /// Leave out runs/*.csv, every channel of every run at every tick (about 90 MB at
+    /// the defaults, 7 MB per earthquake run); report.html, report.json, design.json
+    /// and the figures are complete without them, and any run can be made again
+    /// with `sismo run` (the command is in report.json under "reproduce").
+    #[arg(long)]
+    no_run_csv: bool,
 }
 
 fn timestamp() -> String {
@@ -93,18 +100,8 @@ fn timestamp() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
-    let days = secs / 86_400;
+    let (y, m, d) = html::civil_date(secs / 86_400);
     let rem = secs % 86_400;
-    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
     format!(
         "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
         rem / 3600,
@@ -193,14 +190,22 @@ pub fn run(a: Args) -> Result<()> {
     prepare_out_dir(&out)?;
     let runs_dir = out.join("runs");
     let fig_dir = out.join("figures");
-    prepare_out_dir(&runs_dir)?;
+    if !a.no_run_csv {
+        prepare_out_dir(&runs_dir)?;
+    }
     prepare_out_dir(&fig_dir)?;
     let params = load_rig(a.rig.as_deref())?;
     let rig_desc = rig_description(a.rig.as_deref());
     let fs = params.simulation.sample_rate_hz;
     let mut timings = Vec::new();
-    let mut figures: Vec<(String, String)> = Vec::new();
-    let rel = |p: &Path| p.strip_prefix(&out).unwrap_or(p).display().to_string();
+    // The design's figures, and the results' (shown first in the report).
+    let mut design_figs: Vec<Figure> = Vec::new();
+    let mut result_figs: Vec<Figure> = Vec::new();
+    let fig = |png: &Path, title: &str, caption: String| Figure {
+        png: png.strip_prefix(&out).unwrap_or(png).display().to_string(),
+        title: title.to_string(),
+        caption,
+    };
 
     // 1–3. The design: the library's procedure on the twin.
     let step = Step::new("1–3 tune, identify, design");
@@ -254,31 +259,50 @@ pub fn run(a: Args) -> Result<()> {
     };
     let (f1, dw) = sel(&d_with);
     let (_, dwo) = sel(&d_without);
+    // A closed loop that is unstable has no frequency response: it is left out, and
+    // the caption says so.
+    let displacement_only_stable = loop_model.is_stable(&no_kfa);
+    let mut curves6 = vec![BodeCurve {
+        name: "TVC (displacement + acceleration feedback)",
+        freqs: &f1,
+        h: &dw,
+    }];
+    if displacement_only_stable {
+        curves6.push(BodeCurve {
+            name: "displacement feedback only (Kfa = 0)",
+            freqs: &f1,
+            h: &dwo,
+        });
+    }
     let p = plots::bode(
         &fig_dir.join("fig6_displacement_frf"),
-        "Fig. 6: displacement loop x/x_c (model of the twin)",
-        &[
-            BodeCurve {
-                name: "TVC (displacement + acceleration feedback)",
-                freqs: &f1,
-                h: &dw,
-            },
-            BodeCurve {
-                name: "displacement feedback only (Kfa = 0)",
-                freqs: &f1,
-                h: &dwo,
-            },
-        ],
+        "displacement loop x/x_c (model of the twin)",
+        &curves6,
     )?;
-    figures.push((
-        "Fig. 6 — displacement FRF with and without acceleration feedback".into(),
-        rel(&p[0]),
+    design_figs.push(fig(
+        &p[0],
+        "Displacement loop x/x_c with and without acceleration feedback (the paper's Fig. 6)",
+        if displacement_only_stable {
+            format!(
+                "From the twin's linearised model with the tuned gains (Kfd {:.1} 1/m, Kfa {:.5} s²/m). \
+                 The acceleration feedback damps the oil-column resonance at {:.1} Hz.",
+                tvc.gains.kfd, tvc.gains.kfa, lin.omega_h / (2.0 * std::f64::consts::PI)
+            )
+        } else {
+            format!(
+                "From the twin's linearised model with the tuned gains (Kfd {:.1} 1/m, Kfa {:.5} s²/m). \
+                 With displacement feedback only (Kfa = 0) the loop is unstable at this Kfd, so it has no \
+                 frequency response and is not drawn: the acceleration feedback is what makes this gain usable \
+                 (oil column at {:.1} Hz).",
+                tvc.gains.kfd, tvc.gains.kfa, lin.omega_h / (2.0 * std::f64::consts::PI)
+            )
+        },
     ));
     let (_, aw) = sel(&a_with);
     let (_, awo) = sel(&a_without);
     let p = plots::bode(
         &fig_dir.join("fig7_acceleration_frf"),
-        "Fig. 7: acceleration a/a_ref (model of the twin)",
+        "acceleration a/a_ref (model of the twin)",
         &[
             BodeCurve {
                 name: "TVC with feedforward",
@@ -292,9 +316,14 @@ pub fn run(a: Args) -> Result<()> {
             },
         ],
     )?;
-    figures.push((
-        "Fig. 7 — acceleration FRF with and without feedforward".into(),
-        rel(&p[0]),
+    design_figs.push(fig(
+        &p[0],
+        "Acceleration a/a_ref with and without the TVC feedforward (the paper's Fig. 7)",
+        format!(
+            "From the twin's linearised model. The feedforward (Krv {:.5} s, Kra {:.3e} s²) widens the \
+             modelled acceleration bandwidth to {:.1} Hz.",
+            tvc.gains.krv, tvc.gains.kra, tune.accel_bandwidth_hz
+        ),
     ));
     let id = &outcome.identified;
     let est = &id.frf;
@@ -324,7 +353,13 @@ pub fn run(a: Args) -> Result<()> {
     let dname = id
         .fit_delay
         .as_ref()
-        .map(|b| format!("fitted (3,6) with {} samples of delay", b.model.delay))
+        .map(|b| {
+            format!(
+                "fitted (3,6) with {} sample{} of delay",
+                b.model.delay,
+                if b.model.delay == 1 { "" } else { "s" }
+            )
+        })
         .unwrap_or_default();
     if id.fit_delay.is_some() {
         curves.push(BodeCurve {
@@ -335,12 +370,27 @@ pub fn run(a: Args) -> Result<()> {
     }
     let p = plots::bode(
         &fig_dir.join("fig8_identification"),
-        "Fig. 8: identified TVC-controlled table (a_meas / a_g)",
+        "identified TVC-controlled table (a_meas / a_g)",
         &curves,
     )?;
-    figures.push((
-        "Fig. 8 — measured FRF and the identified models".into(),
-        rel(&p[0]),
+    design_figs.push(fig(
+        &p[0],
+        "Identification of the TVC-controlled table (the paper's Fig. 8)",
+        format!(
+            "H1 estimate from the identification run and the fitted (6,6) model: FRF error {:.2} % rms \
+             over the fit band; non-minimum-phase zeros {}. The estimate is in identification_frf.csv.",
+            100.0 * fit66.rms_rel_error,
+            if fit66.nmp_zeros.is_empty() {
+                "none".to_string()
+            } else {
+                fit66
+                    .nmp_zeros
+                    .iter()
+                    .map(|z| format!("{:.3}{:+.3}j", z.re, z.im))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        ),
     ));
     crate::frf_io::write_frf_csv(
         &out.join("identification_frf.csv"),
@@ -365,7 +415,7 @@ pub fn run(a: Args) -> Result<()> {
         .collect();
     let p = plots::bode(
         &fig_dir.join("fig9_inverse"),
-        "Fig. 9: ZMETC inverse against the ideal inverse 1/P",
+        "ZMETC inverse against the ideal inverse 1/P",
         &[
             BodeCurve {
                 name: "ideal 1/P (unstable)",
@@ -384,9 +434,21 @@ pub fn run(a: Args) -> Result<()> {
             },
         ],
     )?;
-    figures.push((
-        "Fig. 9 — ZMETC inverse, ideal inverse and tracking function".into(),
-        rel(&p[0]),
+    let zm_lag = d
+        .inverses
+        .iter()
+        .find(|i| i.name == "zmetc")
+        .map(|i| i.residual_lag_samples)
+        .unwrap_or(f64::NAN);
+    design_figs.push(fig(
+        &p[0],
+        "ZMETC inverse against the ideal inverse 1/P, and the tracking function (the paper's Fig. 9)",
+        format!(
+            "The ideal inverse (wide, light) is unstable: the model has non-minimum-phase zeros. ZMETC keeps \
+             its magnitude exactly (the curves coincide in the upper panel) and gives up phase; the tracking \
+             function P·C is flat in magnitude with a residual lag of {} samples.",
+            if zm_lag.is_finite() { format!("{zm_lag:.2}") } else { "–".into() }
+        ),
     ));
     if let Some(fr) = &outcome.friction {
         let fit = &fr.file.fit;
@@ -406,7 +468,7 @@ pub fn run(a: Args) -> Result<()> {
         let lv_mm: Vec<f64> = lv.iter().map(|v| 1e3 * v).collect();
         let p = plots::points_and_lines(
             &fig_dir.join("fig16_friction"),
-            "Fig. 16: friction identified on the friction test",
+            "friction identified on the friction test",
             "velocity (mm/s)",
             "friction force A·(pa − pb) − m·a (N)",
             &Line {
@@ -420,15 +482,18 @@ pub fn run(a: Args) -> Result<()> {
                 y: &lf,
             }],
         )?;
-        figures.push((
+        design_figs.push(fig(
+            &p[0],
+            "Friction identified on the friction test",
             format!(
-                "Fig. 16 — friction: Coulomb {:.0} N, static {:.0} N, Stribeck {:.1} mm/s, viscous {:.0} N·s/m",
+                "Friction force A·(pa − pb) − m·a against velocity on the slow friction test, and the fitted law: \
+                 Coulomb {:.0} N, static {:.0} N, Stribeck velocity {:.1} mm/s, viscous {:.0} N·s/m. Only the \
+                 piston area comes from the rig file.",
                 fit.model.coulomb_n,
                 fit.model.static_n,
                 1e3 * fit.model.stribeck_velocity_m_per_s,
                 fit.model.viscous_n_s_per_m
             ),
-            rel(&p[0]),
         ));
     }
     step.done(&mut timings);
@@ -478,7 +543,9 @@ pub fn run(a: Args) -> Result<()> {
         } else {
             "earthquake"
         };
-        write_run_csv(&runs_dir.join(format!("{rname}-{controller}.csv")), &record)?;
+        if !a.no_run_csv {
+            write_run_csv(&runs_dir.join(format!("{rname}-{controller}.csv")), &record)?;
+        }
         results.push(RunResult {
             reference: rname,
             controller: controller.name().to_string(),
@@ -521,7 +588,9 @@ pub fn run(a: Args) -> Result<()> {
                 .nth(it.best)
                 .ok_or_else(|| anyhow::anyhow!("the iteration kept no run"))?;
             let name = format!("precision-it{}", best.iteration);
-            write_run_csv(&runs_dir.join(format!("{rname}-{name}.csv")), &best.record)?;
+            if !a.no_run_csv {
+                write_run_csv(&runs_dir.join(format!("{rname}-{name}.csv")), &best.record)?;
+            }
             results.push(RunResult {
                 reference: rname,
                 controller: name,
@@ -553,36 +622,89 @@ pub fn run(a: Args) -> Result<()> {
         }
         let p = plots::lines(
             &fig_dir.join("fig17_iteration"),
-            "Fig. 17: drive iteration of precision",
+            "drive iteration of precision",
             "iteration",
             "RMS index (eq. 27), %",
             &lines,
         )?;
-        figures.push((
-            "Fig. 17 — drive iteration: the index against the sensed reference and the platform's, per iteration".into(),
-            rel(&p[0]),
+        let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
+        result_figs.push(fig(
+            &p[0],
+            "Drive iteration of precision",
+            format!(
+                "The RMS index per iteration (0 = precision without iteration), against the sensed reference \
+                 (what the iteration can see) and on the platform (the twin's truth). {}",
+                conv.iter()
+                    .map(|(r, sn, t)| format!(
+                        "{r}: {:.2} % → {:.2} % sensed, {:.2} % → {:.2} % on the platform.",
+                        sn.first().copied().unwrap_or(f64::NAN),
+                        last(sn),
+                        t.first().copied().unwrap_or(f64::NAN),
+                        last(t)
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            ),
         ));
     }
     // Each reference's rows together, the iterated one after the others.
     results.sort_by_key(|r| r.reference != "random");
-    // Time histories: a 1 s window in the middle, reference and each main controller.
-    for rname in ["random", "earthquake"] {
-        let group: Vec<&RunResult> = results
+    // Time histories: one second around the reference's peak, for the paper's three
+    // controllers, the best of the others and the iterated drive.
+    let shown = |rname: &str| -> Vec<&RunResult> {
+        let of = |c: &str| {
+            results
+                .iter()
+                .find(|r| r.reference == rname && r.controller == c)
+        };
+        let mut v: Vec<&RunResult> = ["tvc", "ffinv", "proposed"]
+            .iter()
+            .filter_map(|c| of(c))
+            .collect();
+        let best_other = results
             .iter()
             .filter(|r| {
                 r.reference == rname
-                    && ["tvc", "ffinv", "proposed"].contains(&r.controller.as_str())
+                    && !["tvc", "ffinv", "proposed"].contains(&r.controller.as_str())
+                    && !r.controller.starts_with("precision-it")
             })
-            .collect();
+            .min_by(|x, y| {
+                let k = |r: &RunResult| r.summary.rms_index.unwrap_or(f64::INFINITY);
+                k(x).total_cmp(&k(y))
+            });
+        v.extend(best_other);
+        v.extend(
+            results
+                .iter()
+                .filter(|r| r.reference == rname && r.controller.starts_with("precision-it")),
+        );
+        v
+    };
+    let pct_of = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    for rname in ["random", "earthquake"] {
+        let group = shown(rname);
         if group.is_empty() {
             continue;
         }
-        let n0 = group[0].rec.t.len() - group[0].lead;
-        let (w0, w1) = (n0 / 2, (n0 / 2 + (fs as usize)).min(n0));
+        let g0 = group[0];
+        let n0 = g0.rec.t.len() - g0.lead;
+        let r0 = &g0.rec.reference[g0.lead..];
+        let peak = r0
+            .iter()
+            .enumerate()
+            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+            .map(|(k, _)| k)
+            .unwrap_or(0);
+        let half = (fs as usize / 2).min(n0 / 2);
+        let w0 = peak.saturating_sub(half).min(n0.saturating_sub(2 * half));
+        let w1 = (w0 + 2 * half).min(n0);
         let cut =
             |rr: &RunResult, v: &[f64]| -> Vec<f64> { v[rr.lead + w0..rr.lead + w1].to_vec() };
         let t: Vec<f64> = (w0..w1).map(|k| k as f64 / fs).collect();
-        let refw = cut(group[0], &group[0].rec.reference);
+        let refw = cut(g0, &g0.rec.reference);
         let ys: Vec<(String, Vec<f64>)> = group
             .iter()
             .map(|rr| (rr.controller.clone(), cut(rr, &rr.rec.accel)))
@@ -607,28 +729,54 @@ pub fn run(a: Args) -> Result<()> {
                 y: e,
             })
             .collect();
-        let (fig_a, fig_e) = if rname == "random" {
-            ("fig10_random", "fig11_random_error")
+        let (fig_a, fig_e, paper_a, paper_e) = if rname == "random" {
+            ("fig10_random", "fig11_random_error", "Fig. 10", "Fig. 11")
         } else {
-            ("fig12_earthquake", "fig13_earthquake_error")
+            (
+                "fig12_earthquake",
+                "fig13_earthquake_error",
+                "Fig. 12",
+                "Fig. 13",
+            )
         };
-        for (stem, what, ylabel, curves) in [
+        let indices = group
+            .iter()
+            .map(|rr| format!("{} {}", rr.controller, pct_of(rr.summary.rms_index)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let window = format!("{:.2}–{:.2} s", w0 as f64 / fs, w1 as f64 / fs);
+        for (stem, what, ylabel, curves, paper_fig) in [
             (
                 fig_a,
                 "reference and measured acceleration",
                 "acceleration (m/s²)",
                 &lines_v,
+                paper_a,
             ),
-            (fig_e, "tracking error", "error (m/s²)", &lines_e),
+            (
+                fig_e,
+                "tracking error (measured − reference)",
+                "error (m/s²)",
+                &lines_e,
+                paper_e,
+            ),
         ] {
             let p = plots::lines(
                 &fig_dir.join(stem),
-                &format!("{rname}: {what} (1 s window)"),
+                &format!("{rname}: {what}, {window}"),
                 "time (s)",
                 ylabel,
                 curves,
             )?;
-            figures.push((format!("{rname} — {what}"), rel(&p[0])));
+            result_figs.push(fig(
+                &p[0],
+                &format!("{rname}: {what} around the reference's peak (the paper's {paper_fig})"),
+                format!(
+                    "One second around the peak of the reference ({window}), measured acceleration; the paper's three \
+                     controllers, the best of the others and the iterated drive. RMS index over the whole record \
+                     (eq. 27, measured): {indices}."
+                ),
+            ));
         }
     }
     // The spectra labs judge a test by: the earthquake's 5 %-damped response
@@ -648,10 +796,8 @@ pub fn run(a: Args) -> Result<()> {
         ),
     ] {
         let mut curves: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-        for rr in results.iter().filter(|r| {
-            r.reference == rname
-                && ["tvc", "ffinv", "proposed", "precision"].contains(&r.controller.as_str())
-        }) {
+        let mut scores = Vec::new();
+        for rr in shown(rname) {
             let (r, y) = (&rr.rec.reference[rr.lead..], &rr.rec.accel[rr.lead..]);
             let pair = if rname == "earthquake" {
                 sismo_core::metrics::srs_pair(r, y, fs)
@@ -663,6 +809,13 @@ pub fn run(a: Args) -> Result<()> {
                     curves.push(("reference".into(), f.clone(), a));
                 }
                 curves.push((rr.controller.clone(), f, b));
+                let m = &rr.summary.metrics;
+                let score = if rname == "earthquake" {
+                    m.srs_within_10pct
+                } else {
+                    m.psd_within_3db
+                };
+                scores.push(format!("{} {}", rr.controller, pct_of(score)));
             }
         }
         if curves.is_empty() {
@@ -682,8 +835,36 @@ pub fn run(a: Args) -> Result<()> {
             ylabel,
             &lines_s,
         )?;
-        figures.push((format!("{rname} — {what}"), rel(&p[0])));
+        let (title, caption) = if rname == "earthquake" {
+            (
+                "earthquake: 5 %-damped acceleration response spectrum",
+                format!(
+                    "Peak absolute acceleration of 5 %-damped oscillators (1/12 octave) driven by the reference \
+                     (thick) and by each measured acceleration. Ordinates within ±10 % of the reference's: {}.",
+                    scores.join(", ")
+                ),
+            )
+        } else {
+            (
+                "random: acceleration power spectral density",
+                format!(
+                    "Welch PSD of the reference (thick) and of each measured acceleration. PSD lines in the \
+                     reference's band within ±3 dB: {}.",
+                    scores.join(", ")
+                ),
+            )
+        };
+        result_figs.push(fig(&p[0], title, caption));
     }
+    // The time histories first, then the spectra, then the iteration.
+    result_figs.sort_by_key(|f| {
+        f.png
+            .trim_start_matches("figures/fig")
+            .split('_')
+            .next()
+            .and_then(|n| n.parse::<u32>().ok())
+            .unwrap_or(u32::MAX)
+    });
     step.done(&mut timings);
 
     // 5. Report.
@@ -694,7 +875,9 @@ pub fn run(a: Args) -> Result<()> {
             let mut v = serde_json::to_value(&r.summary)?;
             v["reference"] = json!(r.reference);
             v["controller"] = json!(r.controller);
-            v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
+            if !a.no_run_csv {
+                v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
+            }
             Ok(v)
         })
         .collect::<Result<_>>()?;
@@ -739,14 +922,23 @@ pub fn run(a: Args) -> Result<()> {
         "checks": {"ffinv_beats_tvc_on_both": ffinv_beats_tvc, "dob_effect": dob_effect},
         "notes": notes,
         "paper": paper,
-        "figures": figures.iter().map(|(t, p)| json!({"title": t, "png": p, "svg": p.replace(".png", ".svg")})).collect::<Vec<_>>(),
+        "figures": result_figs.iter().chain(&design_figs).enumerate()
+            .map(|(i, f)| json!({"number": i + 1, "title": f.title, "caption": f.caption, "png": f.png, "svg": f.png.replace(".png", ".svg")}))
+            .collect::<Vec<_>>(),
         "timings_s": timings.iter().map(|(n, s)| json!({"step": n, "seconds": s})).collect::<Vec<_>>(),
     });
     write_text(
         &out.join("report.json"),
         &serde_json::to_string_pretty(&report)?,
     )?;
-    write_html(&out.join("report.html"), &report, &results, &figures)?;
+    write_html(
+        &out,
+        &report,
+        &results,
+        &result_figs,
+        &design_figs,
+        &rig_summary(&params, &rig_desc),
+    )?;
     step.done(&mut timings);
 
     // Console summary.
@@ -793,20 +985,39 @@ pub fn run(a: Args) -> Result<()> {
     for n in &notes {
         println!("note: {n}");
     }
+    let (files, bytes) = html::folder_size(&out);
     println!(
-        "wrote {}/report.html, report.json, design.json, runs/*.csv, figures/*.png|svg",
-        out.display()
+        "wrote {}/report.html, report.json, design.json, figures/*.png|svg{} ({files} files, {}{})",
+        out.display(),
+        if a.no_run_csv { "" } else { ", runs/*.csv" },
+        html::size(bytes),
+        if a.no_run_csv {
+            ""
+        } else {
+            "; --no-run-csv leaves the run CSVs out"
+        }
     );
     Ok(())
 }
 
-/// The design as a small table with units (the whole design is in design.json).
-fn design_table(d: &Value, esc: &dyn Fn(&str) -> String) -> String {
-    let num = |v: &Value, digits: usize| {
-        v.as_f64()
-            .map(|x| format!("{x:.digits$}"))
-            .unwrap_or_else(|| "–".into())
-    };
+/// A number of a JSON value with `digits` decimals, "–" when missing.
+fn num(v: &Value, digits: usize) -> String {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "–".into())
+}
+
+/// A fraction as a percentage, "–" when missing.
+fn pct(v: &Value) -> String {
+    v.as_f64()
+        .filter(|x| x.is_finite())
+        .map(|x| format!("{:.2}", 100.0 * x))
+        .unwrap_or_else(|| "–".into())
+}
+
+/// The design as readable tables with units (the whole design is in design.json).
+fn design_tables(d: &Value) -> String {
     let g = &d["tvc"]["gains"];
     let t = &d["tvc"]["tuning"];
     let m = &d["model"];
@@ -816,120 +1027,311 @@ fn design_table(d: &Value, esc: &dyn Fn(&str) -> String) -> String {
             v.iter()
                 .map(|z| {
                     format!(
-                        "{:.3}{:+.3}j",
-                        z[0].as_f64().unwrap_or(f64::NAN),
+                        "{}{:+.3}j",
+                        num(&z[0], 3),
                         z[1].as_f64().unwrap_or(f64::NAN)
                     )
                 })
                 .collect()
         })
         .unwrap_or_default();
-    let mut rows = vec![
-        (
-            "TVC gains".to_string(),
-            format!(
-                "Kfd {} 1/m, Kfa {} s²/m, Krv {} s, Kra {} s² ({} tuning, modulus margin {})",
-                num(&g["kfd"], 1),
-                num(&g["kfa"], 5),
-                num(&g["krv"], 5),
-                g["kra"]
-                    .as_f64()
-                    .map(|x| format!("{x:.3e}"))
-                    .unwrap_or_default(),
-                t["method"].as_str().unwrap_or(""),
-                num(&t["modulus_margin"], 2)
-            ),
+    let row = |k: &str, v: String, u: &str| vec![esc(k), v, esc(u)];
+    let mut tvc = vec![
+        row("Kfd (displacement feedback)", num(&g["kfd"], 2), "1/m"),
+        row("Kfv (velocity feedback)", num(&g["kfv"], 5), "s/m"),
+        row("Kfa (acceleration feedback)", num(&g["kfa"], 6), "s²/m"),
+        row("Krd (displacement feedforward)", num(&g["krd"], 3), "–"),
+        row("Krv (velocity feedforward)", num(&g["krv"], 6), "s"),
+        row(
+            "Kra (acceleration feedforward)",
+            g["kra"]
+                .as_f64()
+                .map(|x| format!("{x:.3e}"))
+                .unwrap_or_else(|| "–".into()),
+            "s²",
         ),
-        (
-            "identified model".to_string(),
-            format!(
-                "(6,6), FRF error {} % rms over {}–{} Hz; non-minimum-phase zeros {}",
-                m["rms_rel_error"]
-                    .as_f64()
-                    .map(|x| format!("{:.2}", 100.0 * x))
-                    .unwrap_or_default(),
-                num(&m["band_used_hz"][0], 1),
-                num(&m["band_used_hz"][1], 1),
-                zeros.join(", ")
-            ),
+        row("tuning", esc(t["method"].as_str().unwrap_or("–")), ""),
+        row("modulus margin", num(&t["modulus_margin"], 3), "–"),
+        row(
+            "modelled acceleration bandwidth",
+            num(&t["accel_bandwidth_hz"], 1),
+            "Hz",
+        ),
+        row(
+            "modelled displacement bandwidth",
+            num(&t["displacement_bandwidth_hz"], 1),
+            "Hz",
         ),
     ];
-    for o in d["observers"].as_array().into_iter().flatten() {
-        rows.push((
-            format!("observer on {}", o["inverse"].as_str().unwrap_or("")),
+    tvc.push(row(
+        "generator inverse corner",
+        num(&d["generator_inverse"]["corner_hz"], 2),
+        "Hz",
+    ));
+    let mut out = String::from("<h3>Three-variable control</h3>");
+    out += &html::table(&["quantity", "value", "unit"], &tvc, 1);
+    out += "<h3>Identified model and inverses</h3>";
+    let mut model = vec![
+        row(
+            "orders (numerator, denominator)",
+            format!("{}", m["orders"]).replace(['[', ']'], ""),
+            "",
+        ),
+        row(
+            "fit band",
             format!(
-                "Q {} f_b {} Hz, q = {} samples; small gain {} at {} Hz → {}",
-                o["q"]["kind"].as_str().unwrap_or(""),
-                num(&o["q"]["fb_hz"], 1),
-                o["q_delay"],
-                num(&o["small_gain"], 3),
-                num(&o["small_gain_at_hz"], 1),
-                if o["passes"].as_bool().unwrap_or(false) {
-                    "robustly stable"
-                } else {
-                    "refused"
-                }
+                "{}–{}",
+                num(&m["band_used_hz"][0], 1),
+                num(&m["band_used_hz"][1], 1)
             ),
+            "Hz",
+        ),
+        row("FRF error (rms, relative)", pct(&m["rms_rel_error"]), "%"),
+        row(
+            "non-minimum-phase zeros",
+            if zeros.is_empty() {
+                "none".into()
+            } else {
+                zeros.join(", ")
+            },
+            "z-plane",
+        ),
+    ];
+    if !d["model_with_delay"].is_null() {
+        model.push(row(
+            "model with delay: FRF error",
+            pct(&d["model_with_delay"]["rms_rel_error"]),
+            "%",
         ));
     }
-    let body: String = rows
-        .iter()
-        .map(|(k, v)| {
-            format!(
-                "<tr><td>{}</td><td style=\"text-align:left\">{}</td></tr>\n",
-                esc(k),
-                esc(v)
-            )
+    out += &html::table(&["quantity", "value", "unit"], &model, 1);
+    let inv: Vec<Vec<String>> = d["inverses"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|i| {
+            vec![
+                esc(i["name"].as_str().unwrap_or("")),
+                i["preview"].to_string(),
+                num(&i["residual_lag_samples"], 3),
+                num(&i["max_gain_error_db"], 3),
+                num(&i["max_phase_error_deg"], 2),
+            ]
         })
         .collect();
-    format!("<table>{body}</table>")
+    out += "<p></p>";
+    out += &html::table(
+        &[
+            "inverse",
+            "preview (samples)",
+            "residual lag (samples)",
+            "max gain error (dB)",
+            "max phase error (°)",
+        ],
+        &inv,
+        1,
+    );
+    let obs: Vec<Vec<String>> = d["observers"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|o| {
+            vec![
+                esc(o["inverse"].as_str().unwrap_or("")),
+                esc(o["q"]["kind"].as_str().unwrap_or("")),
+                num(&o["q"]["fb_hz"], 1),
+                o["q_delay"].to_string(),
+                format!(
+                    "{} at {} Hz",
+                    num(&o["small_gain"], 3),
+                    num(&o["small_gain_at_hz"], 1)
+                ),
+                if o["passes"].as_bool().unwrap_or(false) {
+                    "robustly stable".into()
+                } else {
+                    "refused".into()
+                },
+            ]
+        })
+        .collect();
+    if !obs.is_empty() {
+        out += "<h3>Disturbance observers</h3>";
+        out += &html::table(
+            &[
+                "on inverse",
+                "Q",
+                "f_b (Hz)",
+                "q (samples)",
+                "small-gain figure (eq. 24)",
+                "verdict",
+            ],
+            &obs,
+            2,
+        );
+    }
+    let f = &d["friction"];
+    if !f.is_null() {
+        let fm = &f["fit"]["model"];
+        out += "<h3>Friction (identified on the table)</h3>";
+        out += &html::table(
+            &["quantity", "value", "unit"],
+            &[
+                row("Coulomb", num(&fm["coulomb_n"], 1), "N"),
+                row("static", num(&fm["static_n"], 1), "N"),
+                row(
+                    "Stribeck velocity",
+                    fm["stribeck_velocity_m_per_s"]
+                        .as_f64()
+                        .map(|v| format!("{:.2}", 1e3 * v))
+                        .unwrap_or_else(|| "–".into()),
+                    "mm/s",
+                ),
+                row("viscous", num(&fm["viscous_n_s_per_m"], 0), "N·s/m"),
+                row("moving mass (fitted)", num(&f["fit"]["mass_kg"], 1), "kg"),
+                row(
+                    "piston area (rig file)",
+                    num(
+                        &(f["piston_area_m2"]
+                            .as_f64()
+                            .map(|a| json!(1e4 * a))
+                            .unwrap_or(Value::Null)),
+                        1,
+                    ),
+                    "cm²",
+                ),
+                row(
+                    "fit residual (rms)",
+                    num(&f["fit"]["residual_rms_n"], 1),
+                    "N",
+                ),
+            ],
+            1,
+        );
+    }
+    let pr = &d["precision"];
+    if !pr.is_null() {
+        out += &format!(
+            "<h3>precision: the feedforward chosen on evidence</h3><p class=\"small\">Validation test: {}. \
+             Chosen: <b>{}</b> (lowest measured index).</p>",
+            esc(pr["validation"].as_str().unwrap_or("")),
+            esc(&format!(
+                "ffinv-{}{}",
+                pr["inverse"].as_str().unwrap_or(""),
+                if pr["friction"].as_bool().unwrap_or(false) {
+                    " with friction compensation"
+                } else {
+                    ""
+                }
+            ))
+        );
+        let best = pr["runs"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|r| r["rms_index"].as_f64())
+            .fold(f64::INFINITY, f64::min);
+        let rows: Vec<Vec<String>> = pr["runs"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .map(|r| {
+                let b = r["rms_index"].as_f64() == Some(best);
+                let cell = |s: String| if b { format!("<b>{s}</b>") } else { s };
+                vec![
+                    cell(esc(r["controller"].as_str().unwrap_or(""))),
+                    cell(pct(&r["rms_index"])),
+                    cell(pct(&r["rms_index_true"])),
+                ]
+            })
+            .collect();
+        out += &html::table(&["candidate", "measured (%)", "platform (%)"], &rows, 1);
+    }
+    if !d["sensing"].is_null() {
+        let sp = &d["sensing"]["path"];
+        out += &format!(
+            "<p class=\"small\">Sensing path (rig file): anti-alias filter {} Hz; rod–platform joint {} N/m, {} N·s/m; \
+             precision tracks the {}.</p>",
+            num(&sp["anti_alias_hz"], 0),
+            sp["joint"]["stiffness_n_per_m"]
+                .as_f64()
+                .map(|x| format!("{x:.3e}"))
+                .unwrap_or_else(|| "–".into()),
+            num(&sp["joint"]["damping_n_s_per_m"], 0),
+            esc(d["sensing"]["track"].as_str().unwrap_or("platform")),
+        );
+    }
+    out
 }
 
+/// Writes `out/report.html`: what was run, the results table, the results'
+/// figures, then the observer, the notes, the design and every file.
 fn write_html(
-    path: &Path,
+    out: &Path,
     report: &Value,
     results: &[RunResult],
-    figures: &[(String, String)],
+    result_figs: &[Figure],
+    design_figs: &[Figure],
+    rig: &str,
 ) -> Result<()> {
-    let esc = |s: &str| {
-        s.replace('&', "&amp;")
-            .replace('<', "&lt;")
-            .replace('>', "&gt;")
-    };
-    let pct = |v: &Value| {
-        v.as_f64()
-            .map(|x| format!("{:.2}", 100.0 * x))
-            .unwrap_or_else(|| "–".into())
-    };
     let paper = &report["paper"]["rms_index"];
-    let mut rows = String::new();
+    // The lowest measured index of each reference is in bold.
+    let best = |rname: &str| {
+        results
+            .iter()
+            .filter(|r| r.reference == rname)
+            .filter_map(|r| r.summary.rms_index)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut rows = Vec::new();
     for r in results {
         let s = serde_json::to_value(&r.summary)?;
         let p = &paper[r.reference][r.controller.as_str()];
-        rows.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-            r.reference,
-            esc(&r.controller),
-            pct(&s["rms_index"]),
+        let csv = format!("runs/{}-{}.csv", r.reference, r.controller);
+        let name = if out.join(&csv).exists() {
+            format!("<a href=\"{}\">{}</a>", esc(&csv), esc(&r.controller))
+        } else {
+            esc(&r.controller)
+        };
+        let b = r.summary.rms_index == Some(best(r.reference));
+        let measured = if b {
+            format!("<b>{}</b>", pct(&s["rms_index"]))
+        } else {
+            pct(&s["rms_index"])
+        };
+        rows.push(vec![
+            r.reference.to_string(),
+            name,
+            measured,
             pct(&s["rms_index_true_accel"]),
             pct(&s["rms_index_in_band_60hz"]),
             pct(&s["rms_index_delay_removed"]),
-            s["delay_samples"],
+            s["delay_samples"]
+                .as_i64()
+                .map(|v| v.to_string())
+                .unwrap_or_else(|| "–".into()),
             pct(&s["metrics"]["peak_error"]),
-            pct(&s["metrics"]["correlation"]),
             pct(&s["metrics"]["srs_within_10pct"]),
             pct(&s["metrics"]["psd_within_3db"]),
-            if p.is_null() { "–".into() } else { pct(p) }
-        ));
+            if p.is_null() { "–".into() } else { pct(p) },
+        ]);
     }
-    let mut figs = String::new();
-    for (t, p) in figures {
-        figs.push_str(&format!(
-            "<figure><img src=\"{p}\" alt=\"{t}\"><figcaption>{t} (<a href=\"{svg}\">SVG</a>)</figcaption></figure>\n",
-            t = esc(t),
-            svg = p.replace(".png", ".svg")
-        ));
-    }
+    let results_table = html::table(
+        &[
+            "reference",
+            "controller (run CSV)",
+            "measured",
+            "true",
+            "in band",
+            "lag-free",
+            "shift",
+            "peak",
+            "SRS ±10 %",
+            "PSD ±3 dB",
+            "paper",
+        ],
+        &rows,
+        2,
+    );
     let notes: String = report["notes"]
         .as_array()
         .map(|v| {
@@ -946,7 +1348,7 @@ fn write_html(
                 .map(|e| {
                     format!(
                         "<li>{}: feedforward inverse {} %, with the observer {} % — the observer {}.</li>",
-                        e["reference"].as_str().unwrap_or(""),
+                        esc(e["reference"].as_str().unwrap_or("")),
                         pct(&e["ffinv"]),
                         pct(&e["proposed"]),
                         if e["dob_helps"].as_bool().unwrap_or(false) { "helps" } else { "does not help here" }
@@ -955,41 +1357,70 @@ fn write_html(
                 .collect()
         })
         .unwrap_or_default();
-    let html = format!(
+    let meta = html::meta_table(&[
+        ("date", esc(&html::utc_now())),
+        ("Sismo", esc(&format!("version {}", env!("CARGO_PKG_VERSION")))),
+        ("command", format!("<code>{}</code>", esc(&html::command_line()))),
+        (
+            "seeds",
+            esc(&format!(
+                "design and random reference {}, sensor noise {}",
+                report["seed"], report["noise_seed"]
+            )),
+        ),
+        ("rig", esc(rig)),
+        (
+            "references",
+            esc(&format!(
+                "{}; {}",
+                report["references"]["random"].as_str().unwrap_or(""),
+                report["references"]["earthquake"].as_str().unwrap_or("")
+            )),
+        ),
+        (
+            "files",
+            "<a href=\"report.json\">report.json</a> (every number here), <a href=\"design.json\">design.json</a> \
+             (replay with <code>sismo run --design design.json --controller C</code>), \
+             <a href=\"identification_frf.csv\">identification_frf.csv</a>, every run's CSV (linked from the \
+             table) and <a href=\"#files\">all the files</a>"
+                .to_string(),
+        ),
+    ]);
+    let n_results = result_figs.len();
+    let page = format!(
         r#"<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>Sismo experiment</title>
-<style>body{{font-family:sans-serif;max-width:1000px;margin:2em auto;line-height:1.4}}
-table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:3px 8px;text-align:right}}
-td:first-child,td:nth-child(2){{text-align:left}}figure{{margin:1.5em 0}}img{{max-width:100%}}</style></head>
+<html lang="en"><head><meta charset="utf-8"><title>Sismo experiment — {date}</title>
+<style>{style}</style></head>
 <body>
 <h1>Sismo: the founding paper's experiment on the digital twin</h1>
-<p>Tang, Zhu, Shen &amp; Li (2014), §4, reproduced on {rig}. References: {rr}; {re}.</p>
+<p class="small">Tang, Zhu, Shen &amp; Li (2014), §4: three-variable control, identification of the TVC-controlled
+table, a ZMETC inverse and a disturbance observer, compared with Sismo's further controllers.</p>
+{meta}
 <h2>Tracking (RMS index, eq. 27, %)</h2>
-<p><em>measured</em> is the paper's index on the measured acceleration; <em>true</em> uses the twin's true platform
-acceleration; <em>in band</em> keeps 0–60 Hz; <em>lag-free</em> removes the best whole-sample shift (<em>shift</em>:
-positive when the table lags, negative when it leads). The lab metrics are on the measured acceleration: <em>peak</em>
-the signed error of the peak, <em>corr.</em> the correlation, <em>SRS ±10 %</em> the fraction of 5 %-damped
-response-spectrum ordinates (1/12 octave over the record's band within 0.5–33 Hz) within ±10 % of the reference's,
-<em>PSD ±3 dB</em> the fraction of PSD lines in the reference's band within ±3 dB. The paper's
-numbers come from a different table and record (1987 Baja California); they are shown for comparison, not as targets.</p>
-<table><tr><th>reference</th><th>controller</th><th>measured</th><th>true</th><th>in band</th><th>lag-free</th><th>shift</th><th>peak</th><th>corr.</th><th>SRS ±10 %</th><th>PSD ±3 dB</th><th>paper</th></tr>
-{rows}</table>
+{results_table}
+<p class="small"><em>measured</em>: the paper's index on the measured acceleration (the lowest per reference in bold);
+<em>true</em>: on the twin's true platform acceleration; <em>in band</em>: 0–60 Hz; <em>lag-free</em>: after the best
+whole-sample shift (<em>shift</em>, positive when the table lags); <em>peak</em>: signed error of the peak;
+<em>SRS ±10 %</em>: share of 5 %-damped response-spectrum ordinates within ±10 %; <em>PSD ±3 dB</em>: share of PSD
+lines in the reference's band within ±3 dB. The paper's numbers come from another table and record (1987 Baja
+California): for comparison, not targets.</p>
+{result_figures}
 <h2>What the disturbance observer does here</h2><ul>{dob_words}</ul>
-<p>The twin contains the disturbances the paper names: valve dead zone, joint clearance, friction.</p>
-<h2>Notes</h2><ul>{notes}</ul>
-<h2>Figures</h2>
-{figs}
+<p class="small">The twin contains the disturbances the paper names: valve dead zone, joint clearance, friction.</p>
+<h2>Notes</h2><ul class="small">{notes}</ul>
 <h2>Design</h2>
+{design_figures}
 {design}
-<p>Everything a controller needs is in <a href="design.json">design.json</a> (replay it with
-<code>sismo run --design design.json --controller C</code>); every number above is in
-<a href="report.json">report.json</a>, every run as CSV in <code>runs/</code>.</p>
+<h2 id="files">Files</h2>
+{files}
 </body></html>
 "#,
-        rig = esc(report["rig"].as_str().unwrap_or("")),
-        rr = esc(report["references"]["random"].as_str().unwrap_or("")),
-        re = esc(report["references"]["earthquake"].as_str().unwrap_or("")),
-        design = design_table(&report["design"], &esc),
+        date = esc(&html::utc_now()),
+        style = html::STYLE,
+        result_figures = html::figures(result_figs, 1),
+        design_figures = html::figures(design_figs, n_results + 1),
+        design = design_tables(&report["design"]),
+        files = html::file_links(out, "report.html"),
     );
-    write_text(path, &html)
+    write_text(&out.join("report.html"), &page)
 }

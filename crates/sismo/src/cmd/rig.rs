@@ -69,15 +69,21 @@ pub fn run(a: Args) -> Result<()> {
     println!("  eigenvalues of the Jacobian (1/s):");
     let mut ev = l.eigenvalues.clone();
     ev.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
+    // A root at the origin (the table's position, an integrator: TVC closes it)
+    // has no damping ratio.
+    let scale = ev.iter().map(|e| e.norm()).fold(0.0, f64::max).max(1.0);
     for e in ev.iter().filter(|e| e.im >= 0.0) {
         let w = e.norm();
-        let z = if w > 0.0 { -e.re / w } else { 0.0 };
+        let zeta = if w > 1e-9 * scale {
+            format!("ζ {:.3}", -e.re / w)
+        } else {
+            "ζ –  (integrator: the table's position)".to_string()
+        };
         println!(
-            "    {:>12.2} {:+12.2}j   {:>8.2} Hz  ζ {:.3}",
+            "    {:>12.2} {:+12.2}j   {:>8.2} Hz  {zeta}",
             e.re,
             e.im,
             hz(w),
-            z
         );
     }
     Ok(())

@@ -120,3 +120,68 @@ pub fn random_reference(seconds: &str) -> [&str; 8] {
         seconds,
     ]
 }
+
+/// Checks `dir/report.html` as a reader would: a header saying when, which
+/// version, which command, seeds and rig; the first figure right after the first
+/// table (no section between them); every figure numbered 1, 2, … with a caption
+/// that says more than its title; every link and image resolving to a file in the
+/// folder (or an anchor on the page); no NaN.
+pub fn report_is_readable(dir: &Path) {
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    for needle in [
+        "<td>date</td>",
+        "<td>Sismo</td>",
+        "<td>command</td>",
+        "<td>seeds</td>",
+        "<td>rig</td>",
+    ] {
+        assert!(html.contains(needle), "the header has no {needle}");
+    }
+    assert!(html.contains(&format!("version {}", env!("CARGO_PKG_VERSION"))));
+    assert!(html.contains("<code>sismo "), "the command line is missing");
+    assert!(!html.contains("NaN"));
+    let table_end = html.find("</table>\n").expect("a results table");
+    let table_end = html[table_end + 9..]
+        .find("</table>")
+        .map(|i| i + table_end + 9)
+        .unwrap_or(table_end);
+    let first_fig = html.find("<figure").expect("a figure");
+    assert!(first_fig > table_end, "a figure before the results table");
+    assert!(
+        !html[table_end..first_fig].contains("<h2"),
+        "a section between the results table and the first figure"
+    );
+    let mut n = 0;
+    for part in html.split("<figure").skip(1) {
+        n += 1;
+        let cap = &part
+            [part.find("<figcaption>").expect("a caption")..part.find("</figcaption>").unwrap()];
+        assert!(
+            cap.contains(&format!("<b>Figure {n}. ")),
+            "figure {n} is not numbered {n}: {cap}"
+        );
+        let after = &cap[cap.find("</b>").unwrap() + 4..];
+        assert!(
+            after.trim().len() > 40,
+            "figure {n} has no caption beyond its title: {cap}"
+        );
+    }
+    assert!(n >= 1);
+    for attr in ["href=\"", "src=\""] {
+        for part in html.split(attr).skip(1) {
+            let target = &part[..part.find('"').unwrap()];
+            if let Some(anchor) = target.strip_prefix('#') {
+                assert!(
+                    html.contains(&format!("id=\"{anchor}\"")),
+                    "no anchor {target}"
+                );
+            } else {
+                assert!(
+                    !target.contains("://"),
+                    "a link leaves the folder: {target}"
+                );
+                assert!(dir.join(target).is_file(), "{target} does not resolve");
+            }
+        }
+    }
+}
