@@ -222,14 +222,38 @@ fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// The legend box every chart here uses.
+/// The corner of the plot where the legend hides the fewest points: the one whose
+/// box (40 % of the width, 30 % of the height) holds the least data, with `x`
+/// and `y` already mapped to 0..1 across the axes.
+fn emptiest_corner(points: impl Iterator<Item = (f64, f64)>) -> SeriesLabelPosition {
+    let mut count = [0usize; 4];
+    for (x, y) in points.filter(|(x, y)| x.is_finite() && y.is_finite()) {
+        let (l, r, b, t) = (x < 0.4, x > 0.6, y < 0.3, y > 0.7);
+        count[0] += (t && r) as usize;
+        count[1] += (t && l) as usize;
+        count[2] += (b && r) as usize;
+        count[3] += (b && l) as usize;
+    }
+    let best = (0..4).min_by_key(|&i| count[i]).unwrap_or(0);
+    [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ][best]
+        .clone()
+}
+
+/// The legend box every chart here uses, in the given corner.
 fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
     ch: &mut ChartContext<'a, DB, CT>,
+    at: SeriesLabelPosition,
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
     ch.configure_series_labels()
+        .position(at)
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
@@ -368,7 +392,15 @@ where
         .label(c.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], st));
     }
-    legend(&mut mag)?;
+    let (flo, fhi) = (fmin.log10(), fmax.log10());
+    let at = emptiest_corner(curves.iter().zip(&mags).flat_map(|(c, m)| {
+        c.freqs
+            .iter()
+            .zip(m)
+            .filter(|(f, _)| **f > 0.0)
+            .map(move |(f, m)| ((f.log10() - flo) / (fhi - flo), (m - mlo) / (mhi - mlo)))
+    }));
+    legend(&mut mag, at)?;
     let mut ph = ChartBuilder::on(&bottom)
         .margin(10)
         .margin_right(30)
@@ -426,12 +458,24 @@ where
         .y_label_area_size(60)
         .build_cartesian_2d(xlo..xhi, ylo..yhi)
         .map_err(|e| anyhow!("{e:?}"))?;
-    ch.configure_mesh()
-        .x_desc(xlabel)
+    // Counts (iterations) are labelled at whole numbers only.
+    let whole = all().all(|l| l.x.iter().all(|x| x.fract() == 0.0)) && xhi - xlo <= 60.0;
+    let whole_label = |v: &f64| {
+        if (v - v.round()).abs() < 1e-9 {
+            format!("{v:.0}")
+        } else {
+            String::new()
+        }
+    };
+    let mut mesh = ch.configure_mesh();
+    mesh.x_desc(xlabel)
         .y_desc(ylabel)
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .label_style(("sans-serif", 13));
+    if whole {
+        mesh.x_labels(((xhi - xlo).ceil() as usize + 1).max(2))
+            .x_label_formatter(&whole_label);
+    }
+    mesh.draw().map_err(|e| anyhow!("{e:?}"))?;
     if let Some(p) = points {
         let grey = RGBColor(150, 150, 150);
         let step = (p.x.len() / 4000).max(1);
@@ -459,7 +503,12 @@ where
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    legend(&mut ch)?;
+    let at = emptiest_corner(all().flat_map(|l| {
+        l.x.iter()
+            .zip(l.y)
+            .map(|(x, y)| ((x - xlo) / (xhi - xlo), (y - ylo) / (yhi - ylo)))
+    }));
+    legend(&mut ch, at)?;
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }
@@ -523,7 +572,19 @@ where
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    legend(&mut ch)?;
+    let (lx0, lx1, ly0, ly1) = (xlo.log10(), xhi.log10(), ylo.log10(), yhi.log10());
+    let at = emptiest_corner(lines.iter().flat_map(|l| {
+        l.x.iter()
+            .zip(l.y)
+            .filter(|(x, y)| pos(x) && pos(y))
+            .map(move |(x, y)| {
+                (
+                    (x.log10() - lx0) / (lx1 - lx0),
+                    (y.log10() - ly0) / (ly1 - ly0),
+                )
+            })
+    }));
+    legend(&mut ch, at)?;
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
 }

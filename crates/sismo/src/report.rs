@@ -17,6 +17,21 @@ pub struct Figure {
     pub caption: String,
 }
 
+/// The samples `w0..w1` of one second (at `fs`) around the largest |r|, inside
+/// the record.
+pub fn peak_window(r: &[f64], fs: f64) -> (usize, usize) {
+    let n = r.len();
+    let peak = r
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+        .map(|(k, _)| k)
+        .unwrap_or(0);
+    let half = (fs as usize / 2).min(n / 2);
+    let w0 = peak.saturating_sub(half).min(n.saturating_sub(2 * half));
+    (w0, (w0 + 2 * half).min(n))
+}
+
 /// HTML-escapes text.
 pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -226,6 +241,19 @@ mod tests {
         assert_eq!(civil_date(0), (1970, 1, 1));
         assert_eq!(civil_date(11_016), (2000, 2, 29));
         assert_eq!(civil_date(20_802), (2026, 12, 15));
+    }
+
+    #[test]
+    fn the_peak_window_is_one_second_around_the_peak_and_inside_the_record() {
+        let mut r = vec![0.0; 5000];
+        r[2500] = -3.0;
+        assert_eq!(peak_window(&r, 1000.0), (2000, 3000));
+        r[2500] = 0.0;
+        r[100] = 2.0;
+        assert_eq!(peak_window(&r, 1000.0), (0, 1000));
+        r[4990] = 5.0;
+        assert_eq!(peak_window(&r, 1000.0), (4000, 5000));
+        assert_eq!(peak_window(&r[..600], 1000.0), (0, 600));
     }
 
     #[test]

@@ -48,6 +48,11 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
             .contains("still test")
     );
     assert!(it.join("convergence.png").exists() && it.join("convergence.svg").exists());
+    // The report: what ran, the iterations, the convergence and the comparisons,
+    // every link resolving.
+    common::report_is_readable(&it);
+    let html = std::fs::read_to_string(it.join("report.html")).unwrap();
+    assert!(html.contains("convergence.png") && html.contains("figures/psd.png"));
     // The saved drive replays the best run exactly (same noise seed).
     let seed = s["noise_seed"].as_u64().unwrap().to_string();
     let o = sismo(

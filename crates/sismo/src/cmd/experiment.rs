@@ -690,17 +690,7 @@ pub fn run(a: Args) -> Result<()> {
             continue;
         }
         let g0 = group[0];
-        let n0 = g0.rec.t.len() - g0.lead;
-        let r0 = &g0.rec.reference[g0.lead..];
-        let peak = r0
-            .iter()
-            .enumerate()
-            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
-            .map(|(k, _)| k)
-            .unwrap_or(0);
-        let half = (fs as usize / 2).min(n0 / 2);
-        let w0 = peak.saturating_sub(half).min(n0.saturating_sub(2 * half));
-        let w1 = (w0 + 2 * half).min(n0);
+        let (w0, w1) = html::peak_window(&g0.rec.reference[g0.lead..], fs);
         let cut =
             |rr: &RunResult, v: &[f64]| -> Vec<f64> { v[rr.lead + w0..rr.lead + w1].to_vec() };
         let t: Vec<f64> = (w0..w1).map(|k| k as f64 / fs).collect();

@@ -5,12 +5,13 @@ use super::run::{PrepareArgs, Prepared, prepare, warn_limits, write_run_csv};
 use crate::model_io::write_text;
 use crate::plots::{self, Line};
 use crate::reference_io::RefArgs;
+use crate::report::{self as html, Figure, esc, peak_window, rig_summary};
 use crate::table::{read_columns, write_csv};
 use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
-use sismo_lab::iterate::{IterateSettings, Target, iterate};
+use sismo_lab::iterate::{IterateOutcome, IterateSettings, Target, iterate};
 use sismo_lab::table::TwinTable;
 use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::udp::LinkBudget;
@@ -392,9 +393,254 @@ pub fn run(a: Args) -> Result<()> {
         100.0 * outcome.floor.noise_floor,
         outcome.stop
     );
+    write_report(
+        &a.out,
+        &outcome,
+        &Header {
+            controller: kind.name(),
+            reference: &reference.description,
+            design: &design_desc,
+            rig: &rig_summary(&params, &rig_desc),
+            io: &a.io,
+            noise_seed: a.noise_seed,
+        },
+        fs,
+    )?;
     println!(
-        "wrote {}/iterations.json, drive.csv, summary.json, convergence.png|svg and iter_*/run.csv",
+        "wrote {}/report.html, iterations.json, drive.csv, summary.json, convergence.png|svg, figures/ and iter_*/run.csv",
         a.out.display()
     );
     Ok(())
+}
+
+/// What the iteration's report says it ran.
+struct Header<'a> {
+    controller: &'a str,
+    reference: &'a str,
+    design: &'a str,
+    rig: &'a str,
+    io: &'a str,
+    noise_seed: u64,
+}
+
+/// Writes `out/report.html`: what ran, the table of iterations, the convergence,
+/// the first and the best iteration around the reference's peak, their response
+/// spectra and PSDs, and every file.
+fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<()> {
+    let fig_dir = out.join("figures");
+    std::fs::create_dir_all(&fig_dir)
+        .map_err(|e| user(format!("cannot create {}: {e}", fig_dir.display())))?;
+    let pct = |v: Option<f64>| {
+        v.filter(|x| x.is_finite())
+            .map(|x| format!("{:.2}", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    let first = &o.iterations[0];
+    let best = &o.iterations[o.best];
+    let mut figs = vec![Figure {
+        png: "convergence.png".into(),
+        title: "Convergence".into(),
+        caption: format!(
+            "The RMS index (eq. 27) per iteration: measured, against the sensed reference (what the learning \
+             sees), on the platform where the rig reports it, and the noise floor (the measured index of a \
+             perfect table with this sensor noise, {:.2} %). Stopped: {}.",
+            100.0 * o.floor.noise_floor,
+            o.stop
+        ),
+    }];
+    // The first and the best run around the reference's peak.
+    let cut = |it: &sismo_lab::iterate::Iteration| -> (Vec<f64>, Vec<f64>) {
+        let r = &it.record.reference[it.record.lead..];
+        let y = &it.record.accel[it.record.lead..];
+        (r.to_vec(), y.to_vec())
+    };
+    let (r0, y0) = cut(first);
+    let (_, yb) = cut(best);
+    let (w0, w1) = peak_window(&r0, fs);
+    let t: Vec<f64> = (w0..w1).map(|k| k as f64 / fs).collect();
+    let name0 = format!("iteration {}", first.iteration);
+    let nameb = format!("iteration {} (best)", best.iteration);
+    let mut lines = vec![Line {
+        name: "reference",
+        x: &t,
+        y: &r0[w0..w1],
+    }];
+    lines.push(Line {
+        name: &name0,
+        x: &t,
+        y: &y0[w0..w1],
+    });
+    if o.best != 0 {
+        lines.push(Line {
+            name: &nameb,
+            x: &t,
+            y: &yb[w0..w1],
+        });
+    }
+    let window = format!("{:.2}–{:.2} s", w0 as f64 / fs, w1 as f64 / fs);
+    plots::lines(
+        &fig_dir.join("time"),
+        &format!("reference and measured acceleration, {window}"),
+        "time (s)",
+        "acceleration (m/s²)",
+        &lines,
+    )?;
+    figs.push(Figure {
+        png: "figures/time.png".into(),
+        title: "The first and the best iteration around the reference's peak".into(),
+        caption: format!(
+            "Measured acceleration over one second around the reference's peak ({window}): iteration {} \
+             ({} % measured) and iteration {} ({} % measured).",
+            first.iteration,
+            pct(first.summary.rms_index),
+            best.iteration,
+            pct(best.summary.rms_index)
+        ),
+    });
+    // Response spectrum and PSD, reference against the first and the best run.
+    for (stem, what, ylabel, srs) in [
+        (
+            "srs",
+            "5 %-damped acceleration response spectrum",
+            "peak absolute acceleration (m/s²)",
+            true,
+        ),
+        ("psd", "acceleration PSD", "PSD ((m/s²)²/Hz)", false),
+    ] {
+        let pair = |y: &[f64]| {
+            if srs {
+                sismo_core::metrics::srs_pair(&r0, y, fs)
+            } else {
+                sismo_core::metrics::psd_pair(&r0, y, fs)
+            }
+        };
+        let (Some((f, a, b0)), Some((_, _, bb))) = (pair(&y0), pair(&yb)) else {
+            continue;
+        };
+        let mut curves = vec![
+            Line {
+                name: "reference",
+                x: &f,
+                y: &a,
+            },
+            Line {
+                name: &name0,
+                x: &f,
+                y: &b0,
+            },
+        ];
+        if o.best != 0 {
+            curves.push(Line {
+                name: &nameb,
+                x: &f,
+                y: &bb,
+            });
+        }
+        plots::spectra(&fig_dir.join(stem), what, ylabel, &curves)?;
+        let score = |it: &sismo_lab::iterate::Iteration| {
+            let m = &it.summary.metrics;
+            pct(if srs {
+                m.srs_within_10pct
+            } else {
+                m.psd_within_3db
+            })
+        };
+        figs.push(Figure {
+            png: format!("figures/{stem}.png"),
+            title: if srs { "Response spectrum".into() } else { "Power spectral density".into() },
+            caption: format!(
+                "{} of the reference (thick) and of the measured acceleration; {}: iteration {} {} %, \
+                 iteration {} {} %.",
+                if srs { "5 %-damped response spectrum (1/12 octave)" } else { "Welch PSD" },
+                if srs { "ordinates within ±10 %" } else { "PSD lines in the reference's band within ±3 dB" },
+                first.iteration,
+                score(first),
+                best.iteration,
+                score(best)
+            ),
+        });
+    }
+    let rows: Vec<Vec<String>> = o
+        .iterations
+        .iter()
+        .map(|it| {
+            let csv = format!("iter_{}/run.csv", it.iteration);
+            let b = it.iteration == best.iteration;
+            let bold = |s: String| if b { format!("<b>{s}</b>") } else { s };
+            vec![
+                format!("<a href=\"{csv}\">{}</a>", it.iteration),
+                format!("{:.0}", 100.0 * it.level),
+                bold(format!("{:.2}", 100.0 * it.rms_index_sensed)),
+                bold(pct(it.summary.rms_index)),
+                bold(pct(it.summary.rms_index_true_accel)),
+                pct(it.summary.metrics.peak_error),
+                pct(it.summary.metrics.srs_within_10pct),
+                pct(it.summary.metrics.psd_within_3db),
+                format!("{:.3}", it.gain),
+            ]
+        })
+        .collect();
+    let table = html::table(
+        &[
+            "iteration (run CSV)",
+            "level (%)",
+            "sensed (%)",
+            "measured (%)",
+            "true (%)",
+            "peak (%)",
+            "SRS ±10 % (%)",
+            "PSD ±3 dB (%)",
+            "gain after",
+        ],
+        &rows,
+        1,
+    );
+    let meta = html::meta_table(&[
+        ("date", esc(&html::utc_now())),
+        ("Sismo", esc(&format!("version {}", env!("CARGO_PKG_VERSION")))),
+        ("command", format!("<code>{}</code>", esc(&html::command_line()))),
+        (
+            "seeds",
+            esc(&format!(
+                "sensor noise {} (iteration k plays with {} + k)",
+                h.noise_seed, h.noise_seed
+            )),
+        ),
+        ("rig", esc(&format!("{} ({})", h.rig, h.io))),
+        ("controller", esc(&format!("{} of {}", h.controller, h.design))),
+        ("reference", esc(h.reference)),
+        (
+            "files",
+            "<a href=\"summary.json\">summary.json</a>, <a href=\"iterations.json\">iterations.json</a>, \
+             <a href=\"drive.csv\">drive.csv</a> (replay with <code>sismo run --drive drive.csv</code> and the \
+             summary's noise seed) and <a href=\"#files\">all the files</a>"
+                .to_string(),
+        ),
+    ]);
+    let page = format!(
+        r#"<!doctype html>
+<html lang="en"><head><meta charset="utf-8"><title>Sismo drive iteration — {date}</title>
+<style>{style}</style></head>
+<body>
+<h1>Sismo: drive iteration of {controller}</h1>
+{meta}
+<h2>Iterations (RMS index, eq. 27)</h2>
+{table}
+<p class="small"><em>sensed</em>: against the reference seen through the sensing path (what the learning can see);
+<em>measured</em>: against the reference itself; <em>true</em>: on the platform, where the rig reports it. The best
+iteration (bold) is the one drive.csv holds. Noise floor {floor:.2} %: the measured index of a perfect table with
+this sensor noise.</p>
+{figures}
+<h2 id="files">Files</h2>
+{files}
+</body></html>
+"#,
+        date = esc(&html::utc_now()),
+        style = html::STYLE,
+        controller = esc(h.controller),
+        floor = 100.0 * o.floor.noise_floor,
+        figures = html::figures(&figs, 1),
+        files = html::file_links(out, "report.html"),
+    );
+    write_text(&out.join("report.html"), &page)
 }

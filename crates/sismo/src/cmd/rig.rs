@@ -70,11 +70,11 @@ pub fn run(a: Args) -> Result<()> {
     let mut ev = l.eigenvalues.clone();
     ev.sort_by(|a, b| a.norm().total_cmp(&b.norm()));
     // A root at the origin (the table's position, an integrator: TVC closes it)
-    // has no damping ratio.
-    let scale = ev.iter().map(|e| e.norm()).fold(0.0, f64::max).max(1.0);
+    // has no damping ratio; anything slower than 0.01 rad/s (a period of ten
+    // minutes) is that root, moved off zero by rounding.
     for e in ev.iter().filter(|e| e.im >= 0.0) {
         let w = e.norm();
-        let zeta = if w > 1e-9 * scale {
+        let zeta = if w > 1e-2 {
             format!("ζ {:.3}", -e.re / w)
         } else {
             "ζ –  (integrator: the table's position)".to_string()
