@@ -4,13 +4,11 @@
 mod common;
 
 use common::*;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use tungstenite::Message;
 
 /// `sismo rt ARGS --dashboard 127.0.0.1:0 --out rt` in `dir`; returns the process
 /// (its stderr piped), the dashboard's address and its token.
@@ -31,22 +29,8 @@ fn rt_with_dashboard(dir: &Path, args: &[&str]) -> (Child, SocketAddr, String) {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let (tx, rx) = mpsc::channel();
-    let out = child.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(out).lines().map_while(Result::ok) {
-            if let Some(url) = line.strip_prefix("dashboard: ") {
-                let _ = tx.send(url.to_string());
-            }
-        }
-    });
-    let url = rx
-        .recv_timeout(Duration::from_secs(60))
-        .expect("the dashboard's address is printed");
-    let rest = url.strip_prefix("http://").unwrap();
-    let (addr, token) = rest.split_once("/?token=").unwrap();
-    assert_eq!(token.len(), 32, "{url}");
-    (child, addr.parse().unwrap(), token.to_string())
+    let (addr, token) = dashboard_of(&mut child);
+    (child, addr, token)
 }
 
 /// The status code (and body) of a plain HTTP request.
@@ -66,40 +50,6 @@ fn http(addr: SocketAddr, method: &str, target: &str) -> (u16, String) {
         .map(|(_, b)| b.to_string())
         .unwrap_or_default();
     (code, body)
-}
-
-type Ws = tungstenite::WebSocket<TcpStream>;
-
-/// A websocket to `/ws?token=…`, over a socket whose receive buffer is
-/// `rcvbuf` bytes if given (a small one makes a stalled reader fall behind soon).
-fn websocket(addr: SocketAddr, token: &str, rcvbuf: Option<usize>) -> Result<Ws, u16> {
-    let sock = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
-    if let Some(n) = rcvbuf {
-        sock.set_recv_buffer_size(n).unwrap();
-    }
-    sock.connect(&addr.into()).unwrap();
-    let stream: TcpStream = sock.into();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(10)))
-        .unwrap();
-    match tungstenite::client::client(format!("ws://{addr}/ws?token={token}"), stream) {
-        Ok((ws, _)) => Ok(ws),
-        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(r))) => {
-            Err(r.status().as_u16())
-        }
-        Err(e) => panic!("websocket handshake: {e}"),
-    }
-}
-
-/// The next JSON message, or None when the connection ends.
-fn next(ws: &mut Ws) -> Option<serde_json::Value> {
-    loop {
-        match ws.read() {
-            Ok(Message::Text(t)) => return Some(serde_json::from_str(&t).unwrap()),
-            Ok(Message::Close(_)) | Err(_) => return None,
-            Ok(_) => {}
-        }
-    }
 }
 
 /// run.csv as rows of numbers, and its header.

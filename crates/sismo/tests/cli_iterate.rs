@@ -134,9 +134,47 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
         "1",
     ];
     args.extend_from_slice(&random_reference("6"));
-    args.extend_from_slice(&["--out", "udp"]);
-    let o = sismo(&args, d);
+    args.extend_from_slice(&["--out", "udp", "--dashboard", "127.0.0.1:0"]);
+    // Watched on the dashboard: every run of the iteration is announced, with its
+    // iteration number, and streams frames.
+    let mut child = std::process::Command::new(bin())
+        .args(&args)
+        .current_dir(d)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (dash, token) = dashboard_of(&mut child);
+    let mut ws = websocket(dash, &token, None).unwrap();
+    let mut runs: Vec<(String, serde_json::Value)> = Vec::new();
+    let mut frames = 0;
+    while let Some(m) = next(&mut ws) {
+        let run = match m["type"].as_str().unwrap() {
+            "hello" => m["run"].clone(),
+            "run" => m.clone(),
+            "frame" => {
+                frames += 1;
+                continue;
+            }
+            _ => continue,
+        };
+        if !run.is_null() {
+            runs.push((
+                run["what"].as_str().unwrap().to_string(),
+                run["iteration"].clone(),
+            ));
+        }
+    }
+    let o = child.wait_with_output().unwrap();
     ok(&o, "iterate over udp");
+    assert!(frames > 20, "{frames} frames");
+    let whats: Vec<&str> = runs.iter().map(|(w, _)| w.as_str()).collect();
+    assert_eq!(
+        whats,
+        ["still test", "iteration 0", "iteration 1"],
+        "{runs:?}"
+    );
+    assert_eq!(runs[2].1, 1);
     server.wait().unwrap();
     let err = stderr(&o);
     assert!(err.contains("[iteration 1]"), "{err}");

@@ -4,8 +4,11 @@
 #![allow(dead_code)]
 
 use std::io::{BufRead, BufReader};
+use std::net::{SocketAddr, TcpStream};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
+use std::time::Duration;
+use tungstenite::Message;
 
 /// The binary under test.
 pub fn bin() -> &'static str {
@@ -121,6 +124,27 @@ pub fn random_reference(seconds: &str) -> [&str; 8] {
     ]
 }
 
+/// The dashboard's address and token from a `dashboard: http://…/?token=…` line
+/// of the child's standard output (read on a thread; the rest is drained).
+pub fn dashboard_of(child: &mut Child) -> (SocketAddr, String) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let out = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            if let Some(url) = line.strip_prefix("dashboard: ") {
+                let _ = tx.send(url.to_string());
+            }
+        }
+    });
+    let url = rx
+        .recv_timeout(Duration::from_secs(60))
+        .expect("the dashboard's address is printed");
+    let rest = url.strip_prefix("http://").unwrap();
+    let (addr, token) = rest.split_once("/?token=").unwrap();
+    assert_eq!(token.len(), 32, "{url}");
+    (addr.parse().unwrap(), token.to_string())
+}
+
 /// Checks `dir/report.html` as a reader would: a header saying when, which
 /// version, which command, seeds and rig; the first figure right after the first
 /// table (no section between them); every figure numbered 1, 2, … with a caption
@@ -182,6 +206,41 @@ pub fn report_is_readable(dir: &Path) {
                 );
                 assert!(dir.join(target).is_file(), "{target} does not resolve");
             }
+        }
+    }
+}
+
+/// A websocket client of the dashboard.
+pub type Ws = tungstenite::WebSocket<TcpStream>;
+
+/// A websocket to `/ws?token=…`, over a socket whose receive buffer is
+/// `rcvbuf` bytes if given (a small one makes a stalled reader fall behind soon).
+pub fn websocket(addr: SocketAddr, token: &str, rcvbuf: Option<usize>) -> Result<Ws, u16> {
+    let sock = socket2::Socket::new(socket2::Domain::IPV4, socket2::Type::STREAM, None).unwrap();
+    if let Some(n) = rcvbuf {
+        sock.set_recv_buffer_size(n).unwrap();
+    }
+    sock.connect(&addr.into()).unwrap();
+    let stream: TcpStream = sock.into();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    match tungstenite::client::client(format!("ws://{addr}/ws?token={token}"), stream) {
+        Ok((ws, _)) => Ok(ws),
+        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(r))) => {
+            Err(r.status().as_u16())
+        }
+        Err(e) => panic!("websocket handshake: {e}"),
+    }
+}
+
+/// The next JSON message, or None when the connection ends.
+pub fn next(ws: &mut Ws) -> Option<serde_json::Value> {
+    loop {
+        match ws.read() {
+            Ok(Message::Text(t)) => return Some(serde_json::from_str(&t).unwrap()),
+            Ok(Message::Close(_)) | Err(_) => return None,
+            Ok(_) => {}
         }
     }
 }
