@@ -11,6 +11,7 @@ use sismo_rt::live::LiveView;
 use sismo_rt::offline::{RunRecord, run_twin};
 use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
+use sismo_rt::timing::WaitMode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -114,6 +115,8 @@ pub struct RtTable<'a> {
     pub overruns: OverrunPolicy,
     /// A live view (the dashboard) fed every run's rows, if one is open.
     pub view: Option<&'a mut dyn LiveView>,
+    /// How each tick waits for its deadline.
+    pub wait: WaitMode,
 }
 
 impl Table for RtTable<'_> {
@@ -173,6 +176,7 @@ impl Table for RtTable<'_> {
             period: Duration::from_secs_f64(1.0 / fs),
             realtime: self.realtime,
             priority: 80,
+            wait: self.wait,
         };
         let report = match self.view.as_deref_mut() {
             Some(view) => {

@@ -48,6 +48,7 @@ fn allocations_of_rt_run(
         period: Duration::from_secs_f64(1.0 / params.simulation.sample_rate_hz),
         realtime: false,
         priority: 80,
+        wait: sismo_rt::timing::WaitMode::Sleep,
     };
     let mut limits = SafetyLimits::for_rig(params);
     // No soft start: the test is about allocations, and short runs.

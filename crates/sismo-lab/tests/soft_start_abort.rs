@@ -55,6 +55,7 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
                 period: Duration::from_millis(1),
                 realtime: false,
                 priority: 80,
+                wait: sismo_rt::timing::WaitMode::Sleep,
             },
             &mut sink,
             limits,

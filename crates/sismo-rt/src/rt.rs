@@ -6,7 +6,7 @@ use crate::io::Io;
 use crate::offline::RunRecord;
 use crate::recorder::Recorder;
 use crate::safety::{Abort, Phase, SafetyLimits, Supervisor};
-use crate::timing::{JitterStats, JitterSummary, Periodic, RtSetup, Wake, try_realtime};
+use crate::timing::{JitterStats, JitterSummary, Periodic, RtSetup, WaitMode, Wake, try_realtime};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -19,6 +19,8 @@ pub struct RtConfig {
     pub realtime: bool,
     /// SCHED_FIFO priority (1–99).
     pub priority: u8,
+    /// How each tick waits for its deadline.
+    pub wait: WaitMode,
 }
 
 /// What the loop measured.
@@ -260,7 +262,7 @@ pub fn run(
             };
         }
     };
-    let mut timer = Periodic::new(cfg.period);
+    let mut timer = Periodic::with_wait(cfg.period, cfg.wait);
     let mut k = 0usize;
     // After an abort the loop runs on past the reference for the ramp-down and hold.
     while k < ticks || sup.phase() != Phase::Running {

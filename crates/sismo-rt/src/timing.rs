@@ -24,6 +24,39 @@ fn diff_ns(a: TimeSpec, b: TimeSpec) -> i64 {
     (a.tv_sec() - b.tv_sec()) * NANOS + (a.tv_nsec() - b.tv_nsec())
 }
 
+/// How the loop waits for its deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaitMode {
+    /// Sleep to the deadline (`clock_nanosleep`, absolute): no CPU while waiting,
+    /// wake-ups as late as the kernel's timer slack and the scheduler make them.
+    Sleep,
+    /// Sleep to `spin` before the deadline, then spin on the clock to it; the
+    /// thread's timer slack is set to 1 ns. Costs `spin` of CPU per tick, buys
+    /// wake-ups within microseconds of the deadline when the CPU is free.
+    Hybrid {
+        /// How long before the deadline the sleep ends.
+        spin: Duration,
+    },
+}
+
+impl WaitMode {
+    /// The hybrid wait with the default spin for `period`: 100 µs, at most half a
+    /// period.
+    pub fn hybrid_for(period: Duration) -> Self {
+        WaitMode::Hybrid {
+            spin: Duration::from_micros(100).min(period / 2),
+        }
+    }
+
+    /// `sleep` or `hybrid`.
+    pub fn name(self) -> &'static str {
+        match self {
+            WaitMode::Sleep => "sleep",
+            WaitMode::Hybrid { .. } => "hybrid",
+        }
+    }
+}
+
 /// A periodic timer on absolute deadlines (`clock_nanosleep(TIMER_ABSTIME)` on
 /// CLOCK_MONOTONIC): lateness does not accumulate into drift.
 #[derive(Debug)]
@@ -31,6 +64,13 @@ pub struct Periodic {
     period_ns: i64,
     next: TimeSpec,
     start: TimeSpec,
+    spin_ns: i64,
+}
+
+/// Sets the calling thread's timer slack to 1 ns (the kernel's default is 50 µs,
+/// which it may add to every sleep). Returns whether it took.
+pub fn minimal_timer_slack() -> bool {
+    nix::sys::prctl::set_timerslack(1).is_ok()
 }
 
 /// What one wake-up looked like.
@@ -43,26 +83,46 @@ pub struct Wake {
 }
 
 impl Periodic {
-    /// A timer whose first deadline is one period from now.
+    /// A timer whose first deadline is one period from now, sleeping to each.
     pub fn new(period: Duration) -> Self {
+        Self::with_wait(period, WaitMode::Sleep)
+    }
+
+    /// A timer whose first deadline is one period from now, waiting as `mode` says
+    /// (the hybrid wait also sets the calling thread's timer slack to 1 ns).
+    pub fn with_wait(period: Duration, mode: WaitMode) -> Self {
         let start = now();
         let period_ns = period.as_nanos().clamp(1, i64::MAX as u128) as i64;
+        let spin_ns = match mode {
+            WaitMode::Sleep => 0,
+            WaitMode::Hybrid { spin } => {
+                minimal_timer_slack();
+                (spin.as_nanos() as i64).clamp(0, period_ns)
+            }
+        };
         Periodic {
             period_ns,
             next: add_ns(start, period_ns),
             start,
+            spin_ns,
         }
     }
 
-    /// Sleeps until the next deadline and reports the lateness. Allocation-free.
+    /// Waits until the next deadline and reports the lateness. Allocation-free.
     #[inline]
     pub fn wait(&mut self) -> Wake {
         // Absolute deadline: a signal only interrupts the sleep, so sleep again.
+        let wake = add_ns(self.next, -self.spin_ns);
         while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
             ClockId::CLOCK_MONOTONIC,
             ClockNanosleepFlags::TIMER_ABSTIME,
-            &self.next,
+            &wake,
         ) {}
+        if self.spin_ns > 0 {
+            while diff_ns(now(), self.next) < 0 {
+                std::hint::spin_loop();
+            }
+        }
         let t = now();
         let late = diff_ns(t, self.next).max(0);
         let overrun = late >= self.period_ns;
@@ -254,6 +314,26 @@ mod tests {
         assert_eq!(s.p99_us, 989.0);
         assert_eq!(s.p999_us, 998.0);
         assert_eq!(s.max_us, 999.0);
+    }
+
+    #[test]
+    fn the_hybrid_wait_keeps_its_deadlines_and_never_wakes_early() {
+        let period = Duration::from_millis(1);
+        let mut p = Periodic::with_wait(period, WaitMode::hybrid_for(period));
+        let mut j = JitterStats::new();
+        for _ in 0..100 {
+            let w = p.wait();
+            assert!(w.late_ns >= 0);
+            j.record(w);
+        }
+        assert!(p.elapsed_s() >= 0.1);
+        assert_eq!(j.summary().ticks, 100);
+        assert_eq!(
+            WaitMode::hybrid_for(Duration::from_micros(100)),
+            WaitMode::Hybrid {
+                spin: Duration::from_micros(50)
+            }
+        );
     }
 
     #[test]

@@ -51,6 +51,44 @@ fn rt_run_records_every_tick_with_timing() {
     let idx = s["rms_index"].as_f64().unwrap();
     assert!(idx > 0.0 && idx < 3.0, "{idx}");
     assert!(s["rms_index_true_accel"].as_f64().is_some());
+    assert_eq!(s["wait"]["mode"], "sleep");
+}
+
+#[test]
+fn the_hybrid_wait_is_chosen_and_reported() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args([
+            "rt",
+            "--overruns",
+            "record",
+            "--reference",
+            "random",
+            "--duration",
+            "1",
+            "--wait",
+            "hybrid",
+            "--out",
+            "rt",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["wait"]["mode"], "hybrid");
+    assert_eq!(s["wait"]["spin_us"], 100.0);
+    assert_eq!(s["ticks"], 1000);
+    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
+        .args(["rt", "--wait", "busy", "--out", "rt2"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("hybrid"));
 }
 
 #[test]

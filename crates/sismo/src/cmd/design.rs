@@ -14,6 +14,7 @@ use sismo_lab::design::{Design, Track};
 use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
 use sismo_lab::table::{RtTable, Table, TwinTable};
 use sismo_rt::safety::OverrunPolicy;
+use sismo_rt::timing::WaitMode;
 use sismo_rt::udp::{LinkBudget, UdpIo};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -111,6 +112,10 @@ pub struct Args {
     /// which steps once per command whatever the clock says.
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
     pub overruns: OverrunPolicy,
+    /// How each tick waits for its deadline: sleep, or hybrid (sleep, then spin the
+    /// last 100 µs; tighter wake-ups for that much CPU).
+    #[arg(long, value_enum, default_value = "sleep")]
+    pub wait: super::design::WaitArg,
     /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
     /// --help`).
     #[command(flatten)]
@@ -149,6 +154,39 @@ pub fn parse_io(s: &str) -> Result<Backend> {
 /// Parses `--overruns` (a clap value parser: clap reports the error as a usage error).
 pub fn parse_overruns(s: &str) -> std::result::Result<OverrunPolicy, String> {
     OverrunPolicy::parse(s).ok_or_else(|| format!("'{s}' is not a policy: use abort or record"))
+}
+
+/// `--wait`: how the loop waits for each tick's deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WaitArg {
+    /// Sleep to the deadline: no CPU while waiting; wake-ups as late as the
+    /// kernel's timer slack and the scheduler make them.
+    Sleep,
+    /// Sleep to 100 µs (at most half a period) before the deadline, then spin on the
+    /// clock; the timer slack set to 1 ns. Tighter wake-ups for that much CPU per tick.
+    Hybrid,
+}
+
+impl WaitArg {
+    /// The loop's wait for ticks of `period`.
+    pub fn mode(self, period: std::time::Duration) -> WaitMode {
+        match self {
+            WaitArg::Sleep => WaitMode::Sleep,
+            WaitArg::Hybrid => WaitMode::hybrid_for(period),
+        }
+    }
+}
+
+/// The wait as summary.json reports it.
+pub fn wait_json(w: WaitMode) -> serde_json::Value {
+    match w {
+        WaitMode::Sleep => serde_json::json!({"mode": "sleep"}),
+        WaitMode::Hybrid { spin } => serde_json::json!({
+            "mode": "hybrid",
+            "spin_us": spin.as_secs_f64() * 1e6,
+            "timer_slack_ns": 1,
+        }),
+    }
 }
 
 /// A fresh session id for a UDP link.
@@ -265,6 +303,8 @@ pub struct RigSession<'a> {
     pub realtime: bool,
     /// `--overruns`.
     pub overruns: OverrunPolicy,
+    /// `--wait`.
+    pub wait: WaitArg,
 }
 
 /// The operator's stop request: SIGINT (Ctrl-C) and SIGTERM set it, as does the
@@ -330,6 +370,9 @@ impl RigSession<'_> {
         view: Option<&mut Dashboard>,
         f: impl FnOnce(&mut dyn Table) -> Result<T>,
     ) -> Result<T> {
+        let wait = self.wait.mode(std::time::Duration::from_secs_f64(
+            1.0 / sismo_rt::io::Io::fs(&*io),
+        ));
         let result = {
             let mut table = RtTable {
                 io: &mut *io,
@@ -340,6 +383,7 @@ impl RigSession<'_> {
                 stop,
                 overruns: self.overruns,
                 view: view.map(|d| d as &mut dyn sismo_rt::live::LiveView),
+                wait,
             };
             f(&mut table)
         };
@@ -435,6 +479,7 @@ pub fn run(a: Args) -> Result<()> {
                 io_name: &a.io,
                 realtime: a.realtime,
                 overruns: a.overruns,
+                wait: a.wait,
             };
             let stop = stop_flag()?;
             let mut view = a

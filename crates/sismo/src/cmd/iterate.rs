@@ -85,6 +85,10 @@ pub struct Args {
     /// twin that steps once per command).
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = super::design::parse_overruns)]
     pub overruns: OverrunPolicy,
+    /// How each tick waits for its deadline: sleep, or hybrid (sleep, then spin the
+    /// last 100 µs; tighter wake-ups for that much CPU).
+    #[arg(long, value_enum, default_value = "sleep")]
+    pub wait: super::design::WaitArg,
     /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
     /// --help`).
     #[command(flatten)]
@@ -214,6 +218,7 @@ pub fn run(a: Args) -> Result<()> {
                 io_name: &a.io,
                 realtime: a.realtime,
                 overruns,
+                wait: a.wait,
             };
             let stop = super::design::stop_flag()?;
             let mut view = a.dashboard.open(
