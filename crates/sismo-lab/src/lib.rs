@@ -15,11 +15,13 @@
 //! * [`table`]: the [`table::Table`] a procedure plays its tests on.
 //! * [`summary`]: what a run scored.
 //! * [`iterate`]: drive iteration (time waveform replication) on any table.
+//! * [`study`]: robustness studies, one design on many rig variants, on every core.
 
 pub mod controllers;
 pub mod design;
 pub mod iterate;
 pub mod procedure;
+pub mod study;
 pub mod summary;
 pub mod table;
 pub mod tuning;

@@ -40,11 +40,13 @@ pub enum WaitMode {
 }
 
 impl WaitMode {
-    /// The hybrid wait with the default spin for `period`: 100 µs, at most half a
-    /// period.
+    /// The hybrid wait with the default spin for `period`: 300 µs, at most half a
+    /// period. On the project's 2-core VM a sleep overshoots by more than 100 µs on
+    /// about 1 % of ticks at 1 kHz (an idle vCPU wakes slowly), so a 100 µs spin left
+    /// p99 at 70 µs; 300 µs brought it to 0 (BENCHMARKS.md).
     pub fn hybrid_for(period: Duration) -> Self {
         WaitMode::Hybrid {
-            spin: Duration::from_micros(100).min(period / 2),
+            spin: Duration::from_micros(300).min(period / 2),
         }
     }
 

@@ -84,6 +84,12 @@ fn items() -> Vec<Item> {
             setup: setup_iterate_correction,
         },
         Item {
+            name: "study_8x_twin",
+            what: "a robustness study of 8 rig variants (the default study's ranges, seed 1) x one 10 s random run of TVC, offline twins on every core through sismo study's engine",
+            per_call: 1,
+            setup: setup_study,
+        },
+        Item {
             name: "ctrl_step_tvc",
             what: "one tick of TVC built from the default design, through the Controller interface",
             per_call: CTRL_STEPS,
@@ -203,6 +209,32 @@ fn setup_iterate_correction() -> Box<dyn FnMut()> {
         let c = correction(&err, fs, band, &frf, model.as_ref());
         virt.iter_mut().zip(&c).for_each(|(v, c)| *v += 0.5 * c);
         black_box(&virt);
+    })
+}
+
+fn setup_study() -> Box<dyn FnMut()> {
+    use sismo_lab::study::{apply, draw_variants, matrix, run_cases};
+    let d = default_design();
+    let p = RigParams::default();
+    let ranges = std::collections::BTreeMap::from([
+        ("payload_kg".to_string(), [0.0, 300.0]),
+        ("specimen_mass_kg".to_string(), [0.0, 200.0]),
+        ("bulk_modulus_scale".to_string(), [0.7, 1.1]),
+        ("friction_scale".to_string(), [0.5, 2.0]),
+        ("valve_bandwidth_scale".to_string(), [0.7, 1.3]),
+        ("sensor_noise_scale".to_string(), [0.5, 3.0]),
+    ]);
+    // Variants 1–8 (the nominal, variant 0, is left out).
+    let variants = draw_variants(&ranges, 8, 1).expect("valid ranges");
+    let rigs: Vec<RigParams> = variants[1..]
+        .iter()
+        .map(|v| apply(&p, v).expect("valid variant"))
+        .collect();
+    let r = random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).expect("valid");
+    let refs = vec![r];
+    let cases = matrix(rigs.len(), 1, &[ControllerKind::Tvc]);
+    Box::new(move || {
+        black_box(run_cases(&d, &rigs, &refs, &cases, 0, 7, &|| {}).expect("the study runs"));
     })
 }
 

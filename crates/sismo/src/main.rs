@@ -76,6 +76,9 @@ enum Command {
     /// Iterate a controller's drive until the table replicates the reference (time
     /// waveform replication), on the twin or a rig.
     Iterate(cmd::iterate::Args),
+    /// A design's robustness: controllers × references × rig variants (payload,
+    /// specimen, oil, friction, valve, noise), on every core.
+    Study(cmd::study::Args),
     /// Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation).
     Twin(cmd::twin::Args),
     /// Print the default rig file, or check one and report ωh, ξh and Kv.
@@ -139,6 +142,7 @@ fn main() -> ExitCode {
         Command::Rig(a) => cmd::rig::run(a),
         Command::Rt(a) => cmd::rt::run_cmd(a),
         Command::Iterate(a) => cmd::iterate::run(a),
+        Command::Study(a) => cmd::study::run(a),
         Command::Twin(a) => cmd::twin::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),

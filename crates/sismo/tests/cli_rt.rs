@@ -80,7 +80,7 @@ fn the_hybrid_wait_is_chosen_and_reported() {
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/summary.json")).unwrap())
             .unwrap();
     assert_eq!(s["wait"]["mode"], "hybrid");
-    assert_eq!(s["wait"]["spin_us"], 100.0);
+    assert_eq!(s["wait"]["spin_us"], 300.0);
     assert_eq!(s["ticks"], 1000);
     let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
         .args(["rt", "--wait", "busy", "--out", "rt2"])

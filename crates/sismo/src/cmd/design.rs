@@ -112,10 +112,8 @@ pub struct Args {
     /// which steps once per command whatever the clock says.
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
     pub overruns: OverrunPolicy,
-    /// How each tick waits for its deadline: sleep, or hybrid (sleep, then spin the
-    /// last 100 µs; tighter wake-ups for that much CPU).
-    #[arg(long, value_enum, default_value = "sleep")]
-    pub wait: super::design::WaitArg,
+    #[command(flatten)]
+    pub wait: super::design::WaitArgs,
     /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
     /// --help`).
     #[command(flatten)]
@@ -162,17 +160,45 @@ pub enum WaitArg {
     /// Sleep to the deadline: no CPU while waiting; wake-ups as late as the
     /// kernel's timer slack and the scheduler make them.
     Sleep,
-    /// Sleep to 100 µs (at most half a period) before the deadline, then spin on the
-    /// clock; the timer slack set to 1 ns. Tighter wake-ups for that much CPU per tick.
+    /// Sleep to --spin-us before the deadline, then spin on the clock; the timer
+    /// slack set to 1 ns. Tighter wake-ups for that much CPU per tick.
     Hybrid,
 }
 
-impl WaitArg {
+/// `--wait` and `--spin-us`, for every command that runs the loop in real time.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct WaitArgs {
+    /// How each tick waits for its deadline: sleep (no CPU while waiting) or hybrid
+    /// (sleep to --spin-us before the deadline, then spin on the clock, with the
+    /// timer slack at 1 ns: tighter wake-ups for that much CPU per tick).
+    /// summary.json says which, beside the lateness it measured.
+    #[arg(long, value_enum, default_value = "sleep")]
+    pub wait: WaitArg,
+    /// With --wait hybrid: how long before each deadline the sleep ends and the spin
+    /// begins, µs, up to the whole period (a pure spin) [default: 300, at most half
+    /// a period]. A sleep that wakes later than this is late by the difference.
+    #[arg(long, value_name = "US")]
+    pub spin_us: Option<f64>,
+}
+
+impl WaitArgs {
     /// The loop's wait for ticks of `period`.
-    pub fn mode(self, period: std::time::Duration) -> WaitMode {
-        match self {
-            WaitArg::Sleep => WaitMode::Sleep,
-            WaitArg::Hybrid => WaitMode::hybrid_for(period),
+    pub fn mode(self, period: std::time::Duration) -> Result<WaitMode> {
+        match (self.wait, self.spin_us) {
+            (WaitArg::Sleep, None) => Ok(WaitMode::Sleep),
+            (WaitArg::Sleep, Some(_)) => Err(user("--spin-us goes with --wait hybrid")),
+            (WaitArg::Hybrid, None) => Ok(WaitMode::hybrid_for(period)),
+            (WaitArg::Hybrid, Some(us)) => {
+                let max = period.as_secs_f64() * 1e6;
+                if !(us.is_finite() && us > 0.0 && us <= max) {
+                    return Err(user(format!(
+                        "--spin-us must lie in (0, {max}] µs (the period), got {us}"
+                    )));
+                }
+                Ok(WaitMode::Hybrid {
+                    spin: std::time::Duration::from_secs_f64(us * 1e-6),
+                })
+            }
         }
     }
 }
@@ -303,8 +329,8 @@ pub struct RigSession<'a> {
     pub realtime: bool,
     /// `--overruns`.
     pub overruns: OverrunPolicy,
-    /// `--wait`.
-    pub wait: WaitArg,
+    /// `--wait`, `--spin-us`.
+    pub wait: WaitArgs,
 }
 
 /// The operator's stop request: SIGINT (Ctrl-C) and SIGTERM set it, as does the
@@ -372,7 +398,7 @@ impl RigSession<'_> {
     ) -> Result<T> {
         let wait = self.wait.mode(std::time::Duration::from_secs_f64(
             1.0 / sismo_rt::io::Io::fs(&*io),
-        ));
+        ))?;
         let result = {
             let mut table = RtTable {
                 io: &mut *io,

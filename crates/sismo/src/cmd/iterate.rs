@@ -85,10 +85,8 @@ pub struct Args {
     /// twin that steps once per command).
     #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = super::design::parse_overruns)]
     pub overruns: OverrunPolicy,
-    /// How each tick waits for its deadline: sleep, or hybrid (sleep, then spin the
-    /// last 100 µs; tighter wake-ups for that much CPU).
-    #[arg(long, value_enum, default_value = "sleep")]
-    pub wait: super::design::WaitArg,
+    #[command(flatten)]
+    pub wait: super::design::WaitArgs,
     /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
     /// --help`).
     #[command(flatten)]

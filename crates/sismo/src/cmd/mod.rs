@@ -11,4 +11,5 @@ pub mod iterate;
 pub mod rig;
 pub mod rt;
 pub mod run;
+pub mod study;
 pub mod twin;

@@ -1,7 +1,9 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
 use super::design::parse_overruns;
-use super::design::{Backend, DashboardArgs, WaitArg, connect_udp, parse_io, stop_flag, wait_json};
+use super::design::{
+    Backend, DashboardArgs, WaitArgs, connect_udp, parse_io, stop_flag, wait_json,
+};
 use super::run::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
@@ -82,12 +84,8 @@ pub struct Args {
     /// with.
     #[arg(long, value_name = "drive.csv")]
     drive: Option<PathBuf>,
-    /// How each tick waits for its deadline: sleep (no CPU while waiting) or hybrid
-    /// (sleep to 100 µs before the deadline, at most half a period, then spin on the
-    /// clock, with the timer slack at 1 ns: tighter wake-ups for that much CPU per
-    /// tick). summary.json says which, beside the lateness it measured.
-    #[arg(long, value_enum, default_value = "sleep")]
-    wait: WaitArg,
+    #[command(flatten)]
+    wait: WaitArgs,
     #[command(flatten)]
     dashboard: DashboardArgs,
     /// Output folder.
@@ -121,6 +119,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         out: &a.out,
     })?;
     let fs = design.fs;
+    let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
     let drive =
         super::run::replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
     let mut ctrl = build_driven(&design, kind, &reference.values, drive).map_err(lab)?;
@@ -206,7 +205,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         period: Duration::from_secs_f64(1.0 / fs),
         realtime: a.realtime,
         priority: 80,
-        wait: a.wait.mode(Duration::from_secs_f64(1.0 / fs)),
+        wait,
     };
     let report = match dashboard.as_mut() {
         Some(d) => {

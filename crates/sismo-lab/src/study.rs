@@ -1,0 +1,335 @@
+//! Robustness studies: one design, made on the nominal rig, played on many variants
+//! of it — "does my design survive a heavier specimen or warm oil?" — before the
+//! table moves.
+//!
+//! A study is a matrix of cases (variant × controller × reference). Each case is a
+//! pure function of its inputs (the noise seed comes from the variant, so every
+//! controller meets the same noise on a variant), so the cases run in any order on
+//! any number of threads and give the same numbers; [`run_cases`] returns them in
+//! the matrix's order.
+
+use crate::LabError;
+use crate::controllers::ControllerKind;
+use crate::design::Design;
+use crate::procedure::run_controller;
+use crate::summary::RunSummary;
+use crate::table::TwinTable;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sismo_core::noise::Gaussian;
+use sismo_core::plant::RigParams;
+use std::collections::BTreeMap;
+
+/// The parameters a variant may change, with what each does to the nominal rig.
+pub const PARAMETERS: [(&str, &str); 6] = [
+    (
+        "payload_kg",
+        "the payload on the platform, kg (replaces the rig's)",
+    ),
+    (
+        "specimen_mass_kg",
+        "the specimen's mass, kg, on its own spring (0: none); a rig without a specimen gets one at 8 Hz, ζ 0.05",
+    ),
+    (
+        "bulk_modulus_scale",
+        "× the oil's bulk modulus (warm or aerated oil: below 1)",
+    ),
+    (
+        "friction_scale",
+        "× the actuator's friction (Coulomb, static and viscous)",
+    ),
+    (
+        "valve_bandwidth_scale",
+        "× the servo-valve's natural frequency",
+    ),
+    (
+        "sensor_noise_scale",
+        "× the accelerometer's and the displacement sensor's noise",
+    ),
+];
+
+/// One rig variant: the parameters it changes (names from [`PARAMETERS`]) and
+/// their values; the rest is the nominal rig. Variant 0 of a study is the nominal
+/// rig itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Variant {
+    /// Its number in the study (0 = nominal).
+    pub id: usize,
+    /// Changed parameters and their values.
+    pub values: BTreeMap<String, f64>,
+}
+
+/// Checks that every name is a known parameter.
+fn known(name: &str) -> Result<(), LabError> {
+    if PARAMETERS.iter().any(|(n, _)| *n == name) {
+        Ok(())
+    } else {
+        Err(LabError::Settings(format!(
+            "study: '{name}' is not a parameter a variant can change; use {}",
+            PARAMETERS
+                .iter()
+                .map(|(n, _)| *n)
+                .collect::<Vec<_>>()
+                .join(", ")
+        )))
+    }
+}
+
+/// The nominal rig changed as `v` says, checked as a rig file is.
+pub fn apply(nominal: &RigParams, v: &Variant) -> Result<RigParams, LabError> {
+    let mut p = nominal.clone();
+    for (name, &x) in &v.values {
+        known(name)?;
+        if !x.is_finite() || x < 0.0 {
+            return Err(LabError::Settings(format!(
+                "study: variant {}: {name} = {x}; it must be a finite number ≥ 0",
+                v.id
+            )));
+        }
+        match name.as_str() {
+            "payload_kg" => p.mass.payload_kg = x,
+            "specimen_mass_kg" => {
+                p.specimen.mass_kg = x;
+                if nominal.specimen.mass_kg <= 0.0 {
+                    p.specimen.frequency_hz = 8.0;
+                    p.specimen.damping_ratio = 0.05;
+                }
+            }
+            "bulk_modulus_scale" => p.hydraulics.bulk_modulus_pa *= x,
+            "friction_scale" => {
+                p.friction.coulomb_n *= x;
+                p.friction.static_n *= x;
+                p.friction.viscous_n_s_per_m *= x;
+            }
+            "valve_bandwidth_scale" => p.valve.natural_freq_hz *= x,
+            "sensor_noise_scale" => {
+                p.sensors.accel_noise_rms_m_s2 *= x;
+                p.sensors.disp_noise_rms_m *= x;
+            }
+            _ => unreachable!("checked by known()"),
+        }
+    }
+    p.validate().map_err(|e| {
+        LabError::Settings(format!("study: variant {} makes an invalid rig: {e}", v.id))
+    })?;
+    Ok(p)
+}
+
+/// The nominal rig and `n` variants drawn uniformly over `ranges` (name → [lo,
+/// hi]) with `seed`: the same seed gives the same variants.
+pub fn draw_variants(
+    ranges: &BTreeMap<String, [f64; 2]>,
+    n: usize,
+    seed: u64,
+) -> Result<Vec<Variant>, LabError> {
+    for (name, [lo, hi]) in ranges {
+        known(name)?;
+        if !(lo.is_finite() && hi.is_finite() && *lo >= 0.0 && lo <= hi) {
+            return Err(LabError::Settings(format!(
+                "study: the range of {name} is [{lo}, {hi}]; give [lo, hi] with 0 ≤ lo ≤ hi"
+            )));
+        }
+    }
+    let mut g = Gaussian::new(seed);
+    let mut out = vec![Variant {
+        id: 0,
+        values: BTreeMap::new(),
+    }];
+    for id in 1..=n {
+        let values = ranges
+            .iter()
+            .map(|(k, [lo, hi])| (k.clone(), lo + (hi - lo) * (1.0 - g.uniform())))
+            .collect();
+        out.push(Variant { id, values });
+    }
+    Ok(out)
+}
+
+/// The nominal rig and every combination of the values in `grid` (name → values),
+/// the last name varying fastest.
+pub fn grid_variants(grid: &BTreeMap<String, Vec<f64>>) -> Result<Vec<Variant>, LabError> {
+    let mut combos: Vec<BTreeMap<String, f64>> = vec![BTreeMap::new()];
+    for (name, values) in grid {
+        known(name)?;
+        if values.is_empty() {
+            return Err(LabError::Settings(format!(
+                "study: the grid of {name} is empty"
+            )));
+        }
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                values.iter().map(move |v| {
+                    let mut c = c.clone();
+                    c.insert(name.clone(), *v);
+                    c
+                })
+            })
+            .collect();
+    }
+    let mut out = vec![Variant {
+        id: 0,
+        values: BTreeMap::new(),
+    }];
+    out.extend(
+        combos
+            .into_iter()
+            .enumerate()
+            .map(|(i, values)| Variant { id: i + 1, values }),
+    );
+    Ok(out)
+}
+
+/// One cell of the matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Case {
+    /// Its place in the matrix (variant-major, then reference, then controller).
+    pub index: usize,
+    /// Index into the variants.
+    pub variant: usize,
+    /// Index into the references.
+    pub reference: usize,
+    /// The controller.
+    pub controller: ControllerKind,
+}
+
+/// Every case of `variants` × `references` × `controllers`, in matrix order.
+pub fn matrix(variants: usize, references: usize, controllers: &[ControllerKind]) -> Vec<Case> {
+    let mut out = Vec::with_capacity(variants * references * controllers.len());
+    for variant in 0..variants {
+        for reference in 0..references {
+            for &controller in controllers {
+                out.push(Case {
+                    index: out.len(),
+                    variant,
+                    reference,
+                    controller,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// What a case gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaseResult {
+    /// The case.
+    pub case: Case,
+    /// The run's figures, if it ran to the end.
+    pub summary: Option<RunSummary>,
+    /// Why the case failed or what went wrong in it: the twin diverged, the response
+    /// grew far past the reference (unstable), or the run was refused.
+    pub failure: Option<String>,
+}
+
+impl CaseResult {
+    /// The limits the run went past, as sentences.
+    pub fn limits(&self) -> Vec<String> {
+        self.summary
+            .as_ref()
+            .map(|s| s.limits_exceeded.iter().map(|l| l.to_string()).collect())
+            .unwrap_or_default()
+    }
+}
+
+/// A response whose peak is this many times the reference's is called unstable.
+pub const UNSTABLE_GROWTH: f64 = 10.0;
+/// So is a run whose RMS index (eq. 27) is above this: an error five times the
+/// reference (the paper's TVC alone scores 1.45 on its random test).
+pub const UNSTABLE_INDEX: f64 = 5.0;
+
+/// Plays one case on the twin of `rig`, with the variant's noise seed.
+pub fn run_case(
+    design: &Design,
+    rig: &RigParams,
+    reference: &[f64],
+    case: Case,
+    noise_seed: u64,
+) -> CaseResult {
+    let mut table = TwinTable {
+        params: rig.clone(),
+        description: format!("study variant {}", case.variant),
+    };
+    let seed = noise_seed.wrapping_add(case.variant as u64);
+    match run_controller(&mut table, design, case.controller, reference, seed) {
+        Ok(out) => {
+            let r_peak = reference.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let y = &out.record.accel[out.record.lead.min(out.record.accel.len())..];
+            let y_peak = y.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let finite = out.summary.rms_index.is_some_and(f64::is_finite);
+            let failure = if !finite || !y_peak.is_finite() {
+                Some("unstable: the response is not finite".to_string())
+            } else if let Some(i) = out.summary.rms_index.filter(|i| *i > UNSTABLE_INDEX) {
+                Some(format!(
+                    "unstable: the RMS index is {:.0} % (the error is {:.1}× the reference)",
+                    100.0 * i,
+                    i
+                ))
+            } else if y_peak > UNSTABLE_GROWTH * r_peak {
+                Some(format!(
+                    "unstable: the response's peak grew to {:.0}× the reference's",
+                    y_peak / r_peak
+                ))
+            } else {
+                None
+            };
+            CaseResult {
+                case,
+                summary: Some(out.summary),
+                failure,
+            }
+        }
+        Err(e) => CaseResult {
+            case,
+            summary: None,
+            failure: Some(match e {
+                LabError::Table(m) if m.contains("diverged") => {
+                    format!("unstable: {m}")
+                }
+                other => other.to_string(),
+            }),
+        },
+    }
+}
+
+/// Plays `cases` on `threads` threads (0: every core), calling `progress` after
+/// each; the results come in the order of `cases`, whatever the thread count.
+pub fn run_cases(
+    design: &Design,
+    rigs: &[RigParams],
+    references: &[Vec<f64>],
+    cases: &[Case],
+    threads: usize,
+    noise_seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Vec<CaseResult>, LabError> {
+    for c in cases {
+        if c.variant >= rigs.len() || c.reference >= references.len() {
+            return Err(LabError::Settings(format!(
+                "study: case {} names variant {} / reference {}, beyond the study",
+                c.index, c.variant, c.reference
+            )));
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| LabError::Settings(format!("study: cannot start {threads} threads: {e}")))?;
+    Ok(pool.install(|| {
+        cases
+            .par_iter()
+            .map(|&c| {
+                let r = run_case(
+                    design,
+                    &rigs[c.variant],
+                    &references[c.reference],
+                    c,
+                    noise_seed,
+                );
+                progress();
+                r
+            })
+            .collect()
+    }))
+}
