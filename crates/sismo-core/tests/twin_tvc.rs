@@ -369,3 +369,61 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
     let (a, _, _, _, _, _) = run(&p, cfg, &r);
     assert!(a.iter().all(|v| v.is_finite() && v.abs() < 5.0 * G));
 }
+
+/// 10 s of the benchmark's work (`twin_tvc_10s`: the twin with TVC on a 0.5 g
+/// 2–45 Hz random reference) at `substeps` sub-steps per tick; returns the true
+/// platform acceleration and the measured (rod, anti-aliased) one.
+fn tvc_run_at(substeps: usize, ideal_converters: bool) -> (Vec<f64>, Vec<f64>) {
+    let mut p = RigParams::default();
+    let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
+    p.simulation.substeps = substeps;
+    if ideal_converters {
+        p.sensors.adc_bits = 31;
+        p.sensors.dac_bits = 31;
+    }
+    let r = random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap();
+    let mut twin = Twin::new(&p, 1).unwrap();
+    let mut tvc = Tvc::new(cfg).unwrap();
+    let mut m = twin.step(0.0);
+    let (mut truth, mut measured) = (Vec::new(), Vec::new());
+    for &rk in &r {
+        let o = tvc.step(rk, m.disp, m.accel);
+        m = twin.step(o.command);
+        truth.push(m.table_accel);
+        measured.push(m.accel);
+    }
+    (truth, measured)
+}
+
+fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
+    let e: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let n: f64 = b.iter().map(|y| y * y).sum();
+    (e / n).sqrt()
+}
+
+/// The twin's integration against the truth: its acceleration at the 10 sub-steps
+/// that every run uses stays within 1e-3 (relative RMS) of a run at a ten times
+/// finer step, and the error falls as the step does (measured: 2.2e-4 on the
+/// platform and 5.0e-4 measured at 10 sub-steps, 2.2e-5 at 20). The converters are ideal
+/// here: a 12-bit DAC level that flips on a difference of one ulp turns any two
+/// runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %, 0.83 % at 10, 20
+/// and 40 sub-steps), which says nothing about the integrator.
+#[test]
+fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
+    let (fine, fine_meas) = tvc_run_at(100, true);
+    let (t10, m10) = tvc_run_at(10, true);
+    let (t20, _) = tvc_run_at(20, true);
+    let e10 = rel_rms(&t10, &fine);
+    let e20 = rel_rms(&t20, &fine);
+    let m = rel_rms(&m10, &fine_meas);
+    println!(
+        "platform acceleration: 10 sub-steps {e10:.2e}, 20 sub-steps {e20:.2e}; measured (rod, anti-aliased) at 10: {m:.2e}"
+    );
+    assert!(e10 <= 1e-3, "10 sub-steps: {e10:.3e} from the fine step");
+    assert!(
+        e20 < 0.5 * e10,
+        "the error does not fall with the step: {e10:.2e} → {e20:.2e}"
+    );
+    // The measured channel too: the anti-alias filter is integrated with the plant.
+    assert!(m <= 1e-3, "measured: {m:.3e}");
+}

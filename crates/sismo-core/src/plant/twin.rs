@@ -269,41 +269,41 @@ impl Coeffs {
     }
 }
 
-/// A discrete 2nd-order Butterworth low-pass (Tustin, prewarped) run at the sub-step
-/// rate: the analog anti-alias filter in front of an ADC.
-#[derive(Debug, Clone)]
+/// The analog anti-alias filters in front of the ADCs (2nd-order Butterworth at
+/// `fc` on the acceleration and on the displacement), integrated with the plant by
+/// the same RK4 stages: a filter discretised at the sub-step rate instead made the
+/// whole loop converge only at second order in the step.
+#[derive(Debug, Clone, Copy)]
 struct AntiAlias {
-    b: [f64; 3],
-    a: [f64; 2],
-    s: [f64; 2],
+    /// ωc².
+    w2: f64,
+    /// 2ζωc with ζ = 1/√2.
+    two_zw: f64,
+    /// Acceleration filter output and its derivative, displacement filter output
+    /// and its derivative.
+    f: [f64; 4],
 }
 
 impl AntiAlias {
-    fn new(fc: f64, rate: f64) -> Self {
-        let k = (std::f64::consts::PI * fc / rate).tan();
-        let q = std::f64::consts::FRAC_1_SQRT_2;
-        let norm = 1.0 / (1.0 + k / q + k * k);
-        let b0 = k * k * norm;
+    fn new(fc: f64) -> Self {
+        let w = 2.0 * std::f64::consts::PI * fc;
         AntiAlias {
-            b: [b0, 2.0 * b0, b0],
-            a: [2.0 * (k * k - 1.0) * norm, (1.0 - k / q + k * k) * norm],
-            s: [0.0; 2],
+            w2: w * w,
+            two_zw: std::f64::consts::SQRT_2 * w,
+            f: [0.0; 4],
         }
     }
 
+    /// The filters' derivative at filter state `f` with inputs `a` (acceleration)
+    /// and `x` (displacement).
     #[inline]
-    fn step(&mut self, x: f64) -> f64 {
-        let y = self.b[0] * x + self.s[0];
-        self.s[0] = self.b[1] * x - self.a[0] * y + self.s[1];
-        self.s[1] = self.b[2] * x - self.a[1] * y;
-        y
-    }
-
-    fn settle(&mut self, x: f64) {
-        // Steady state for a constant input x (DC gain 1).
-        let y = x;
-        self.s[1] = self.b[2] * x - self.a[1] * y;
-        self.s[0] = y - self.b[0] * x;
+    fn deriv(&self, f: &[f64; 4], a: f64, x: f64) -> [f64; 4] {
+        [
+            f[1],
+            self.w2 * (a - f[0]) - self.two_zw * f[1],
+            f[3],
+            self.w2 * (x - f[2]) - self.two_zw * f[3],
+        ]
     }
 }
 
@@ -342,15 +342,18 @@ pub struct Twin {
     substeps: usize,
     held: f64,
     delay: usize,
-    aa_acc: AntiAlias,
-    aa_disp: AntiAlias,
+    aa: AntiAlias,
     disp_hist: [f64; 11],
     disp_pos: usize,
     noise: Gaussian,
     acc_lsb: f64,
     disp_lsb: f64,
     dac_lsb: f64,
-    last_accel: f64,
+    /// The derivative at the current state for the command `k_end_u` (the end of
+    /// the last sub-step), reused as the next sub-step's first stage.
+    k_end: TwinState,
+    k_end_u: f64,
+    k_end_valid: bool,
     nonfinite: bool,
 }
 
@@ -373,27 +376,26 @@ impl Twin {
         s[PA] = p0;
         s[PB] = p0;
         let sen = &params.sensors;
-        let mut t = Twin {
+        let t = Twin {
             h: 1.0 / rate,
             substeps,
             held: 0.0,
             delay: params.simulation.computation_delay_samples,
-            aa_acc: AntiAlias::new(sen.anti_alias_hz, rate),
-            aa_disp: AntiAlias::new(sen.anti_alias_hz, rate),
+            aa: AntiAlias::new(sen.anti_alias_hz),
             disp_hist: [0.0; 11],
             disp_pos: 0,
             noise: Gaussian::new(seed),
             acc_lsb: 2.0 * sen.accel_range_m_s2 / 2f64.powi(sen.adc_bits as i32),
             disp_lsb: 2.0 * sen.disp_range_m / 2f64.powi(sen.adc_bits as i32),
             dac_lsb: 2.0 / 2f64.powi(sen.dac_bits as i32),
-            last_accel: 0.0,
+            k_end: [0.0; NSTATE],
+            k_end_u: 0.0,
+            k_end_valid: false,
             nonfinite: false,
             c,
             params: params.clone(),
             s,
         };
-        t.aa_acc.settle(0.0);
-        t.aa_disp.settle(0.0);
         Ok(t)
     }
 
@@ -417,34 +419,67 @@ impl Twin {
         self.nonfinite
     }
 
+    /// The acceleration the accelerometer sees in a derivative `k`.
+    #[inline]
+    fn sensed_accel(&self, k: &TwinState) -> f64 {
+        match self.params.sensors.accelerometer {
+            AccelLocation::Rod => k[VR],
+            AccelLocation::Table => k[VT],
+        }
+    }
+
+    /// One RK4 sub-step of the plant and, on the same stages, of the anti-alias
+    /// filters fed by it.
     fn rk4(&mut self, u: f64) {
         let h = self.h;
         let s = self.s;
-        let k1 = self.c.deriv(&s, u);
-        // The accelerometer sees the acceleration at the start of each sub-step.
-        self.last_accel = match self.params.sensors.accelerometer {
-            AccelLocation::Rod => k1[VR],
-            AccelLocation::Table => k1[VT],
+        let f = self.aa.f;
+        // The first stage is the derivative at the end of the last sub-step when the
+        // command is the same (within a control period), else computed afresh.
+        let k1 = if self.k_end_valid && self.k_end_u == u {
+            self.k_end
+        } else {
+            self.c.deriv(&s, u)
         };
+        let g1 = self.aa.deriv(&f, self.sensed_accel(&k1), s[XR]);
         let mut t = [0.0; NSTATE];
+        let mut ft = [0.0; 4];
         for i in 0..NSTATE {
             t[i] = s[i] + 0.5 * h * k1[i];
         }
+        for i in 0..4 {
+            ft[i] = f[i] + 0.5 * h * g1[i];
+        }
         let k2 = self.c.deriv(&t, u);
+        let g2 = self.aa.deriv(&ft, self.sensed_accel(&k2), t[XR]);
         for i in 0..NSTATE {
             t[i] = s[i] + 0.5 * h * k2[i];
         }
+        for i in 0..4 {
+            ft[i] = f[i] + 0.5 * h * g2[i];
+        }
         let k3 = self.c.deriv(&t, u);
+        let g3 = self.aa.deriv(&ft, self.sensed_accel(&k3), t[XR]);
         for i in 0..NSTATE {
             t[i] = s[i] + h * k3[i];
         }
+        for i in 0..4 {
+            ft[i] = f[i] + h * g3[i];
+        }
         let k4 = self.c.deriv(&t, u);
+        let g4 = self.aa.deriv(&ft, self.sensed_accel(&k4), t[XR]);
         let mut n = [0.0; NSTATE];
         for i in 0..NSTATE {
             n[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
+        for i in 0..4 {
+            self.aa.f[i] = f[i] + h / 6.0 * (g1[i] + 2.0 * (g2[i] + g3[i]) + g4[i]);
+        }
         self.c.clamp(&mut n);
         self.s = n;
+        self.k_end = self.c.deriv(&n, u);
+        self.k_end_u = u;
+        self.k_end_valid = true;
     }
 
     /// Advances one control period (see the module docs for the timing) and returns
@@ -457,18 +492,19 @@ impl Twin {
             self.held = cmd;
         }
         let u = self.c.dead_zone(self.held);
-        let mut acc_f = 0.0;
-        let mut disp_f = 0.0;
         let start = self.s;
+        let start_aa = self.aa.f;
         for _ in 0..self.substeps {
             self.rk4(u);
-            acc_f = self.aa_acc.step(self.last_accel);
-            disp_f = self.aa_disp.step(self.s[XR]);
         }
+        let mut acc_f = self.aa.f[0];
+        let mut disp_f = self.aa.f[2];
         // A non-finite state (impossible with validated parameters) freezes the twin
         // at its last good state and raises the flag instead of spreading NaN.
         if !self.s.iter().all(|v| v.is_finite()) || !acc_f.is_finite() {
             self.s = start;
+            self.aa.f = start_aa;
+            self.k_end_valid = false;
             self.nonfinite = true;
             acc_f = 0.0;
             disp_f = self.s[XR];
@@ -478,7 +514,11 @@ impl Twin {
             // Computed from the samples of this tick, applied from the next one on.
             self.held = cmd;
         }
-        let d = self.c.deriv(&self.s, u);
+        let d = if self.k_end_valid {
+            self.k_end
+        } else {
+            self.c.deriv(&self.s, u)
+        };
         let sen = &self.params.sensors;
         let accel = quantise(
             acc_f + sen.accel_noise_rms_m_s2 * self.noise.sample(),
