@@ -713,33 +713,36 @@ impl Design {
     pub fn load(path: &Path) -> Result<Design, LabError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| LabError::Io(format!("cannot read {}: {e}", path.display())))?;
+        Self::from_json(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates the text of a design file; errors start with `origin`
+    /// (the file's name).
+    pub fn from_json(text: &str, origin: &str) -> Result<Design, LabError> {
         let bad = |e: serde_json::Error| {
             LabError::Design(format!(
-                "{}: {e} (a design file is written by `sismo design`)",
-                path.display()
+                "{origin}: {e} (a design file is written by `sismo design`)"
             ))
         };
         // Format and version first: a file of another layout is named as such, not
         // by the first field it lacks.
-        let v: serde_json::Value = serde_json::from_str(&text).map_err(bad)?;
+        let v: serde_json::Value = serde_json::from_str(text).map_err(bad)?;
         let (format, version) = (v.get("format"), v.get("format_version"));
         if format.and_then(|f| f.as_str()) != Some(FORMAT) {
             return Err(LabError::Design(format!(
-                "{}: format is {}, not \"{FORMAT}\": not a Sismo design file",
-                path.display(),
+                "{origin}: format is {}, not \"{FORMAT}\": not a Sismo design file",
                 format.map_or("missing".to_string(), |f| f.to_string())
             )));
         }
         if version.and_then(|n| n.as_u64()) != Some(FORMAT_VERSION as u64) {
             return Err(LabError::Design(format!(
-                "{}: format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
-                path.display(),
+                "{origin}: format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
                 version.map_or("missing".to_string(), |n| n.to_string())
             )));
         }
         let d: Design = serde_json::from_value(v).map_err(bad)?;
         d.validate()
-            .map_err(|e| LabError::Design(format!("{}: {e}", path.display())))?;
+            .map_err(|e| LabError::Design(format!("{origin}: {e}")))?;
         Ok(d)
     }
 }

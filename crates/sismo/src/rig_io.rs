@@ -38,3 +38,46 @@ mod tests {
         assert_eq!(p, RigParams::default());
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    //! The rig file reader on mutations of the default rig (10,000 cases): one value
+    //! replaced by an extreme, a wrong type or nothing. Never a panic; a refusal
+    //! names the file; an accepted rig builds a twin that steps to finite values.
+
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 10_000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn a_mutated_rig_is_refused_by_name_or_runs(
+            line in any::<usize>(),
+            rep in prop_oneof![
+                Just("1e300"), Just("-1e300"), Just("0.0"), Just("-1.0"), Just("5e-324"),
+                Just("1e-300"), Just("nan"), Just("inf"), Just("\"x\""), Just("[]"),
+                Just("18446744073709551615"), Just("0"), Just("2"), Just("1000000"),
+            ],
+        ) {
+            let lines: Vec<&str> = DEFAULT_RIG_TOML.lines().collect();
+            let values: Vec<usize> = (0..lines.len())
+                .filter(|&i| lines[i].contains(" = ") && !lines[i].trim_start().starts_with('#'))
+                .collect();
+            let i = values[line % values.len()];
+            let (key, _) = lines[i].split_once(" = ").unwrap();
+            let mut out: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+            out[i] = format!("{key} = {rep}");
+            match parse_rig(&out.join("\n"), "rig.toml") {
+                Ok(p) => {
+                    let mut twin = sismo_core::plant::Twin::new(&p, 1).expect("a valid rig builds a twin");
+                    for k in 0..50 {
+                        let m = twin.step(if k % 10 < 5 { 0.3 } else { -0.3 });
+                        prop_assert!(m.accel.is_finite() && m.disp.is_finite());
+                    }
+                }
+                Err(e) => prop_assert!(e.to_string().contains("rig.toml"), "{e}"),
+            }
+        }
+    }
+}
