@@ -9,15 +9,43 @@ use sismo_core::plant::{Measurement, Twin};
 /// Why an exchange with the rig failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum IoFault {
-    /// Answers lost beyond the link budget (consecutive or overall).
-    #[error("I/O timeout: more answers lost than the link budget allows")]
-    Timeout,
+    /// More consecutive answers lost than the link budget allows.
+    #[error(
+        "I/O timeout: {consecutive} consecutive answers lost (the link budget allows {allowed})"
+    )]
+    Timeout {
+        /// Answers lost in a row.
+        consecutive: u32,
+        /// The budget's limit.
+        allowed: u32,
+    },
+    /// Too many answers lost within the sliding window.
+    #[error(
+        "link loss: {lost} of the last {window} answers lost (the link budget allows {allowed})"
+    )]
+    LossRate {
+        /// Answers lost in the window.
+        lost: u32,
+        /// The window, ticks.
+        window: u32,
+        /// The budget's limit.
+        allowed: u32,
+    },
     /// The rig side is gone.
     #[error("the rig disconnected")]
     Disconnected,
     /// Duplicate, late, malformed or foreign datagrams beyond the link budget.
-    #[error("link quality: more duplicate, late or malformed datagrams than the budget allows")]
-    LinkQuality,
+    #[error(
+        "link quality: {count} {class} datagrams in {sent} ticks (the link budget allows 0.5 % of bad datagrams)"
+    )]
+    LinkQuality {
+        /// The class that dominated: "late or duplicate", "malformed" or "foreign".
+        class: &'static str,
+        /// Datagrams of that class.
+        count: u64,
+        /// Commands sent so far.
+        sent: u64,
+    },
 }
 
 /// The boundary to a rig: one exchange per tick (command out, sensors in).

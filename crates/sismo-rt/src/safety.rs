@@ -186,9 +186,10 @@ impl Abort {
             Abort::SensorStuck(..) => "sensor_stuck",
             Abort::Saturation(_) => "saturation",
             Abort::Overruns(..) => "overruns",
-            Abort::Io(IoFault::Timeout) => "io_timeout",
+            Abort::Io(IoFault::Timeout { .. }) => "io_timeout",
+            Abort::Io(IoFault::LossRate { .. }) => "io_loss_rate",
             Abort::Io(IoFault::Disconnected) => "io_disconnected",
-            Abort::Io(IoFault::LinkQuality) => "io_link_quality",
+            Abort::Io(IoFault::LinkQuality { .. }) => "io_link_quality",
             Abort::Operator => "operator",
         }
     }
@@ -509,7 +510,13 @@ mod tests {
         );
         // I/O faults stop at once.
         let mut s = Supervisor::new(l);
-        s.trip(Abort::Io(IoFault::Timeout), 5);
+        s.trip(
+            Abort::Io(IoFault::Timeout {
+                consecutive: 4,
+                allowed: 3,
+            }),
+            5,
+        );
         assert_eq!(s.phase(), Phase::Stopped);
     }
 }

@@ -95,14 +95,72 @@ fn expect_abort(extra: &[&str], needles: &[&str]) {
 #[test]
 fn packet_loss_beyond_the_budget_aborts() {
     let _machine = one_at_a_time();
+    // 5 % and 10 % of answers lost: more than 20 in a window of 1024 ticks.
     expect_abort(
-        &["--drop", "0.01", "--seed", "3"],
-        &["I/O fault", "loop overruns"],
+        &["--drop", "0.05", "--seed", "3"],
+        &["link loss", "I/O timeout", "loop overruns"],
     );
     expect_abort(
         &["--drop", "0.10", "--seed", "4"],
-        &["I/O fault", "loop overruns"],
+        &["link loss", "I/O timeout", "loop overruns"],
     );
+}
+
+#[test]
+fn a_rig_killed_mid_run_ends_in_a_controlled_abort_within_100_ms() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().to_path_buf();
+    let (mut server, addr) = twin(&d, &[]);
+    let dd = d.clone();
+    let run = std::thread::spawn(move || rt(&dd, &format!("udp://{addr}"), "record", "k", "5"));
+    std::thread::sleep(Duration::from_millis(2500));
+    // SIGKILL: no Bye, the answers just stop.
+    server.kill().unwrap();
+    let _ = server.wait();
+    let o = run.join().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let s = summary(&d, "k");
+    // On loopback the kernel reports the closed port (disconnected, at once);
+    // across a network the answers stop (timeout after the consecutive losses).
+    let cause = s["abort_cause"].as_str().unwrap_or("");
+    assert!(
+        cause == "io_disconnected" || cause == "io_timeout",
+        "{}",
+        s["aborted"]
+    );
+    let lost = column(&d, "k", "link_lost");
+    let tick = s["abort_tick"].as_u64().unwrap() as usize;
+    let first_lost = lost.iter().position(|x| *x > 0.0).unwrap_or(tick);
+    assert!(
+        tick >= first_lost && tick - first_lost <= 100,
+        "first loss at tick {first_lost}, abort at {tick}"
+    );
+}
+
+#[test]
+fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    // 0.3 % of answers lost at random over 60 s: each lost answer holds the last
+    // sensors for its tick; the run completes and says how many it bridged.
+    let (mut server, addr) = twin(d, &["--drop", "0.003", "--seed", "11"]);
+    let o = rt(d, &format!("udp://{addr}"), "record", "lossy", "60");
+    let _ = server.wait();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = summary(d, "lossy");
+    let lost = s["link"]["lost"].as_u64().unwrap();
+    assert!(lost > 60 && lost < 400, "{lost} answers lost of 60 000");
+    assert!(s["aborted"].is_null());
+    // run.csv's link_lost channel counts them as they happen.
+    let ll = column(d, "lossy", "link_lost");
+    assert_eq!(*ll.last().unwrap() as u64, lost);
 }
 
 #[test]
@@ -122,6 +180,22 @@ fn duplicates_and_garbage_beyond_the_budget_abort() {
 fn a_twin_that_dies_mid_run_aborts() {
     let _machine = one_at_a_time();
     expect_abort(&["--die-after", "800"], &["I/O fault"]);
+    // Within 100 ms of the rig's last answer (tick 800 of 1 kHz).
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (mut server, addr) = twin(d, &["--die-after", "800"]);
+    let _ = rt(d, &format!("udp://{addr}"), "abort", "f", "3");
+    let _ = server.kill();
+    let _ = server.wait();
+    let s = summary(d, "f");
+    let tick = s["abort_tick"].as_u64().unwrap();
+    assert!((800..=900).contains(&tick), "aborted at tick {tick}");
+    let cause = s["abort_cause"].as_str().unwrap_or("");
+    assert!(
+        cause == "io_disconnected" || cause == "io_timeout",
+        "{}",
+        s["aborted"]
+    );
 }
 
 #[test]

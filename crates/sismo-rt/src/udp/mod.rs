@@ -147,15 +147,48 @@ pub fn serve_twin(
     }
 }
 
+/// The sliding window of the loss-rate rule, ticks (about 1 s at 1 kHz).
+pub const LOSS_WINDOW: u32 = 1024;
+
+/// Which of the last [`LOSS_WINDOW`] ticks lost their answer, allocation-free.
+#[derive(Debug, Clone, Copy, Default)]
+struct LossWindow {
+    bits: [u64; (LOSS_WINDOW / 64) as usize],
+    pos: u32,
+    count: u32,
+}
+
+impl LossWindow {
+    /// Records one tick (lost or not); returns the losses in the window.
+    #[inline]
+    fn push(&mut self, lost: bool) -> u32 {
+        let (w, b) = ((self.pos / 64) as usize, self.pos % 64);
+        let old = (self.bits[w] >> b) & 1 == 1;
+        if old {
+            self.count -= 1;
+        }
+        if lost {
+            self.bits[w] |= 1 << b;
+            self.count += 1;
+        } else {
+            self.bits[w] &= !(1 << b);
+        }
+        self.pos = (self.pos + 1) % LOSS_WINDOW;
+        self.count
+    }
+}
+
 /// Link quality the controller side tolerates before it aborts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkBudget {
     /// Wait for each answer.
     pub timeout: Duration,
-    /// Consecutive lost answers that abort the run.
+    /// Consecutive lost answers that abort the run (more than this many).
     pub max_consecutive_lost: u64,
-    /// Lost fraction (after 200 ticks) that aborts the run.
-    pub max_lost_fraction: f64,
+    /// Answers lost within the last [`LOSS_WINDOW`] ticks that abort the run (more
+    /// than this many). A lost answer within the budget is bridged: the tick holds the
+    /// last sensors, and the loss is counted.
+    pub max_lost_in_window: u32,
     /// Fraction of duplicate, late, malformed or foreign datagrams (after 200 ticks)
     /// that aborts the run.
     pub max_bad_fraction: f64,
@@ -166,7 +199,7 @@ impl Default for LinkBudget {
         LinkBudget {
             timeout: Duration::from_millis(5),
             max_consecutive_lost: 3,
-            max_lost_fraction: 0.005,
+            max_lost_in_window: 20,
             max_bad_fraction: 0.005,
         }
     }
@@ -199,6 +232,7 @@ pub struct UdpIo {
     origin: Instant,
     budget: LinkBudget,
     consecutive: u64,
+    window: LossWindow,
     last: Measurement,
     fs: f64,
     /// Link statistics.
@@ -266,6 +300,7 @@ impl UdpIo {
                         origin,
                         budget,
                         consecutive: 0,
+                        window: LossWindow::default(),
                         last: Measurement::default(),
                         fs: rig_fs,
                         stats: LinkStats::default(),
@@ -340,14 +375,25 @@ impl Io for UdpIo {
                         Ok(d) if d.kind == Kind::Sensors && d.echo == self.seq && d.n >= 2 => {
                             self.stats.received += 1;
                             self.consecutive = 0;
-                            let bad = self.stats.late_or_duplicate
-                                + self.stats.malformed
-                                + self.stats.foreign;
-                            if self.stats.sent >= 200
-                                && bad as f64 / self.stats.sent as f64
-                                    > self.budget.max_bad_fraction
+                            self.window.push(false);
+                            let st = self.stats;
+                            let bad = st.late_or_duplicate + st.malformed + st.foreign;
+                            if st.sent >= 200
+                                && bad as f64 / st.sent as f64 > self.budget.max_bad_fraction
                             {
-                                return Err(IoFault::LinkQuality);
+                                let (class, count) = [
+                                    ("late or duplicate", st.late_or_duplicate),
+                                    ("malformed", st.malformed),
+                                    ("foreign", st.foreign),
+                                ]
+                                .into_iter()
+                                .max_by_key(|c| c.1)
+                                .unwrap_or(("bad", bad));
+                                return Err(IoFault::LinkQuality {
+                                    class,
+                                    count,
+                                    sent: st.sent,
+                                });
                             }
                             // The true platform motion only where the rig sends it.
                             let opt = |i: usize| if d.n > i { d.values[i] } else { f64::NAN };
@@ -385,13 +431,21 @@ impl Io for UdpIo {
         }
         self.stats.lost += 1;
         self.consecutive += 1;
-        let frac = self.stats.lost as f64 / self.stats.sent as f64;
-        if self.consecutive > self.budget.max_consecutive_lost
-            || (self.stats.sent >= 200 && frac > self.budget.max_lost_fraction)
-        {
-            return Err(IoFault::Timeout);
+        let in_window = self.window.push(true);
+        if self.consecutive > self.budget.max_consecutive_lost {
+            return Err(IoFault::Timeout {
+                consecutive: self.consecutive.min(u32::MAX as u64) as u32,
+                allowed: self.budget.max_consecutive_lost.min(u32::MAX as u64) as u32,
+            });
         }
-        // Within budget: hold the last sensors for this tick.
+        if in_window > self.budget.max_lost_in_window {
+            return Err(IoFault::LossRate {
+                lost: in_window,
+                window: LOSS_WINDOW,
+                allowed: self.budget.max_lost_in_window,
+            });
+        }
+        // Within budget: the lost answer is bridged, holding the last sensors.
         Ok(self.last)
     }
 
@@ -400,5 +454,29 @@ impl Io for UdpIo {
     }
     fn fs(&self) -> f64 {
         self.fs
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_loss_window_counts_the_last_1024_ticks_only() {
+        let mut w = LossWindow::default();
+        for _ in 0..10 {
+            w.push(true);
+        }
+        assert_eq!(w.push(false), 10);
+        for _ in 0..(LOSS_WINDOW - 11) {
+            w.push(false);
+        }
+        // The first loss leaves the window on the next tick.
+        assert_eq!(w.count, 10);
+        assert_eq!(w.push(false), 9);
+        for _ in 0..3000 {
+            w.push(true);
+        }
+        assert_eq!(w.count, LOSS_WINDOW);
     }
 }
