@@ -64,7 +64,16 @@ pub struct SafetyLimits {
     pub ramp_out_ticks: usize,
     /// Closed-loop hold at zero reference after the ramp-down, ticks.
     pub hold_ticks: usize,
+    /// The tracking-error envelope, if set: after the soft start, the run aborts
+    /// when the error's RMS over the last half second (exponentially weighted)
+    /// exceeds this many times the reference's RMS over the same time plus
+    /// [`ENVELOPE_FLOOR_M_S2`] — a run gone wrong while every absolute limit holds.
+    pub error_band: Option<f64>,
 }
+
+/// What the tracking-error envelope allows on top of `error_band × reference RMS`,
+/// m/s² (0.02 g: noise and a still table never trip it).
+pub const ENVELOPE_FLOOR_M_S2: f64 = 0.196_133;
 
 impl SafetyLimits {
     /// Limits from a rig: the software stroke limit plus 5 %, 1.25 × the velocity and
@@ -94,6 +103,7 @@ impl SafetyLimits {
             ramp_in_ticks: (0.5 * fs) as usize,
             ramp_out_ticks: (0.2 * fs) as usize,
             hold_ticks: (0.5 * fs) as usize,
+            error_band: None,
         }
     }
 }
@@ -169,6 +179,11 @@ pub enum Abort {
     /// The I/O failed.
     #[error("I/O fault: {0}")]
     Io(IoFault),
+    /// The tracking error left its envelope.
+    #[error(
+        "tracking error: its RMS over the last 0.5 s reached {0:.3} m/s², beyond the envelope of {1:.3} m/s²"
+    )]
+    TrackingError(f64, f64),
     /// The operator asked to stop.
     #[error("operator stop")]
     Operator,
@@ -190,6 +205,7 @@ impl Abort {
             Abort::Io(IoFault::LossRate { .. }) => "io_loss_rate",
             Abort::Io(IoFault::Disconnected) => "io_disconnected",
             Abort::Io(IoFault::LinkQuality { .. }) => "io_link_quality",
+            Abort::TrackingError(..) => "tracking_error",
             Abort::Operator => "operator",
         }
     }
@@ -245,6 +261,9 @@ pub struct Supervisor {
     last_accel: f64,
     consecutive_overruns: u32,
     overruns: u64,
+    /// Exponentially weighted mean squares of the tracking error and the reference.
+    err2: f64,
+    ref2: f64,
 }
 
 impl Supervisor {
@@ -260,6 +279,8 @@ impl Supervisor {
             last_accel: f64::NAN,
             consecutive_overruns: 0,
             overruns: 0,
+            err2: 0.0,
+            ref2: 0.0,
         }
     }
 
@@ -351,6 +372,24 @@ impl Supervisor {
                 self.stuck = 0;
             }
             self.last_accel = m.accel;
+            if let Some(band) = l.error_band
+                && self.phase == Phase::Running
+            {
+                let n = (0.5 * l.ticks_per_second as f64).max(1.0);
+                let w = 1.0 / n;
+                let e = m.accel - reference;
+                self.err2 += w * (e * e - self.err2);
+                self.ref2 += w * (reference * reference - self.ref2);
+                if k >= l.ramp_in_ticks + n as usize {
+                    let (rms_e, lim) = (
+                        self.err2.sqrt(),
+                        band * self.ref2.sqrt() + ENVELOPE_FLOOR_M_S2,
+                    );
+                    if rms_e > lim {
+                        self.trip(Abort::TrackingError(rms_e, lim), k);
+                    }
+                }
+            }
         }
         self.saturated = if saturated { self.saturated + 1 } else { 0 };
         if self.saturated >= l.max_saturated_ticks {
@@ -400,6 +439,35 @@ mod tests {
             accel: a,
             disp: x,
             ..Measurement::default()
+        }
+    }
+
+    #[test]
+    fn the_tracking_envelope_trips_on_a_run_gone_wrong_and_only_then() {
+        let r = |k: usize| 3.0 * (2.0 * std::f64::consts::PI * 10.0 * k as f64 / 1000.0).sin();
+        for band in [None, Some(1.0)] {
+            let mut s = Supervisor::new(SafetyLimits {
+                error_band: band,
+                ..limits()
+            });
+            // Two seconds of good tracking (10 % error): no trip.
+            for k in 0..2000 {
+                s.check(k, &meas(1.1 * r(k), 0.0), 0.0, r(k), false, ok(), false);
+            }
+            assert!(s.abort().is_none(), "{:?}", s.abort());
+            // Then the response grows to three times the reference, inside every
+            // absolute limit (3 × 3 m/s² < 2 g × 1.5).
+            for k in 2000..3000 {
+                s.check(k, &meas(3.0 * r(k), 0.0), 0.0, r(k), false, ok(), false);
+            }
+            match band {
+                None => assert!(s.abort().is_none()),
+                Some(_) => {
+                    let (cause, k) = s.abort().expect("the envelope trips");
+                    assert_eq!(cause.kind(), "tracking_error", "{cause}");
+                    assert!((2000..2600).contains(&k), "tripped at tick {k}");
+                }
+            }
         }
     }
 

@@ -166,3 +166,53 @@ fn unknown_io_scheme_is_refused_before_start() {
         assert!(!tmp.path().join("rt/run.csv").exists());
     }
 }
+
+#[test]
+fn the_tracking_envelope_stops_a_run_that_tracks_worse_than_it_allows() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    common::design_on_twin(d, "30", "d.json");
+    let rt = |band: &str, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_sismo"))
+            .args([
+                "rt",
+                "--design",
+                "d.json",
+                "--controller",
+                "tvc",
+                "--overruns",
+                "record",
+                "--reference",
+                "random",
+                "--duration",
+                "3",
+                "--error-band",
+                band,
+                "--out",
+                out,
+            ])
+            .current_dir(d)
+            .output()
+            .unwrap()
+    };
+    // TVC alone leaves an error about as large as the reference on this test: an
+    // envelope of half the reference stops it, one of three times lets it run.
+    let o = rt("0.5", "tight");
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("tight/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(s["abort_cause"], "tracking_error", "{}", s["aborted"]);
+    assert_eq!(s["error_band"], 0.5);
+    let o = rt("3", "loose");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = rt("-1", "bad");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--error-band"));
+}

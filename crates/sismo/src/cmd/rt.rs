@@ -86,6 +86,12 @@ pub struct Args {
     drive: Option<PathBuf>,
     #[command(flatten)]
     wait: WaitArgs,
+    /// Tracking-error envelope: abort when the error's RMS over the last 0.5 s
+    /// exceeds F times the reference's RMS over the same time plus 0.02 g (a run gone
+    /// wrong while every absolute limit still holds). Off by default; TVC alone
+    /// scores about 1.0 on a random test, the feedforwards 0.1–0.5.
+    #[arg(long, value_name = "F")]
+    error_band: Option<f64>,
     #[command(flatten)]
     dashboard: DashboardArgs,
     /// Output folder.
@@ -120,6 +126,11 @@ pub fn run_cmd(a: Args) -> Result<()> {
     })?;
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
+    if let Some(f) = a.error_band
+        && !(f.is_finite() && f > 0.0 && f <= 100.0)
+    {
+        return Err(user(format!("--error-band must lie in (0, 100], got {f}")));
+    }
     let drive =
         super::run::replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
     let mut ctrl = build_driven(&design, kind, &reference.values, drive).map_err(lab)?;
@@ -185,6 +196,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
     .map_err(|e| user(e.to_string()))?;
     let limits = SafetyLimits {
         overruns: a.overruns,
+        error_band: a.error_band,
         ..SafetyLimits::for_rig_at(&params, fs)
     };
     let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
@@ -249,6 +261,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         ("abort_tick", json!(report.abort.map(|(_, t)| t))),
         ("on_overrun", json!(a.overruns.name())),
         ("wait", wait_json(cfg.wait)),
+        ("error_band", json!(a.error_band)),
         (
             "sensing",
             sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
