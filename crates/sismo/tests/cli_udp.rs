@@ -144,6 +144,57 @@ fn a_rig_killed_mid_run_ends_in_a_controlled_abort_within_100_ms() {
 }
 
 #[test]
+fn the_twin_serves_one_controller_after_another() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let mut server = Command::new(bin())
+        .args([
+            "twin",
+            "--listen",
+            "127.0.0.1:0",
+            "--idle-timeout",
+            "3",
+            "--sessions",
+            "2",
+        ])
+        .current_dir(d)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(server.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("listening on ")
+        .unwrap()
+        .to_string();
+    for out in ["first", "second"] {
+        let o = rt(d, &format!("udp://{addr}"), "record", out, "1");
+        assert!(
+            o.status.success(),
+            "{out}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    // Each session started the twin at rest: the two runs are the same run.
+    assert_eq!(
+        column(d, "first", "accel_measured_m_s2"),
+        column(d, "second", "accel_measured_m_s2")
+    );
+    let o = server.wait_with_output().unwrap();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("session 1 over") && err.contains("session 2 over"),
+        "{err}"
+    );
+}
+
+#[test]
 fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();

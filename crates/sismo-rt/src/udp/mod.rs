@@ -44,6 +44,8 @@ pub struct ServerStats {
     pub foreign: u64,
     /// Commands with a sequence number not above the last one.
     pub stale: u64,
+    /// A controller opened a session (a Hello was welcomed).
+    pub session: bool,
 }
 
 /// Serves the twin as a rig on `sock` for one session: Hello → Welcome, then one
@@ -90,6 +92,7 @@ pub fn serve_twin(
         match (d.kind, peer) {
             (Kind::Hello, None) => {
                 peer = Some((src, d.session));
+                st.session = true;
                 let n = Datagram::new(Kind::Welcome, d.session, 0, mono_ns(origin), 0, &[fs])
                     .encode(&mut tx);
                 sock.send_to(&tx[..n], src)?;

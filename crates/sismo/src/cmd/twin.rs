@@ -11,9 +11,11 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 /// Serve the digital twin as a rig over the Sismo UDP protocol (docs/udp-protocol.md),
-/// for hardware-in-the-loop simulation in a second process. It answers one session
-/// (the first controller that says Hello), ignoring and counting datagrams from
-/// anyone else, and exits on Bye or after --idle-timeout without traffic.
+/// for hardware-in-the-loop simulation in a second process. It serves one session
+/// at a time (the first controller that says Hello), ignoring and counting datagrams
+/// from anyone else; after a Bye it waits for the next controller, each session
+/// starting the twin at rest, until --sessions have been served or --idle-timeout
+/// passes without traffic.
 ///
 /// Example: sismo twin --listen 127.0.0.1:47000   (then: sismo rt --io udp://127.0.0.1:47000 ...)
 #[derive(ClapArgs, Debug)]
@@ -31,6 +33,9 @@ pub struct Args {
     /// Exit after this many seconds without a datagram.
     #[arg(long, value_name = "S", default_value_t = 10.0)]
     idle_timeout: f64,
+    /// Exit after serving this many sessions [default: no limit].
+    #[arg(long, value_name = "N")]
+    sessions: Option<u64>,
     /// Fault injection: probability of not answering a command.
     #[arg(long, value_name = "P", default_value_t = 0.0)]
     drop: f64,
@@ -85,16 +90,31 @@ pub fn run(a: Args) -> Result<()> {
         delay: Duration::from_secs_f64(a.delay_ms / 1000.0),
         die_after: a.die_after,
     };
-    let st = serve_twin(
-        &sock,
-        &params,
-        a.seed,
-        faults,
-        Duration::from_secs_f64(a.idle_timeout),
-    )?;
-    eprintln!(
-        "session over: {} commands, {} malformed, {} foreign, {} stale datagrams ignored",
-        st.commands, st.malformed, st.foreign, st.stale
-    );
+    if a.sessions == Some(0) {
+        return Err(user("--sessions must be at least 1"));
+    }
+    let mut served = 0u64;
+    while a.sessions.is_none_or(|n| served < n) {
+        let st = serve_twin(
+            &sock,
+            &params,
+            a.seed,
+            faults,
+            Duration::from_secs_f64(a.idle_timeout),
+        )?;
+        if !st.session {
+            eprintln!(
+                "no controller for {} s: {served} session{} served",
+                a.idle_timeout,
+                if served == 1 { "" } else { "s" }
+            );
+            break;
+        }
+        served += 1;
+        eprintln!(
+            "session {served} over: {} commands, {} malformed, {} foreign, {} stale datagrams ignored",
+            st.commands, st.malformed, st.foreign, st.stale
+        );
+    }
     Ok(())
 }

@@ -44,10 +44,18 @@ pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
-/// `sismo twin --listen` on a free loopback port (idle timeout 5 s, then `extra`);
-/// returns the server and its address.
+/// `sismo twin --listen` on a free loopback port for one session (idle timeout 5 s,
+/// then `extra`); returns the server and its address.
 pub fn twin(dir: &Path, extra: &[&str]) -> (Child, String) {
-    let mut args = vec!["twin", "--listen", "127.0.0.1:0", "--idle-timeout", "5"];
+    let mut args = vec![
+        "twin",
+        "--listen",
+        "127.0.0.1:0",
+        "--idle-timeout",
+        "5",
+        "--sessions",
+        "1",
+    ];
     args.extend_from_slice(extra);
     let mut child = Command::new(bin())
         .args(&args)
