@@ -501,3 +501,47 @@ fn a_record_s_unit_comes_from_its_column_name_and_any_line_ending_reads() {
         assert!((x - y).abs() <= 1e-9 * peak, "{x} vs {y}");
     }
 }
+
+#[test]
+fn an_earlier_run_is_not_overwritten_without_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let args = [
+        "run",
+        "--reference",
+        "sine",
+        "--duration",
+        "1",
+        "--out",
+        "r",
+    ];
+    let o = sismo(&args, d);
+    assert!(o.status.success(), "{}", err(&o));
+    let before = std::fs::read(d.join("r/run.csv")).unwrap();
+    let o = sismo(
+        &[
+            "run",
+            "--reference",
+            "random",
+            "--duration",
+            "1",
+            "--out",
+            "r",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        err(&o).contains("--force") && err(&o).contains("earlier run"),
+        "{}",
+        err(&o)
+    );
+    assert_eq!(
+        std::fs::read(d.join("r/run.csv")).unwrap(),
+        before,
+        "the earlier run was touched"
+    );
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    assert!(sismo(&forced, d).status.success());
+}

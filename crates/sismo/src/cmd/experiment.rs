@@ -93,6 +93,9 @@ pub struct Args {
     /// with `sismo run` (the command is in report.json under "reproduce").
     #[arg(long)]
     no_run_csv: bool,
+    /// Write over an earlier experiment's results in the output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 fn timestamp() -> String {
@@ -187,6 +190,7 @@ pub fn run(a: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("sismo-out/experiment-{}", timestamp())));
+    super::run::refuse_earlier_results(&out, a.force)?;
     prepare_out_dir(&out)?;
     let runs_dir = out.join("runs");
     let fig_dir = out.join("figures");

@@ -91,6 +91,9 @@ pub struct Args {
     /// --help`).
     #[command(flatten)]
     pub dashboard: super::design::DashboardArgs,
+    /// Write over an earlier run's results in the output folder (refused without it).
+    #[arg(long)]
+    pub force: bool,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -185,6 +188,7 @@ pub fn run(a: Args) -> Result<()> {
         tvc: None,
         reference: &a.reference,
         out: &a.out,
+        force: a.force,
     })?;
     println!("reference: {}", reference.description);
     let mut progress = |s: &str| eprintln!("[iterate] {s}");

@@ -94,6 +94,9 @@ pub struct Args {
     error_band: Option<f64>,
     #[command(flatten)]
     dashboard: DashboardArgs,
+    /// Write over an earlier run's results in the output folder (refused without it).
+    #[arg(long)]
+    force: bool,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
@@ -123,6 +126,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         tvc: None,
         reference: &a.reference,
         out: &a.out,
+        force: a.force,
     })?;
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;

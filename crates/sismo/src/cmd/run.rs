@@ -78,6 +78,9 @@ pub struct Args {
     /// used); give the design and controller it was iterated with.
     #[arg(long, value_name = "drive.csv")]
     pub drive: Option<PathBuf>,
+    /// Write over an earlier run's results in the output folder (refused without it).
+    #[arg(long)]
+    pub force: bool,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -180,6 +183,30 @@ pub fn parse_tune(s: &str) -> Result<TuneMode> {
 }
 
 /// Checks that `dir` can be written, before any work.
+/// Refuses an output folder that already holds an earlier run's results (its
+/// summary, recording or report), unless `force`: nothing of a test is overwritten
+/// by accident.
+pub fn refuse_earlier_results(dir: &Path, force: bool) -> Result<()> {
+    if force {
+        return Ok(());
+    }
+    for f in [
+        "summary.json",
+        "run.csv",
+        "report.html",
+        "report.json",
+        "iterations.json",
+    ] {
+        if dir.join(f).exists() {
+            return Err(user(format!(
+                "{} already holds an earlier run's results ({f}); give another --out, or --force to write over them",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
 pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| {
         user(format!(
@@ -286,12 +313,15 @@ pub struct PrepareArgs<'a> {
     pub reference: &'a RefArgs,
     /// `--out`.
     pub out: &'a Path,
+    /// `--force`: write over an earlier run's results in `out`.
+    pub force: bool,
 }
 
 /// Checks everything cheap first (controller, output folder, design file, rig,
 /// reference against the rig's limits); then, without `--design`, designs on the
 /// rig's twin (said on stderr, saved as `out/design.json`).
 pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
+    refuse_earlier_results(a.out, a.force)?;
     let kind = ControllerKind::parse(a.controller)
         .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
     if a.design.is_some() && (a.gsig.is_some() || a.tvc.is_some()) {
@@ -393,6 +423,7 @@ pub fn run(a: Args) -> Result<()> {
         tvc: a.tvc.as_deref(),
         reference: &a.reference,
         out: &a.out,
+        force: a.force,
     })?;
     let drive = replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
     let lim = &params.limits;
