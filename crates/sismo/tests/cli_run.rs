@@ -446,8 +446,10 @@ fn a_reader_that_goes_away_ends_the_program_quietly() {
     // `sismo demo | head -1`: the pipe closes while sismo still prints.
     use std::io::{BufRead, BufReader};
     use std::process::{Command, Stdio};
+    let tmp = tempfile::tempdir().unwrap();
     let mut child = Command::new(bin())
-        .arg("demo")
+        .args(["demo", "--out", "demo"])
+        .current_dir(tmp.path())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
