@@ -48,6 +48,23 @@ pub const PARAMETERS: [(&str, &str); 6] = [
     ),
 ];
 
+/// The ranges of the default study (`sismo study` without a study file): payload
+/// 0–300 kg, specimen 0–200 kg, bulk modulus ×0.7–1.1, friction ×0.5–2, valve
+/// bandwidth ×0.7–1.3, sensor noise ×0.5–3.
+pub fn default_ranges() -> BTreeMap<String, [f64; 2]> {
+    [
+        ("payload_kg", [0.0, 300.0]),
+        ("specimen_mass_kg", [0.0, 200.0]),
+        ("bulk_modulus_scale", [0.7, 1.1]),
+        ("friction_scale", [0.5, 2.0]),
+        ("valve_bandwidth_scale", [0.7, 1.3]),
+        ("sensor_noise_scale", [0.5, 3.0]),
+    ]
+    .into_iter()
+    .map(|(k, r)| (k.to_string(), r))
+    .collect()
+}
+
 /// One rig variant: the parameters it changes (names from [`PARAMETERS`]) and
 /// their values; the rest is the nominal rig. Variant 0 of a study is the nominal
 /// rig itself.
@@ -79,7 +96,6 @@ fn known(name: &str) -> Result<(), LabError> {
 pub fn apply(nominal: &RigParams, v: &Variant) -> Result<RigParams, LabError> {
     let mut p = nominal.clone();
     for (name, &x) in &v.values {
-        known(name)?;
         if !x.is_finite() || x < 0.0 {
             return Err(LabError::Settings(format!(
                 "study: variant {}: {name} = {x}; it must be a finite number ≥ 0",
@@ -106,7 +122,7 @@ pub fn apply(nominal: &RigParams, v: &Variant) -> Result<RigParams, LabError> {
                 p.sensors.accel_noise_rms_m_s2 *= x;
                 p.sensors.disp_noise_rms_m *= x;
             }
-            _ => unreachable!("checked by known()"),
+            other => known(other)?,
         }
     }
     p.validate().map_err(|e| {
@@ -284,9 +300,8 @@ pub fn run_case(
             case,
             summary: None,
             failure: Some(match e {
-                LabError::Table(m) if m.contains("diverged") => {
-                    format!("unstable: {m}")
-                }
+                // The table misbehaving is the twin diverging.
+                LabError::Table(m) => format!("unstable: {m}"),
                 other => other.to_string(),
             }),
         },

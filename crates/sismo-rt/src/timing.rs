@@ -320,16 +320,19 @@ mod tests {
 
     #[test]
     fn the_hybrid_wait_keeps_its_deadlines_and_never_wakes_early() {
+        // The k-th wake-up comes no earlier than k periods after the start: the
+        // sleep ends a spin before the deadline and the spin must take it the rest of
+        // the way (the lateness figure clamps at 0 and cannot show an early wake).
         let period = Duration::from_millis(1);
         let mut p = Periodic::with_wait(period, WaitMode::hybrid_for(period));
-        let mut j = JitterStats::new();
-        for _ in 0..100 {
-            let w = p.wait();
-            assert!(w.late_ns >= 0);
-            j.record(w);
+        for k in 1..=100 {
+            p.wait();
+            let e = p.elapsed_s();
+            assert!(
+                e >= k as f64 * 1e-3,
+                "wake-up {k} at {e:.6} s, before its deadline"
+            );
         }
-        assert!(p.elapsed_s() >= 0.1);
-        assert_eq!(j.summary().ticks, 100);
         assert_eq!(
             WaitMode::hybrid_for(Duration::from_micros(100)),
             WaitMode::Hybrid {

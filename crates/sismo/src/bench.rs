@@ -216,14 +216,7 @@ fn setup_study() -> Box<dyn FnMut()> {
     use sismo_lab::study::{apply, draw_variants, matrix, run_cases};
     let d = default_design();
     let p = RigParams::default();
-    let ranges = std::collections::BTreeMap::from([
-        ("payload_kg".to_string(), [0.0, 300.0]),
-        ("specimen_mass_kg".to_string(), [0.0, 200.0]),
-        ("bulk_modulus_scale".to_string(), [0.7, 1.1]),
-        ("friction_scale".to_string(), [0.5, 2.0]),
-        ("valve_bandwidth_scale".to_string(), [0.7, 1.3]),
-        ("sensor_noise_scale".to_string(), [0.5, 3.0]),
-    ]);
+    let ranges = sismo_lab::study::default_ranges();
     // Variants 1–8 (the nominal, variant 0, is left out).
     let variants = draw_variants(&ranges, 8, 1).expect("valid ranges");
     let rigs: Vec<RigParams> = variants[1..]

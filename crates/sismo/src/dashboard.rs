@@ -79,7 +79,8 @@ pub struct Dashboard {
     sink: LiveSink,
     shared: Arc<Shared>,
     url: String,
-    runs: u64,
+    /// Runs whose end has been handed to the server.
+    ends: u64,
 }
 
 struct Shared {
@@ -90,8 +91,8 @@ struct Shared {
     notes: Mutex<VecDeque<Note>>,
     /// What a page that joins now is sent first.
     live: Mutex<LiveState>,
-    /// Frames sent so far (the last one included), for [`Dashboard::finish`].
-    sent: AtomicU64,
+    /// Runs whose end has been broadcast, for [`Dashboard::finish`].
+    ends_sent: AtomicU64,
     clients: AtomicU64,
 }
 
@@ -148,7 +149,7 @@ impl Dashboard {
             frames,
             notes: Mutex::new(VecDeque::new()),
             live: Mutex::new(LiveState::default()),
-            sent: AtomicU64::new(0),
+            ends_sent: AtomicU64::new(0),
             clients: AtomicU64::new(0),
         });
         let (sink, feed) = live_feed(QUEUE_ROWS);
@@ -160,7 +161,7 @@ impl Dashboard {
             sink,
             shared,
             url: format!("http://{local}/?token={token}"),
-            runs: 0,
+            ends: 0,
         })
     }
 
@@ -190,15 +191,15 @@ impl Dashboard {
         self.sink.lost()
     }
 
-    /// Waits (at most a second) until the pages have been sent everything so far, so
-    /// that the end of the last run reaches them before the process exits.
+    /// Waits (at most a second) until the end of the last run has been broadcast, then
+    /// a tenth of a second for the sockets to carry it, so that it reaches the pages
+    /// before the process exits. Returns at once when no page is connected.
     pub fn finish(&self) {
         if self.shared.clients.load(Ordering::Relaxed) == 0 {
             return;
         }
-        let target = self.shared.sent.load(Ordering::Relaxed) + 2;
         for _ in 0..100 {
-            if self.shared.sent.load(Ordering::Relaxed) >= target {
+            if self.shared.ends_sent.load(Ordering::Relaxed) >= self.ends {
                 break;
             }
             std::thread::sleep(Duration::from_millis(10));
@@ -209,7 +210,6 @@ impl Dashboard {
 
 impl LiveView for Dashboard {
     fn begin(&mut self, what: &str, fs: f64, ticks: usize, limits: &SafetyLimits) {
-        self.runs += 1;
         self.mark(Note::Begin(RunInfo {
             what: what.to_string(),
             fs,
@@ -221,6 +221,7 @@ impl LiveView for Dashboard {
         &mut self.sink
     }
     fn end(&mut self, result: &str) {
+        self.ends += 1;
         self.mark(Note::End(result.to_string()));
     }
 }
@@ -406,6 +407,8 @@ struct RunStats {
     ref2: f64,
     least: [f64; 3],
     late: VecDeque<f64>,
+    /// Rows of lateness kept: one second.
+    late_window: usize,
     phase: f64,
     link_lost: f64,
 }
@@ -423,6 +426,7 @@ impl RunStats {
             ref2: 0.0,
             least: [1.0; 3],
             late: VecDeque::with_capacity(late_window),
+            late_window,
             phase: 0.0,
             link_lost: 0.0,
         }
@@ -492,6 +496,7 @@ async fn frames_task(shared: Arc<Shared>, mut feed: LiveFeed) {
                         let end = json!({"type": "end", "run": number, "result": result});
                         shared.live.lock().expect("live").end = Some(end.clone());
                         broadcast_value(&shared, end);
+                        shared.ends_sent.fetch_add(1, Ordering::Relaxed);
                         run = None;
                     }
                     None => {}
@@ -512,7 +517,7 @@ async fn frames_task(shared: Arc<Shared>, mut feed: LiveFeed) {
                     s.least[i] = s.least[i].min(m[i]);
                 }
             }
-            if s.late.len() == s.late.capacity() {
+            if s.late.len() == s.late_window {
                 s.late.pop_front();
             }
             s.late.push_back(r[ch::LATE_US]);
@@ -553,7 +558,6 @@ fn run_json(s: &RunStats) -> Value {
 
 fn broadcast_value(shared: &Shared, v: Value) {
     let _ = shared.frames.send(Arc::from(v.to_string()));
-    shared.sent.fetch_add(1, Ordering::Relaxed);
 }
 
 /// Sends the rows gathered in `batch` with the run's status, and keeps them in the

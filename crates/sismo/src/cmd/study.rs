@@ -12,7 +12,9 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 use sismo_lab::controllers::{ControllerKind, available, commanded_generator};
 use sismo_lab::procedure::DesignSettings;
-use sismo_lab::study::{PARAMETERS, apply, draw_variants, grid_variants, matrix, run_cases};
+use sismo_lab::study::{
+    PARAMETERS, apply, default_ranges, draw_variants, grid_variants, matrix, run_cases,
+};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -152,14 +154,7 @@ fn default_study() -> StudyFile {
         seed: Some(1),
         noise_seed: Some(7),
         reference: vec![r("random", "random", 1.0), r("elcentro", "elcentro", 0.5)],
-        ranges: Some(BTreeMap::from([
-            ("payload_kg".to_string(), [0.0, 300.0]),
-            ("specimen_mass_kg".to_string(), [0.0, 200.0]),
-            ("bulk_modulus_scale".to_string(), [0.7, 1.1]),
-            ("friction_scale".to_string(), [0.5, 2.0]),
-            ("valve_bandwidth_scale".to_string(), [0.7, 1.3]),
-            ("sensor_noise_scale".to_string(), [0.5, 3.0]),
-        ])),
+        ranges: Some(default_ranges()),
         grid: None,
     }
 }
