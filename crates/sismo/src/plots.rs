@@ -74,52 +74,33 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<(f64, bool)> {
     out
 }
 
-/// The grid and labels of a logarithmic frequency axis, drawn by hand (plotters'
-/// own leave out the labels below 10 Hz and bunch lines near 10 and 100): a light
-/// line at every integer multiple of a power of ten, a darker one at each decade,
-/// labels at 1, 2 and 5 of each decade when `labels`.
-fn log_x_grid<DB: DrawingBackend, Y: Ranged<ValueType = f64>>(
-    ch: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, Y>>,
-    (lo, hi): (f64, f64),
-    (ylo, yhi): (f64, f64),
-    labels: bool,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
-    for (v, decade) in log_ticks(lo, hi) {
-        let col = if decade {
-            RGBColor(170, 170, 170)
-        } else {
-            RGBColor(222, 222, 222)
-        };
-        ch.draw_series(std::iter::once(PathElement::new(
-            vec![(v, ylo), (v, yhi)],
-            col.stroke_width(1),
-        )))
-        .map_err(|e| anyhow!("{e:?}"))?;
-        let text = log_label(&v);
-        if labels && !text.is_empty() {
-            let style = TextStyle::from(("sans-serif", 13).into_font())
-                .pos(Pos::new(HPos::Center, VPos::Top));
-            ch.draw_series(std::iter::once(
-                EmptyElement::at((v, ylo)) + Text::new(text, (0, 6), style),
-            ))
-            .map_err(|e| anyhow!("{e:?}"))?;
-        }
-    }
-    Ok(())
+/// Which axis of a chart [`log_grid`] draws.
+#[derive(Clone, Copy, PartialEq)]
+enum Axis {
+    X,
+    Y,
 }
 
-/// The same for a logarithmic ordinate (spectra): lines across, labels at the left.
-fn log_y_grid<DB: DrawingBackend>(
-    ch: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
-    (xlo, xhi): (f64, f64),
+/// The grid and labels of a logarithmic axis, drawn by hand (plotters' own leave
+/// out the labels below 10 Hz and bunch lines near 10 and 100): a light line at
+/// every integer multiple of a power of ten across the chart, a darker one at each
+/// decade, labels at 1, 2 and 5 of each decade. `(lo, hi)` is the logarithmic
+/// axis's extent, `(a0, a1)` the other axis's.
+fn log_grid<DB: DrawingBackend, X: Ranged<ValueType = f64>, Y: Ranged<ValueType = f64>>(
+    ch: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    axis: Axis,
     (lo, hi): (f64, f64),
+    (a0, a1): (f64, f64),
 ) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
+    let at = |v: f64, a: f64| if axis == Axis::X { (v, a) } else { (a, v) };
+    let (offset, pos) = if axis == Axis::X {
+        ((0, 6), Pos::new(HPos::Center, VPos::Top))
+    } else {
+        ((-6, 0), Pos::new(HPos::Right, VPos::Center))
+    };
     for (v, decade) in log_ticks(lo, hi) {
         let col = if decade {
             RGBColor(170, 170, 170)
@@ -127,16 +108,15 @@ where
             RGBColor(222, 222, 222)
         };
         ch.draw_series(std::iter::once(PathElement::new(
-            vec![(xlo, v), (xhi, v)],
+            vec![at(v, a0), at(v, a1)],
             col.stroke_width(1),
         )))
         .map_err(|e| anyhow!("{e:?}"))?;
         let text = log_label(&v);
         if !text.is_empty() {
-            let style = TextStyle::from(("sans-serif", 13).into_font())
-                .pos(Pos::new(HPos::Right, VPos::Center));
+            let style = TextStyle::from(("sans-serif", 13).into_font()).pos(pos);
             ch.draw_series(std::iter::once(
-                EmptyElement::at((xlo, v)) + Text::new(text, (-6, 0), style),
+                EmptyElement::at(at(v, a0)) + Text::new(text, offset, style),
             ))
             .map_err(|e| anyhow!("{e:?}"))?;
         }
@@ -367,7 +347,7 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    log_x_grid(&mut mag, (fmin, fmax), (mlo, mhi), true)?;
+    log_grid(&mut mag, Axis::X, (fmin, fmax), (mlo, mhi))?;
     // The first curve (what the others are compared with) is drawn wide and light
     // underneath, so a curve on top of it never hides it.
     let style = |i: usize| -> ShapeStyle {
@@ -417,7 +397,7 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    log_x_grid(&mut ph, (fmin, fmax), (plo, phi), true)?;
+    log_grid(&mut ph, Axis::X, (fmin, fmax), (plo, phi))?;
     for (i, c) in curves.iter().enumerate() {
         ph.draw_series(LineSeries::new(
             c.freqs
@@ -559,8 +539,8 @@ where
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| anyhow!("{e:?}"))?;
-    log_x_grid(&mut ch, (xlo, xhi), (ylo, yhi), true)?;
-    log_y_grid(&mut ch, (xlo, xhi), (ylo, yhi))?;
+    log_grid(&mut ch, Axis::X, (xlo, xhi), (ylo, yhi))?;
+    log_grid(&mut ch, Axis::Y, (ylo, yhi), (xlo, xhi))?;
     for (i, l) in lines.iter().enumerate() {
         let col = colour(l.name, i);
         let pts = l.x.iter().zip(l.y).filter(|(x, y)| pos(x) && pos(y));
