@@ -48,20 +48,21 @@ th{background:#eef2f6}td.l,th.l{text-align:left}.meta td{text-align:left;border:
 .meta td:first-child{color:#5f6b7a;white-space:nowrap}code{font-size:.92em}figure{margin:1.2em 0}img{max-width:100%;border:1px solid #e3e7ec}\
 figcaption{font-size:.93em;color:#333}.small{font-size:.88em;color:#444}ul.files{columns:2}.best{font-weight:bold}";
 
-/// The current time, UTC, as `YYYY-MM-DD HH:MM:SS UTC`.
-pub fn utc_now() -> String {
+/// The current time, UTC: year, month, day, hour, minute, second.
+pub fn utc_fields() -> [i64; 6] {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
     let (y, m, d) = civil_date(secs / 86_400);
-    let rem = secs % 86_400;
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
-        rem / 3600,
-        (rem % 3600) / 60,
-        rem % 60
-    )
+    let rem = (secs % 86_400) as i64;
+    [y, m, d, rem / 3600, (rem % 3600) / 60, rem % 60]
+}
+
+/// The current time, UTC, as `YYYY-MM-DD HH:MM:SS UTC`.
+pub fn utc_now() -> String {
+    let [y, m, d, hh, mm, ss] = utc_fields();
+    format!("{y:04}-{m:02}-{d:02} {hh:02}:{mm:02}:{ss:02} UTC")
 }
 
 /// The civil date of a day count since 1970-01-01 (Howard Hinnant's algorithm).
@@ -121,6 +122,32 @@ pub fn rig_summary(p: &RigParams, description: &str) -> String {
         1e3 * p.limits.stroke_m,
         p.limits.velocity_m_per_s,
         p.limits.accel_m_s2 / 9.80665,
+    )
+}
+
+/// The header every report opens with: date, version and command line, then
+/// `rows` (label, HTML value).
+pub fn header(rows: &[(&str, String)]) -> String {
+    let mut all = vec![
+        ("date", esc(&utc_now())),
+        (
+            "Sismo",
+            esc(&format!("version {}", env!("CARGO_PKG_VERSION"))),
+        ),
+        ("command", format!("<code>{}</code>", esc(&command_line()))),
+    ];
+    all.extend(rows.iter().cloned());
+    meta_table(&all)
+}
+
+/// A whole report page: `body`, then the list of every file in `out`.
+pub fn page(title: &str, body: &str, out: &Path) -> String {
+    format!(
+        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{} — {}</title>\n\
+         <style>{STYLE}</style></head>\n<body>\n{body}\n<h2 id=\"files\">Files</h2>\n{}\n</body></html>\n",
+        esc(title),
+        esc(&utc_now()),
+        file_links(out, "report.html")
     )
 }
 

@@ -99,18 +99,8 @@ pub struct Args {
 }
 
 fn timestamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (y, m, d) = html::civil_date(secs / 86_400);
-    let rem = secs % 86_400;
-    format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        (rem % 3600) / 60,
-        rem % 60
-    )
+    let [y, m, d, hh, mm, ss] = html::utc_fields();
+    format!("{y:04}{m:02}{d:02}-{hh:02}{mm:02}{ss:02}")
 }
 
 struct Step {
@@ -1351,10 +1341,7 @@ fn write_html(
                 .collect()
         })
         .unwrap_or_default();
-    let meta = html::meta_table(&[
-        ("date", esc(&html::utc_now())),
-        ("Sismo", esc(&format!("version {}", env!("CARGO_PKG_VERSION")))),
-        ("command", format!("<code>{}</code>", esc(&html::command_line()))),
+    let meta = html::header(&[
         (
             "seeds",
             esc(&format!(
@@ -1373,20 +1360,21 @@ fn write_html(
         ),
         (
             "files",
-            "<a href=\"report.json\">report.json</a> (every number here), <a href=\"design.json\">design.json</a> \
-             (replay with <code>sismo run --design design.json --controller C</code>), \
-             <a href=\"identification_frf.csv\">identification_frf.csv</a>, every run's CSV (linked from the \
-             table) and <a href=\"#files\">all the files</a>"
-                .to_string(),
+            format!(
+                "<a href=\"report.json\">report.json</a> (every number here), <a href=\"design.json\">design.json</a> \
+                 (replay with <code>sismo run --design design.json --controller C</code>), \
+                 <a href=\"identification_frf.csv\">identification_frf.csv</a>, {} and <a href=\"#files\">all the files</a>",
+                if out.join("runs").is_dir() {
+                    "every run's CSV (linked from the table)"
+                } else {
+                    "no run CSVs (--no-run-csv)"
+                }
+            ),
         ),
     ]);
     let n_results = result_figs.len();
-    let page = format!(
-        r#"<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>Sismo experiment — {date}</title>
-<style>{style}</style></head>
-<body>
-<h1>Sismo: the founding paper's experiment on the digital twin</h1>
+    let body = format!(
+        r#"<h1>Sismo: the founding paper's experiment on the digital twin</h1>
 <p class="small">Tang, Zhu, Shen &amp; Li (2014), §4: three-variable control, identification of the TVC-controlled
 table, a ZMETC inverse and a disturbance observer, compared with Sismo's further controllers.</p>
 {meta}
@@ -1404,17 +1392,13 @@ California): for comparison, not targets.</p>
 <h2>Notes</h2><ul class="small">{notes}</ul>
 <h2>Design</h2>
 {design_figures}
-{design}
-<h2 id="files">Files</h2>
-{files}
-</body></html>
-"#,
-        date = esc(&html::utc_now()),
-        style = html::STYLE,
+{design}"#,
         result_figures = html::figures(result_figs, 1),
         design_figures = html::figures(design_figs, n_results + 1),
         design = design_tables(&report["design"]),
-        files = html::file_links(out, "report.html"),
     );
-    write_text(&out.join("report.html"), &page)
+    write_text(
+        &out.join("report.html"),
+        &html::page("Sismo experiment", &body, out),
+    )
 }

@@ -602,10 +602,7 @@ fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<(
         &rows,
         1,
     );
-    let meta = html::meta_table(&[
-        ("date", esc(&html::utc_now())),
-        ("Sismo", esc(&format!("version {}", env!("CARGO_PKG_VERSION")))),
-        ("command", format!("<code>{}</code>", esc(&html::command_line()))),
+    let meta = html::header(&[
         (
             "seeds",
             esc(&format!(
@@ -624,12 +621,8 @@ fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<(
                 .to_string(),
         ),
     ]);
-    let page = format!(
-        r#"<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>Sismo drive iteration — {date}</title>
-<style>{style}</style></head>
-<body>
-<h1>Sismo: drive iteration of {controller}</h1>
+    let body = format!(
+        r#"<h1>Sismo: drive iteration of {controller}</h1>
 {meta}
 <h2>Iterations (RMS index, eq. 27)</h2>
 {table}
@@ -637,17 +630,13 @@ fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<(
 <em>measured</em>: against the reference itself; <em>true</em>: on the platform, where the rig reports it. The best
 iteration (bold) is the one drive.csv holds. Noise floor {floor:.2} %: the measured index of a perfect table with
 this sensor noise.</p>
-{figures}
-<h2 id="files">Files</h2>
-{files}
-</body></html>
-"#,
-        date = esc(&html::utc_now()),
-        style = html::STYLE,
+{figures}"#,
         controller = esc(h.controller),
         floor = 100.0 * o.floor.noise_floor,
         figures = html::figures(&figs, 1),
-        files = html::file_links(out, "report.html"),
     );
-    write_text(&out.join("report.html"), &page)
+    write_text(
+        &out.join("report.html"),
+        &html::page("Sismo drive iteration", &body, out),
+    )
 }
