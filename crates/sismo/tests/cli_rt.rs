@@ -2,7 +2,7 @@
 //! (the recorder loses at most its flush interval), and refused configuration.
 
 mod common;
-use common::one_at_a_time;
+use common::{one_at_a_time, sismo};
 
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 fn rt_run_records_every_tick_with_timing() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args([
+    let o = sismo(
+        &[
             "rt",
             "--io",
             "twin",
@@ -25,10 +25,9 @@ fn rt_run_records_every_tick_with_timing() {
             "1",
             "--out",
             "rt",
-        ])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+        ],
+        tmp.path(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(tmp.path().join("rt/run.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 1000);
@@ -58,8 +57,8 @@ fn rt_run_records_every_tick_with_timing() {
 fn the_hybrid_wait_is_chosen_and_reported() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args([
+    let o = sismo(
+        &[
             "rt",
             "--overruns",
             "record",
@@ -71,10 +70,9 @@ fn the_hybrid_wait_is_chosen_and_reported() {
             "hybrid",
             "--out",
             "rt",
-        ])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+        ],
+        tmp.path(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/summary.json")).unwrap())
@@ -82,11 +80,7 @@ fn the_hybrid_wait_is_chosen_and_reported() {
     assert_eq!(s["wait"]["mode"], "hybrid");
     assert_eq!(s["wait"]["spin_us"], 300.0);
     assert_eq!(s["ticks"], 1000);
-    let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
-        .args(["rt", "--wait", "busy", "--out", "rt2"])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let o = sismo(&["rt", "--wait", "busy", "--out", "rt2"], tmp.path());
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("hybrid"));
 }
@@ -156,11 +150,7 @@ fn unknown_io_scheme_is_refused_before_start() {
         ("serial", "not available"),
         ("udp://localhost", "not an address"),
     ] {
-        let o = Command::new(env!("CARGO_BIN_EXE_sismo"))
-            .args(["rt", "--io", io, "--out", "rt"])
-            .current_dir(tmp.path())
-            .output()
-            .unwrap();
+        let o = sismo(&["rt", "--io", io, "--out", "rt"], tmp.path());
         assert_eq!(o.status.code(), Some(2));
         assert!(String::from_utf8_lossy(&o.stderr).contains(needle));
         assert!(!tmp.path().join("rt/run.csv").exists());
@@ -174,8 +164,8 @@ fn the_tracking_envelope_stops_a_run_that_tracks_worse_than_it_allows() {
     let d = tmp.path();
     common::design_on_twin(d, "30", "d.json");
     let rt = |band: &str, out: &str| {
-        Command::new(env!("CARGO_BIN_EXE_sismo"))
-            .args([
+        sismo(
+            &[
                 "rt",
                 "--design",
                 "d.json",
@@ -191,10 +181,9 @@ fn the_tracking_envelope_stops_a_run_that_tracks_worse_than_it_allows() {
                 band,
                 "--out",
                 out,
-            ])
-            .current_dir(d)
-            .output()
-            .unwrap()
+            ],
+            d,
+        )
     };
     // TVC alone leaves an error about as large as the reference on this test: an
     // envelope of half the reference stops it, one of three times lets it run.

@@ -148,30 +148,7 @@ fn the_twin_serves_one_controller_after_another() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
-    let mut server = Command::new(bin())
-        .args([
-            "twin",
-            "--listen",
-            "127.0.0.1:0",
-            "--idle-timeout",
-            "3",
-            "--sessions",
-            "2",
-        ])
-        .current_dir(d)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    BufReader::new(server.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let addr = line
-        .trim()
-        .strip_prefix("listening on ")
-        .unwrap()
-        .to_string();
+    let (server, addr) = twin_serving(d, 2, &[]);
     for out in ["first", "second"] {
         let o = rt(d, &format!("udp://{addr}"), "record", out, "1");
         assert!(

@@ -47,6 +47,12 @@ pub fn json(path: &Path) -> serde_json::Value {
 /// `sismo twin --listen` on a free loopback port for one session (idle timeout 5 s,
 /// then `extra`); returns the server and its address.
 pub fn twin(dir: &Path, extra: &[&str]) -> (Child, String) {
+    twin_serving(dir, 1, extra)
+}
+
+/// [`twin`] serving `sessions` sessions; its stderr (a line per session) is piped.
+pub fn twin_serving(dir: &Path, sessions: u32, extra: &[&str]) -> (Child, String) {
+    let sessions = sessions.to_string();
     let mut args = vec![
         "twin",
         "--listen",
@@ -54,14 +60,14 @@ pub fn twin(dir: &Path, extra: &[&str]) -> (Child, String) {
         "--idle-timeout",
         "5",
         "--sessions",
-        "1",
+        &sessions,
     ];
     args.extend_from_slice(extra);
     let mut child = Command::new(bin())
         .args(&args)
         .current_dir(dir)
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let mut line = String::new();
