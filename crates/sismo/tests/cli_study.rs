@@ -46,10 +46,10 @@ fn a_study_is_the_same_on_one_thread_or_two_and_its_shards_merge_into_it() {
     let said = study(&["--threads", "1"], "one");
     study(&["--threads", "2"], "two");
     let read = |dir: &str| std::fs::read(d.join(dir).join("study.json")).unwrap();
-    assert_eq!(
-        read("one"),
-        read("two"),
-        "study.json differs between 1 and 2 threads"
+    // assert! rather than assert_eq!: a failure names the files, not 30 kB of bytes.
+    assert!(
+        read("one") == read("two"),
+        "one/study.json (1 thread) and two/study.json (2 threads) differ"
     );
     // 4 variants (nominal + 3) × 2 references × 2 controllers.
     let s = json(&d.join("one").join("study.json"));
@@ -93,10 +93,9 @@ fn a_study_is_the_same_on_one_thread_or_two_and_its_shards_merge_into_it() {
         d,
     );
     ok(&o, "merge");
-    assert_eq!(
-        read("one"),
-        read("merged"),
-        "the merged shards differ from the whole"
+    assert!(
+        read("one") == read("merged"),
+        "merged/study.json differs from one/study.json"
     );
     // A missing shard is named, not papered over.
     let o = sismo(
