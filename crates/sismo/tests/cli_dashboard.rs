@@ -244,10 +244,6 @@ fn a_stalled_page_loses_frames_never_ticks() {
     let out = child.wait_with_output().unwrap();
     let elapsed = t0.elapsed().as_secs_f64();
     ok(&out, "rt with a stalled page");
-    assert!(
-        lost > 0,
-        "the stalled page was never told it lost frames ({frames} frames came)"
-    );
     // The loop went on at its pace: every tick ran and was recorded.
     let summary = json(&tmp.path().join("rt/summary.json"));
     let (_, rows) = run_csv(tmp.path());
@@ -262,5 +258,10 @@ fn a_stalled_page_loses_frames_never_ticks() {
     assert!(
         elapsed < run_s + 5.0,
         "{elapsed:.1} s for a {run_s:.1} s run"
+    );
+    // And the page was told what it missed.
+    assert!(
+        lost > 0,
+        "the stalled page was never told it lost frames ({frames} frames came)"
     );
 }
