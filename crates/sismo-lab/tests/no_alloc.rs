@@ -17,7 +17,7 @@ use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::live::live_feed;
 use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
-use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
+use sismo_rt::udp::{Key, LinkBudget, TwinServer, UdpIo};
 use std::net::UdpSocket;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -119,15 +119,21 @@ fn every_controller_step_and_the_real_loop_allocate_nothing() {
         );
     }
 
-    // rt::run over the UDP boundary against the twin served on loopback.
-    let count_udp = |n: usize| {
+    // rt::run over the UDP boundary against the twin served on loopback, with and
+    // without a key (every datagram's MAC computed and checked in the loop).
+    let count_udp = |n: usize, key: Option<Key>| {
         let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
         let addr = sock.local_addr().unwrap();
         let p2 = params.clone();
+        let k2 = key.clone();
         let server = std::thread::spawn(move || {
-            serve_twin(&sock, &p2, 3, Faults::default(), Duration::from_secs(2)).unwrap()
+            TwinServer::new(&p2, 3)
+                .idle(Duration::from_secs(2))
+                .key(k2)
+                .serve(&sock)
+                .unwrap()
         });
-        let mut io = UdpIo::connect(addr, 7, Some(1000.0), LinkBudget::default()).unwrap();
+        let mut io = UdpIo::connect(addr, 7, Some(1000.0), LinkBudget::default(), key).unwrap();
         let rr = reference(n);
         let mut ctrl = build(&design, ControllerKind::Proposed, &rr).unwrap();
         let ticks = ctrl.ticks();
@@ -136,9 +142,12 @@ fn every_controller_step_and_the_real_loop_allocate_nothing() {
         server.join().unwrap();
         c
     };
-    let (short, long) = (count_udp(300), count_udp(600));
-    assert_eq!(
-        short, long,
-        "rt::run over UDP allocates per tick ({short} for 300 ticks, {long} for 600)"
-    );
+    for key in [None, Some(Key::new(&[0x5a; 32]))] {
+        let keyed = key.is_some();
+        let (short, long) = (count_udp(300, key.clone()), count_udp(600, key));
+        assert_eq!(
+            short, long,
+            "rt::run over UDP (keyed: {keyed}) allocates per tick ({short} for 300 ticks, {long} for 600)"
+        );
+    }
 }

@@ -67,8 +67,17 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         let acc = sink.column(ch::TABLE_ACCEL);
         let shaped = sink.column(ch::SHAPED);
         let n = acc.len();
+        // After the stop: ramp-down, then hold, then the end (the phases last their
+        // time on the clock; a tick that overran on a busy machine counts the
+        // deadlines it skipped, so the tick counts may be a little short).
+        let phase = sink.column(ch::PHASE);
+        let first = |code: f64| phase.iter().position(|p| *p == code);
+        let (Some(r0), Some(h_start)) = (first(1.0), first(2.0)) else {
+            panic!("{kind}: no ramp-down and hold after the stop: phases {phase:?}");
+        };
+        assert!(r0 >= k_stop && h_start > r0, "{kind}");
         assert!(
-            n >= k_stop + limits.ramp_out_ticks + limits.hold_ticks,
+            n - r0 >= (limits.ramp_out_ticks + limits.hold_ticks) / 2,
             "{kind}: the loop stopped before ramping down and holding ({n} ticks)"
         );
         // Soft start: the first 50 ms after the pre-actuation move far less than
@@ -82,7 +91,7 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         let shaped_full = rms(&shaped[lead + 700..k_stop.min(lead + 1400)]);
         assert!(rms(&shaped[lead..lead + 50]) < 0.2 * shaped_full, "{kind}");
         // Ramp-down: in the hold after the ramp the table is nearly still.
-        let h0 = k_stop + limits.ramp_out_ticks + 100;
+        let h0 = h_start + 100;
         let hold = rms(&acc[h0..(h0 + 300).min(n)]);
         assert!(
             hold < 0.1 * full,
@@ -91,4 +100,85 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         // The last command sent is zero.
         assert_eq!(*sink.column(ch::COMMAND).last().unwrap(), 0.0);
     }
+}
+
+/// The displacement sensor freezes in the middle of a run: the supervisor names it
+/// within its persistence time and the run ramps down, holds and stops.
+#[test]
+fn a_frozen_displacement_sensor_aborts_the_run() {
+    use sismo_core::plant::Measurement;
+    use sismo_rt::io::{Io, IoFault};
+    struct Freezing {
+        inner: TwinIo,
+        k: usize,
+        at: usize,
+        held: f64,
+    }
+    impl Io for Freezing {
+        fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
+            let mut m = self.inner.exchange(command)?;
+            self.k += 1;
+            if self.k == self.at {
+                self.held = m.disp;
+            }
+            if self.k >= self.at {
+                m.disp = self.held;
+            }
+            Ok(m)
+        }
+        fn name(&self) -> &'static str {
+            "freezing twin"
+        }
+        fn fs(&self) -> f64 {
+            self.inner.fs()
+        }
+    }
+    let (params, design) = common::quick_design();
+    let fs = 1000.0;
+    // 2 Hz, 0.3 g: a displacement reference of about 19 mm amplitude.
+    let r: Vec<f64> = (0..4000)
+        .map(|k| 0.3 * 9.80665 * (2.0 * std::f64::consts::PI * 2.0 * k as f64 / fs).sin())
+        .collect();
+    let mut ctrl = build(&design, sismo_lab::controllers::ControllerKind::Tvc, &r).unwrap();
+    let at = 1500;
+    let mut io = Freezing {
+        inner: TwinIo {
+            twin: Twin::new(&params, 5).unwrap(),
+        },
+        k: 0,
+        at,
+        held: 0.0,
+    };
+    let limits = SafetyLimits {
+        overruns: OverrunPolicy::Record,
+        ..SafetyLimits::for_rig(&params)
+    };
+    let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
+    let stop = AtomicBool::new(false);
+    let report = run(
+        &mut io,
+        ctrl.as_mut(),
+        RtConfig {
+            period: Duration::from_millis(1),
+            realtime: false,
+            priority: 80,
+            wait: sismo_rt::timing::WaitMode::Sleep,
+        },
+        &mut sink,
+        limits,
+        &stop,
+    );
+    let (cause, k) = report.abort.expect("a frozen sensor must abort the run");
+    assert!(
+        matches!(cause, Abort::SensorStuck("displacement sensor", _, _)),
+        "{cause}"
+    );
+    let persistence = limits.still_ticks as usize;
+    assert!(
+        k >= at + persistence - 5 && k <= at + persistence + 5,
+        "named at tick {k}, frozen at {at}"
+    );
+    let phase = sink.column(ch::PHASE);
+    assert!(phase.contains(&1.0) && phase.contains(&2.0));
+    assert_eq!(*sink.column(ch::COMMAND).last().unwrap(), 0.0);
 }

@@ -280,6 +280,7 @@ pub fn run(
             &m,
             tick.v_hat,
             scale * tick.reference,
+            tick.x_ref,
             tick.saturated,
             w,
             stop.load(Ordering::Relaxed),

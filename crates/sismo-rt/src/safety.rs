@@ -49,6 +49,11 @@ pub struct SafetyLimits {
     /// Consecutive identical accelerometer readings (while the reference moves) that
     /// mean a stuck sensor.
     pub stuck_ticks: u32,
+    /// Consecutive identical displacement or pressure readings, while the
+    /// displacement reference moves by more than [`STUCK_SPAN_M`], that mean a
+    /// stuck sensor (shorter than `stuck_ticks`: a frozen displacement sensor makes
+    /// the displacement loop run away within a fraction of a second).
+    pub still_ticks: u32,
     /// Consecutive loop overruns that abort.
     pub max_consecutive_overruns: u32,
     /// Fraction of overrun ticks (after one second) that aborts.
@@ -78,7 +83,8 @@ pub const ENVELOPE_FLOOR_M_S2: f64 = 0.196_133;
 impl SafetyLimits {
     /// Limits from a rig: the software stroke limit plus 5 %, 1.25 × the velocity and
     /// 1.5 × the acceleration limit, the sensors' full scales, 0.2 s of saturated
-    /// command, 0.5 s of a stuck sensor, 5 ms of consecutive overruns (at least 5
+    /// command, 0.5 s of a stuck accelerometer and 50 ms of a stuck displacement or
+    /// pressure sensor (at least 5 ticks), 5 ms of consecutive overruns (at least 5
     /// ticks) or 1 % of ticks overrun, 0.5 s soft start, 0.2 s ramp-down, 0.5 s hold.
     pub fn for_rig(p: &RigParams) -> Self {
         SafetyLimits::for_rig_at(p, p.simulation.sample_rate_hz)
@@ -95,6 +101,7 @@ impl SafetyLimits {
             disp_full_scale: p.sensors.disp_range_m,
             max_saturated_ticks: (0.2 * fs) as u32,
             stuck_ticks: (0.5 * fs) as u32,
+            still_ticks: ((0.05 * fs) as u32).max(5),
             // 5 ms without a fresh command, at least 5 ticks.
             max_consecutive_overruns: ((0.005 * fs) as u32).max(5),
             max_overrun_fraction: 0.01,
@@ -249,6 +256,45 @@ impl Phase {
     }
 }
 
+/// How far the displacement reference must move while a sensor repeats one value
+/// before that sensor is called stuck, m. A table that follows its reference by a
+/// millimetre changes every displacement and pressure reading it has.
+pub const STUCK_SPAN_M: f64 = 1e-3;
+
+/// One sensor's run of identical readings, and how far the displacement reference
+/// moved meanwhile.
+#[derive(Debug, Clone, Copy, Default)]
+struct StuckWatch {
+    last: f64,
+    ticks: u32,
+    lo: f64,
+    hi: f64,
+}
+
+impl StuckWatch {
+    /// Takes this tick's reading; returns the run's length when the sensor has
+    /// repeated it for `ticks` ticks while the reference moved by [`STUCK_SPAN_M`].
+    fn push(&mut self, value: f64, x_ref: f64, ticks: u32) -> Option<u32> {
+        if !value.is_finite() || !x_ref.is_finite() {
+            // Not reported by this rig (NaN), or a fault caught elsewhere.
+            self.ticks = 0;
+            self.last = value;
+            return None;
+        }
+        if value == self.last && self.ticks > 0 {
+            self.ticks += 1;
+            self.lo = self.lo.min(x_ref);
+            self.hi = self.hi.max(x_ref);
+        } else {
+            self.last = value;
+            self.ticks = 1;
+            self.lo = x_ref;
+            self.hi = x_ref;
+        }
+        (self.ticks >= ticks && self.hi - self.lo > STUCK_SPAN_M).then_some(self.ticks)
+    }
+}
+
 /// Per-tick supervision state. Allocation-free.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -259,6 +305,9 @@ pub struct Supervisor {
     saturated: u32,
     stuck: u32,
     last_accel: f64,
+    /// The displacement sensor and the two pressure transducers, watched for a
+    /// repeated value while the table is asked to move.
+    still: [StuckWatch; 3],
     consecutive_overruns: u32,
     overruns: u64,
     /// Exponentially weighted mean squares of the tracking error and the reference.
@@ -277,6 +326,7 @@ impl Supervisor {
             saturated: 0,
             stuck: 0,
             last_accel: f64::NAN,
+            still: [StuckWatch::default(); 3],
             consecutive_overruns: 0,
             overruns: 0,
             err2: 0.0,
@@ -326,8 +376,15 @@ impl Supervisor {
         };
     }
 
-    /// Checks one tick (`velocity` is the controller's velocity estimate); returns
-    /// the phase to run in.
+    /// Checks one tick (`velocity` is the controller's velocity estimate,
+    /// `reference` the acceleration it tracks, `x_ref` its displacement reference);
+    /// returns the phase to run in.
+    ///
+    /// Stuck sensors: the accelerometer when it repeats one value for
+    /// `stuck_ticks` while the reference asks for motion; the displacement sensor
+    /// and each pressure transducer the rig reports when one repeats a value for
+    /// `still_ticks` while the displacement reference moves by more than
+    /// [`STUCK_SPAN_M`] (a still table reads still, and is not stuck).
     #[allow(clippy::too_many_arguments)]
     pub fn check(
         &mut self,
@@ -335,6 +392,7 @@ impl Supervisor {
         m: &Measurement,
         velocity: f64,
         reference: f64,
+        x_ref: f64,
         saturated: bool,
         wake: Wake,
         stop: bool,
@@ -372,6 +430,16 @@ impl Supervisor {
                 self.stuck = 0;
             }
             self.last_accel = m.accel;
+            let names = ["displacement sensor", "pressure A transducer", "pressure B transducer"];
+            let mut stuck = None;
+            for ((w, v), name) in self.still.iter_mut().zip([m.disp, m.pa, m.pb]).zip(names) {
+                if let Some(n) = w.push(v, x_ref, l.still_ticks) {
+                    stuck = Some((name, v, n));
+                }
+            }
+            if let Some((name, v, n)) = stuck {
+                self.trip(Abort::SensorStuck(name, v, n), k);
+            }
             if let Some(band) = l.error_band
                 && self.phase == Phase::Running
             {
@@ -408,11 +476,19 @@ impl Supervisor {
         {
             self.trip(Abort::Overruns(self.consecutive_overruns, self.overruns), k);
         }
+        // The ramp-down and the hold last their time on the clock, not a count of
+        // ticks: a tick that overran stands for every deadline the timer skipped.
+        let periods = if wake.overrun {
+            let period_ns = (1e9 / l.ticks_per_second.max(1) as f64).max(1.0);
+            1 + (wake.late_ns.max(0) as f64 / period_ns) as usize
+        } else {
+            1
+        };
         self.phase = match self.phase {
-            Phase::RampDown(0) => Phase::Hold(l.hold_ticks),
-            Phase::RampDown(n) => Phase::RampDown(n - 1),
+            Phase::RampDown(0) => Phase::Hold(l.hold_ticks.saturating_sub(periods - 1)),
+            Phase::RampDown(n) => Phase::RampDown(n.saturating_sub(periods)),
             Phase::Hold(0) => Phase::Stopped,
-            Phase::Hold(n) => Phase::Hold(n - 1),
+            Phase::Hold(n) => Phase::Hold(n.saturating_sub(periods)),
             p => p,
         };
         self.phase
@@ -452,13 +528,13 @@ mod tests {
             });
             // Two seconds of good tracking (10 % error): no trip.
             for k in 0..2000 {
-                s.check(k, &meas(1.1 * r(k), 0.0), 0.0, r(k), false, ok(), false);
+                s.check(k, &meas(1.1 * r(k), 0.0), 0.0, r(k), 0.0, false, ok(), false);
             }
             assert!(s.abort().is_none(), "{:?}", s.abort());
             // Then the response grows to three times the reference, inside every
             // absolute limit (3 × 3 m/s² < 2 g × 1.5).
             for k in 2000..3000 {
-                s.check(k, &meas(3.0 * r(k), 0.0), 0.0, r(k), false, ok(), false);
+                s.check(k, &meas(3.0 * r(k), 0.0), 0.0, r(k), 0.0, false, ok(), false);
             }
             match band {
                 None => assert!(s.abort().is_none()),
@@ -495,7 +571,7 @@ mod tests {
         ];
         for (m, sat, w, stop, want) in cases {
             let mut s = Supervisor::new(limits());
-            s.check(10, &m, 0.0, 1.0, sat, w, stop);
+            s.check(10, &m, 0.0, 1.0, 0.0, sat, w, stop);
             match s.abort() {
                 Some((a, k)) => {
                     assert!(
@@ -508,14 +584,77 @@ mod tests {
             }
         }
         let mut s = Supervisor::new(limits());
-        s.check(3, &meas(0.0, 0.0), 0.5, 1.0, false, ok(), false);
+        s.check(3, &meas(0.0, 0.0), 0.5, 1.0, 0.0, false, ok(), false);
         assert!(matches!(s.abort(), Some((Abort::Velocity(_), 3))));
         // Stroke: beyond the software limit but inside the sensor's range.
         let mut l = limits();
         l.disp_full_scale = 0.2;
         let mut s = Supervisor::new(l);
-        s.check(0, &meas(0.0, 0.106), 0.0, 1.0, false, ok(), false);
+        s.check(0, &meas(0.0, 0.106), 0.0, 1.0, 0.0, false, ok(), false);
         assert!(matches!(s.abort(), Some((Abort::Stroke(_), 0))));
+    }
+
+    #[test]
+    fn every_sensor_that_repeats_itself_while_the_table_should_move_is_stuck() {
+        let l = limits();
+        let n = l.still_ticks as usize;
+        // A 1 Hz displacement reference of 5 mm; healthy sensors follow it.
+        let x = |k: usize| 5e-3 * (2.0 * std::f64::consts::PI * k as f64 / 1000.0).sin();
+        let healthy = |k: usize| Measurement {
+            accel: 0.1 * x(k) + 1e-3 * (k % 7) as f64,
+            disp: x(k),
+            pa: 8e6 + 1e8 * x(k),
+            pb: 8e6 - 1e8 * x(k),
+            ..Measurement::default()
+        };
+        let freeze: [(&str, fn(&mut Measurement)); 3] = [
+            ("displacement sensor", |m| m.disp = 0.0123),
+            ("pressure A transducer", |m| m.pa = 7.5e6),
+            ("pressure B transducer", |m| m.pb = 7.5e6),
+        ];
+        for (name, f) in freeze {
+            let mut s = Supervisor::new(l);
+            for k in 0..(n + 50) {
+                let mut m = healthy(k);
+                if k >= 20 {
+                    f(&mut m);
+                }
+                s.check(k, &m, 0.0, 1.0, x(k), false, ok(), false);
+            }
+            match s.abort() {
+                Some((Abort::SensorStuck(who, _, ticks), at)) => {
+                    assert_eq!(who, name);
+                    assert_eq!(ticks, l.still_ticks);
+                    assert_eq!(at, 20 + n - 1, "{name}");
+                }
+                other => panic!("{name} frozen: {other:?}"),
+            }
+            // Frozen while the table is held still (the reference does not move),
+            // or healthy: no trip.
+            let mut s = Supervisor::new(l);
+            for k in 0..(3 * n) {
+                let mut m = healthy(k);
+                f(&mut m);
+                s.check(k, &m, 0.0, 1.0, 0.002, false, ok(), false);
+            }
+            assert_eq!(s.abort(), None, "{name} on a still table");
+        }
+        let mut s = Supervisor::new(l);
+        for k in 0..(3 * n) {
+            s.check(k, &healthy(k), 0.0, 1.0, x(k), false, ok(), false);
+        }
+        assert_eq!(s.abort(), None);
+        // Channels the rig does not report (NaN pressures) are not watched.
+        let mut s = Supervisor::new(l);
+        for k in 0..(3 * n) {
+            let m = Measurement {
+                pa: f64::NAN,
+                pb: f64::NAN,
+                ..healthy(k)
+            };
+            s.check(k, &m, 0.0, 1.0, x(k), false, ok(), false);
+        }
+        assert_eq!(s.abort(), None);
     }
 
     #[test]
@@ -523,12 +662,12 @@ mod tests {
         let l = limits();
         let mut s = Supervisor::new(l);
         for k in 0..(l.stuck_ticks as usize + 2) {
-            s.check(k, &meas(0.25, 0.0), 0.0, 1.0, false, ok(), false);
+            s.check(k, &meas(0.25, 0.0), 0.0, 1.0, 0.0, false, ok(), false);
         }
         assert!(matches!(s.abort(), Some((Abort::SensorStuck(..), _))));
         let mut s = Supervisor::new(l);
         for k in 0..(l.max_saturated_ticks as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, true, ok(), false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, true, ok(), false);
         }
         assert!(matches!(s.abort(), Some((Abort::Saturation(_), _))));
         let mut s = Supervisor::new(l);
@@ -537,7 +676,7 @@ mod tests {
             overrun: true,
         };
         for k in 0..(l.max_consecutive_overruns as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, false, late, false);
         }
         assert!(matches!(s.abort(), Some((Abort::Overruns(..), _))));
         // Recorded, not acted on: a whole run of overruns goes through.
@@ -546,7 +685,7 @@ mod tests {
             ..l
         });
         for k in 0..(4 * l.ticks_per_second) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, false, late, false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, false, late, false);
         }
         assert_eq!(s.abort(), None);
     }
@@ -563,7 +702,7 @@ mod tests {
         let mut k = k0;
         while s.phase() != Phase::Stopped {
             scales.push(s.reference_scale(k));
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, false, ok(), false);
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, 0.0, false, ok(), false);
             k += 1;
         }
         assert_eq!(scales[0], 1.0);
@@ -575,6 +714,32 @@ mod tests {
             k0 + scales.len() <= l.max_run_ticks(k0 + 1),
             "{} ticks after the abort",
             scales.len()
+        );
+        // Ticks that overrun (each 2.5 periods late, as under a stalled machine) skip
+        // deadlines; the ramp-down and hold still take their time on the clock.
+        let late = Wake {
+            late_ns: 2_500_000,
+            overrun: true,
+        };
+        let mut s = Supervisor::new(SafetyLimits {
+            overruns: OverrunPolicy::Record,
+            ..l
+        });
+        s.trip(Abort::Operator, k0);
+        let (mut k, mut clock) = (k0, 0usize);
+        let mut ramp_clock = 0;
+        while s.phase() != Phase::Stopped {
+            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, 0.0, false, late, false);
+            k += 1;
+            clock += 3; // this tick and the two deadlines it skipped
+            if matches!(s.phase(), Phase::RampDown(_)) {
+                ramp_clock = clock;
+            }
+        }
+        let (ramp, total) = (l.ramp_out_ticks, l.ramp_out_ticks + l.hold_ticks);
+        assert!(
+            ramp_clock.abs_diff(ramp) <= 3 && clock.abs_diff(total) <= 6,
+            "ramp-down over {ramp_clock} periods (expected {ramp}), stopped after {clock} ({total})"
         );
         // I/O faults stop at once.
         let mut s = Supervisor::new(l);

@@ -4,7 +4,7 @@
 use sismo_core::plant::RigParams;
 use sismo_rt::io::Io;
 use sismo_rt::udp::protocol::{Datagram, Kind, MAX_LEN};
-use sismo_rt::udp::{Faults, LinkBudget, UdpIo, serve_twin};
+use sismo_rt::udp::{Faults, Key, LinkBudget, TwinServer, UdpIo, serve_twin};
 use std::net::UdpSocket;
 use std::time::Duration;
 
@@ -23,16 +23,16 @@ fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
         )
         .unwrap()
     });
-    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default()).unwrap();
+    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), None).unwrap();
     for _ in 0..50 {
         io.exchange(0.01).unwrap();
     }
     // An intruder: another socket, another session, plus plain garbage.
     let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
     let mut buf = [0u8; MAX_LEN];
-    let n = Datagram::new(Kind::Command, 99, 1000, 0, 0, &[1.0]).encode(&mut buf);
+    let n = Datagram::new(Kind::Command, 99, 1000, 0, 0, &[1.0]).encode(&mut buf, None);
     intruder.send_to(&buf[..n], addr).unwrap();
-    let n = Datagram::new(Kind::Command, 42, 1000, 0, 0, &[1.0]).encode(&mut buf);
+    let n = Datagram::new(Kind::Command, 42, 1000, 0, 0, &[1.0]).encode(&mut buf, None);
     intruder.send_to(&buf[..n], addr).unwrap();
     intruder.send_to(b"not a sismo datagram", addr).unwrap();
     // The session goes on untouched: the next command is still number 51.
@@ -63,7 +63,7 @@ fn a_rig_at_another_sample_rate_is_refused() {
             Duration::from_millis(300),
         )
     });
-    let err = UdpIo::connect(addr, 1, Some(5000.0), LinkBudget::default()).unwrap_err();
+    let err = UdpIo::connect(addr, 1, Some(5000.0), LinkBudget::default(), None).unwrap_err();
     assert!(err.to_string().contains("1000 Hz"), "{err}");
     let _ = handle.join();
 }
@@ -82,7 +82,7 @@ fn strays_sent_to_the_controller_never_reach_its_loop() {
         )
         .unwrap()
     });
-    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default()).unwrap();
+    let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), None).unwrap();
     let me = io.local_addr().unwrap();
     assert!(me.ip().is_loopback(), "bound to {me} for a rig on loopback");
     let stray = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -91,7 +91,8 @@ fn strays_sent_to_the_controller_never_reach_its_loop() {
         // Garbage, and well-formed sensor datagrams of the right session and echo
         // from another socket, before every exchange.
         stray.send_to(b"not a sismo datagram", me).unwrap();
-        let n = Datagram::new(Kind::Sensors, 42, k + 1, 0, k + 1, &[9.0, 9.0]).encode(&mut buf);
+        let n =
+            Datagram::new(Kind::Sensors, 42, k + 1, 0, k + 1, &[9.0, 9.0]).encode(&mut buf, None);
         stray.send_to(&buf[..n], me).unwrap();
         let m = io.exchange(0.0).unwrap();
         assert!(m.accel.abs() < 1.0, "a stray's sensors were taken: {m:?}");
@@ -101,4 +102,223 @@ fn strays_sent_to_the_controller_never_reach_its_loop() {
     assert_eq!(io.stats.received, 300);
     assert_eq!(io.stats.lost, 0);
     assert_eq!(io.stats.foreign + io.stats.malformed, 0, "{:?}", io.stats);
+}
+
+fn lab_key() -> Key {
+    let mut k = [0u8; 32];
+    for (i, b) in k.iter_mut().enumerate() {
+        *b = (i as u8).wrapping_mul(37).wrapping_add(11);
+    }
+    Key::new(&k)
+}
+
+/// Another local socket sends a Hello before the controller's and sprays the
+/// controller's port all through the run; the run still completes. With keys the
+/// intruder's Hello is refused outright (no MAC), and so are its commands.
+#[test]
+fn an_early_hello_and_a_spray_do_not_stop_a_run() {
+    for key in [None, Some(lab_key())] {
+        let keyed = key.is_some();
+        let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        let k2 = key.clone();
+        let handle = std::thread::spawn(move || {
+            TwinServer::new(&RigParams::default(), 7)
+                .idle(Duration::from_millis(500))
+                .key(k2)
+                .serve(&server)
+                .unwrap()
+        });
+        let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut buf = [0u8; MAX_LEN];
+        // The intruder has no key: its datagrams are unkeyed.
+        let n = Datagram::new(Kind::Hello, 666, 0, 0, 0, &[]).encode(&mut buf, None);
+        intruder.send_to(&buf[..n], addr).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), key).unwrap();
+        let me = io.local_addr().unwrap();
+        for k in 0..500u64 {
+            // The controller's port, the rig's port, garbage and well-formed
+            // commands of either session.
+            let n = Datagram::new(Kind::Sensors, 42, k + 1, 0, k + 1, &[9.0, 9.0])
+                .encode(&mut buf, None);
+            intruder.send_to(&buf[..n], me).unwrap();
+            let n =
+                Datagram::new(Kind::Command, 42, 10_000 + k, 0, 0, &[1.0]).encode(&mut buf, None);
+            intruder.send_to(&buf[..n], addr).unwrap();
+            intruder.send_to(b"spray", addr).unwrap();
+            let m = io.exchange(0.0).unwrap();
+            assert!(
+                m.accel.abs() < 1.0,
+                "keyed {keyed}: a stray's sensors were taken"
+            );
+        }
+        io.bye();
+        let st = handle.join().unwrap();
+        assert_eq!(st.commands, 500, "keyed {keyed}: {st:?}");
+        assert_eq!(io.stats.received, 500, "keyed {keyed}: {:?}", io.stats);
+        assert_eq!(io.stats.lost, 0);
+        if keyed {
+            // The Hello and every command carried no MAC.
+            assert_eq!(st.unauthenticated, 1 + 500, "{st:?}");
+            assert_eq!(st.foreign, 0, "{st:?}");
+        } else {
+            // The early Hello held the twin only until the controller's Hello; the
+            // commands, from another address, are foreign.
+            assert_eq!(st.foreign, 1 + 500, "{st:?}");
+        }
+    }
+}
+
+/// A Hello captured from an earlier session and replayed is refused; a new
+/// session under the same key is served.
+#[test]
+fn a_replayed_hello_is_refused() {
+    let key = lab_key();
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let k2 = key.clone();
+    let handle = std::thread::spawn(move || {
+        let mut s = TwinServer::new(&RigParams::default(), 7)
+            .idle(Duration::from_millis(400))
+            .key(Some(k2));
+        [s.serve(&server).unwrap(), s.serve(&server).unwrap()]
+    });
+    let mut io = UdpIo::connect(
+        addr,
+        1234,
+        Some(1000.0),
+        LinkBudget::default(),
+        Some(key.clone()),
+    )
+    .unwrap();
+    for _ in 0..10 {
+        io.exchange(0.0).unwrap();
+    }
+    io.bye();
+    std::thread::sleep(Duration::from_millis(50));
+    // What an eavesdropper recorded: the first session's Hello, MAC and all.
+    let replayer = UdpSocket::bind("127.0.0.1:0").unwrap();
+    replayer
+        .set_read_timeout(Some(Duration::from_millis(100)))
+        .unwrap();
+    let mut buf = [0u8; MAX_LEN];
+    let n = Datagram::new(Kind::Hello, 1234, 0, 5, 0, &[]).encode(&mut buf, Some(&key));
+    replayer.send_to(&buf[..n], addr).unwrap();
+    let mut rx = [0u8; 2048];
+    assert!(
+        replayer.recv_from(&mut rx).is_err(),
+        "the replayed Hello was welcomed"
+    );
+    // A fresh session is served.
+    let mut io =
+        UdpIo::connect(addr, 5678, Some(1000.0), LinkBudget::default(), Some(key)).unwrap();
+    for _ in 0..10 {
+        io.exchange(0.0).unwrap();
+    }
+    io.bye();
+    let [first, second] = handle.join().unwrap();
+    assert_eq!(first.commands, 10);
+    assert_eq!(second.replayed, 1, "{second:?}");
+    assert_eq!(second.commands, 10, "{second:?}");
+}
+
+#[test]
+fn mismatched_keys_and_unkeyed_links_off_loopback_are_refused() {
+    // Another key: the rig ignores the Hello, and the controller says why it may be.
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        TwinServer::new(&RigParams::default(), 7)
+            .idle(Duration::from_millis(1500))
+            .key(Some(lab_key()))
+            .serve(&server)
+            .unwrap()
+    });
+    let other = Key::new(&[0x42; 32]);
+    let err = UdpIo::connect(addr, 9, Some(1000.0), LinkBudget::default(), Some(other))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("same key"), "{err}");
+    let st = handle.join().unwrap();
+    assert_eq!(st.unauthenticated, 5, "five Hellos tried: {st:?}");
+    assert!(!st.session);
+
+    // A keyed rig answering an unkeyed controller's Hello never happens (it drops
+    // it); an unkeyed rig answering a keyed controller is named.
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        let mut rx = [0u8; 2048];
+        let (_, src) = server.recv_from(&mut rx).unwrap();
+        let mut tx = [0u8; MAX_LEN];
+        let n = Datagram::new(Kind::Welcome, 9, 0, 0, 0, &[1000.0]).encode(&mut tx, None);
+        server.send_to(&tx[..n], src).unwrap();
+    });
+    let err = UdpIo::connect(
+        addr,
+        9,
+        Some(1000.0),
+        LinkBudget::default(),
+        Some(lab_key()),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("without a MAC"), "{err}");
+    handle.join().unwrap();
+
+    // Off this machine without a key: refused before anything is sent.
+    let err = UdpIo::connect(
+        "192.0.2.1:47000".parse().unwrap(),
+        9,
+        Some(1000.0),
+        LinkBudget::default(),
+        None,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("loopback only") && err.contains("sismo key"),
+        "{err}"
+    );
+    let wide = UdpSocket::bind("0.0.0.0:0").unwrap();
+    let err = TwinServer::new(&RigParams::default(), 7)
+        .serve(&wide)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("loopback only"), "{err}");
+}
+
+/// A controller that dies without Bye: a new controller's Hello takes the twin
+/// over once the old session has been silent for half a second, and the new session
+/// starts from the table at rest.
+#[test]
+fn a_restarted_controller_takes_over_a_silent_session() {
+    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = server.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        let mut s = TwinServer::new(&RigParams::default(), 7).idle(Duration::from_secs(5));
+        [s.serve(&server).unwrap(), s.serve(&server).unwrap()]
+    });
+    let mut dead = UdpIo::connect(addr, 1, Some(1000.0), LinkBudget::default(), None).unwrap();
+    for _ in 0..200 {
+        dead.exchange(0.3).unwrap();
+    }
+    drop(dead); // no Bye
+    let t0 = std::time::Instant::now();
+    let mut io = UdpIo::connect(addr, 2, Some(1000.0), LinkBudget::default(), None).unwrap();
+    let waited = t0.elapsed();
+    assert!(
+        waited >= Duration::from_millis(400) && waited < Duration::from_millis(1100),
+        "took over after {waited:?}"
+    );
+    let m = io.exchange(0.0).unwrap();
+    assert!(
+        m.disp.abs() < 1e-4,
+        "the new session did not start at rest: {m:?}"
+    );
+    io.bye();
+    let [old, new] = handle.join().unwrap();
+    assert_eq!(old.commands, 200);
+    assert_eq!(new.commands, 1);
 }

@@ -228,11 +228,7 @@ impl LiveView for Dashboard {
 
 /// 128 bits from the operating system's random source, as hex.
 fn token() -> Result<String> {
-    use std::io::Read as _;
-    let mut b = [0u8; 16];
-    std::fs::File::open("/dev/urandom")
-        .and_then(|mut f| f.read_exact(&mut b))
-        .map_err(|e| anyhow::anyhow!("cannot draw the dashboard's token from /dev/urandom: {e}"))?;
+    let b = crate::random_bytes::<16>("the dashboard's token")?;
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
 }
 

@@ -81,6 +81,8 @@ enum Command {
     Study(cmd::study::Args),
     /// Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation).
     Twin(cmd::twin::Args),
+    /// Make a shared session key for the UDP link (--key-file on both sides).
+    Key(cmd::key::Args),
     /// Print the default rig file, or check one and report ωh, ξh and Kv.
     Rig(cmd::rig::Args),
     /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
@@ -93,6 +95,17 @@ enum Command {
     Dob(cmd::dob::Args),
     /// Run the benchmarks and print their figures.
     Bench(bench::Args),
+}
+
+/// `N` bytes from the operating system's random source (for `what`: a token, a
+/// key, a session id).
+pub fn random_bytes<const N: usize>(what: &str) -> anyhow::Result<[u8; N]> {
+    use std::io::Read as _;
+    let mut b = [0u8; N];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut b))
+        .map_err(|e| anyhow::anyhow!("cannot draw {what} from /dev/urandom: {e}"))?;
+    Ok(b)
 }
 
 /// Standard output failed: a reader that went away (broken pipe) ends the program
@@ -144,6 +157,7 @@ fn main() -> ExitCode {
         Command::Iterate(a) => cmd::iterate::run(a),
         Command::Study(a) => cmd::study::run(a),
         Command::Twin(a) => cmd::twin::run(a),
+        Command::Key(a) => cmd::key::run(a),
         Command::Identify(a) => cmd::identify::run(a),
         Command::Frf(a) => cmd::frf::run(a),
         Command::Inverse(a) => cmd::inverse::run(a),

@@ -332,3 +332,102 @@ fn limits_that_contradict_the_rig_are_refused_before_start() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("limits.stroke_m"));
     assert!(!d.join("x/run.csv").exists());
 }
+
+/// `sismo key` makes a private key file; with it on both sides the run is
+/// authenticated end to end; a key others may read, a twin on another address
+/// without a key, and a key with the in-process twin are refused with exit 2.
+#[test]
+fn a_keyed_link_runs_and_bad_keys_are_refused() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let o = sismo(&["key", "--out", "lab.key"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let key = d.join("lab.key");
+    let mode = std::fs::metadata(&key).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode, 0o600);
+    let text = std::fs::read_to_string(&key).unwrap();
+    let line = text.lines().find(|l| !l.starts_with('#')).unwrap();
+    assert_eq!(line.len(), 64);
+    let id = String::from_utf8_lossy(&o.stdout).to_string();
+    // Not over an existing key without --force; with it, a new key.
+    let o = sismo(&["key", "--out", "lab.key"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&key).unwrap(), text);
+
+    let (mut server, addr) = twin(d, &["--key-file", "lab.key"]);
+    let o = Command::new(bin())
+        .args([
+            "rt",
+            "--io",
+            &format!("udp://{addr}"),
+            "--key-file",
+            "lab.key",
+            "--overruns",
+            "record",
+            "--reference",
+            "random",
+            "--duration",
+            "2",
+            "--out",
+            "keyed",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let key_id = id
+        .split("key id ")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap();
+    assert!(stderr(&o).contains(&format!("authenticated (HMAC-SHA256, key id {key_id})")));
+    let s = summary(d, "keyed");
+    assert_eq!(s["link"]["authenticated"], true);
+    assert_eq!(s["link"]["lost"], 0);
+    assert_eq!(s["link"]["unauthenticated"], 0);
+    assert!(s["rms_index"].as_f64().unwrap() < 1.5);
+    server.wait().unwrap();
+
+    // A controller without the key gets nowhere with a keyed twin.
+    let (mut server, addr) = twin(d, &["--key-file", "lab.key"]);
+    let o = rt(d, &format!("udp://{addr}"), "record", "nokey", "1");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no rig answered"), "{}", stderr(&o));
+    let _ = server.kill();
+    let _ = server.wait();
+
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    let o = sismo(
+        &["twin", "--listen", "127.0.0.1:0", "--key-file", "lab.key"],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("chmod 600"), "{}", stderr(&o));
+    let o = sismo(&["twin", "--listen", "0.0.0.0:0"], d);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("loopback only"), "{}", stderr(&o));
+    let o = sismo(
+        &[
+            "rt",
+            "--key-file",
+            "lab.key",
+            "--reference",
+            "random",
+            "--out",
+            "x",
+        ],
+        d,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("--key-file goes with --io udp://"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("x").exists());
+}

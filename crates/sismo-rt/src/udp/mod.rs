@@ -2,13 +2,17 @@
 //! rig (docs/udp-protocol.md), the twin served as a rig, and the controller-side
 //! `Io` backend.
 //!
-//! Security: each side accepts datagrams only from its configured peer and session;
-//! malformed, foreign, duplicate and out-of-order datagrams are ignored and counted.
+//! Security: with a shared [`Key`] every datagram carries an HMAC-SHA256 tag and
+//! anything without a valid one is ignored and counted; without a key both sides
+//! keep to loopback. Each side accepts datagrams only from its peer and session;
+//! malformed, foreign, duplicate, out-of-order and replayed datagrams are ignored
+//! and counted.
 
 pub mod protocol;
 
 use crate::io::{Io, IoFault};
-use protocol::{Datagram, Kind, MAX_LEN};
+pub use protocol::Key;
+use protocol::{Datagram, DecodeError, Kind, MAX_LEN};
 use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::Gaussian;
 use std::net::{SocketAddr, UdpSocket};
@@ -44,13 +48,258 @@ pub struct ServerStats {
     pub foreign: u64,
     /// Commands with a sequence number not above the last one.
     pub stale: u64,
+    /// Datagrams without a valid MAC on a keyed link (or with one on an unkeyed link).
+    pub unauthenticated: u64,
+    /// Hellos for a session this server has already served (a replay).
+    pub replayed: u64,
     /// A controller opened a session (a Hello was welcomed).
     pub session: bool,
 }
 
-/// Serves the twin as a rig on `sock` for one session: Hello → Welcome, then one
-/// Sensors answer per Command (the twin steps once per new command), until Bye or
-/// `idle` without traffic.
+fn is_auth_error(e: DecodeError) -> bool {
+    matches!(
+        e,
+        DecodeError::Unauthenticated | DecodeError::UnexpectedMac | DecodeError::Mac
+    )
+}
+
+/// Refuses an unauthenticated link off this machine.
+fn loopback_unless_keyed(addr: SocketAddr, key: Option<&Key>, role: &str) -> std::io::Result<()> {
+    if key.is_none() && !addr.ip().is_loopback() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::PermissionDenied,
+            format!(
+                "{role} {addr} is not on this machine, and without a key the link is \
+                 unauthenticated, so it is loopback only: make a key with `sismo key --out \
+                 FILE`, copy it to both sides and give both --key-file FILE"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Sessions a server remembers having served, to refuse a replayed Hello.
+const SERVED_MEMORY: usize = 64;
+
+/// The twin served as a rig: one session at a time, any number one after another.
+/// Remembers the sessions it served, so that a Hello replayed from an earlier
+/// session is refused.
+#[derive(Debug)]
+pub struct TwinServer {
+    params: RigParams,
+    seed: u64,
+    faults: Faults,
+    idle: Duration,
+    key: Option<Key>,
+    served: [u64; SERVED_MEMORY],
+    n_served: usize,
+    pending: Option<(SocketAddr, u64)>,
+}
+
+impl TwinServer {
+    /// A server of the twin of `params` (sensor-noise seed `seed`), no faults, no
+    /// key, 10 s idle timeout.
+    pub fn new(params: &RigParams, seed: u64) -> Self {
+        TwinServer {
+            params: params.clone(),
+            seed,
+            faults: Faults::default(),
+            idle: Duration::from_secs(10),
+            key: None,
+            served: [0; SERVED_MEMORY],
+            n_served: 0,
+            pending: None,
+        }
+    }
+
+    /// Injects these faults.
+    pub fn faults(mut self, faults: Faults) -> Self {
+        self.faults = faults;
+        self
+    }
+
+    /// Ends a session after `idle` without a datagram of it (and the wait for one
+    /// after `idle` without a Hello).
+    pub fn idle(mut self, idle: Duration) -> Self {
+        self.idle = idle;
+        self
+    }
+
+    /// Authenticates every datagram with `key`.
+    pub fn key(mut self, key: Option<Key>) -> Self {
+        self.key = key;
+        self
+    }
+
+    fn was_served(&self, session: u64) -> bool {
+        self.served[..self.n_served.min(SERVED_MEMORY)].contains(&session)
+    }
+
+    fn remember(&mut self, session: u64) {
+        if !self.was_served(session) {
+            self.served[self.n_served % SERVED_MEMORY] = session;
+            self.n_served += 1;
+        }
+    }
+
+    /// Serves one session on `sock`: Hello → Welcome, then one Sensors answer per
+    /// Command (the twin, at rest when the session opens, steps once per new
+    /// command), until Bye, or the idle time without a datagram of the session.
+    ///
+    /// Who holds the twin: a session that has applied no Command yet yields to a
+    /// newer Hello (an early Hello from another socket cannot hold the twin); once a
+    /// Command is applied the session is locked to its address and id, until it has
+    /// been silent for [`TAKEOVER_SILENCE`] — a controller that died without Bye —
+    /// when a new session's Hello ends it and opens the next one at once. A Hello
+    /// for a session served before (the last 64) is a replay and is refused.
+    pub fn serve(&mut self, sock: &UdpSocket) -> std::io::Result<ServerStats> {
+        loopback_unless_keyed(
+            sock.local_addr()?,
+            self.key.as_ref(),
+            "the listening address",
+        )?;
+        let key = self.key.clone();
+        let key = key.as_ref();
+        let faults = self.faults;
+        let mut st = ServerStats::default();
+        let mut twin =
+            Twin::new(&self.params, self.seed).map_err(|e| std::io::Error::other(e.to_string()))?;
+        let mut dice = Gaussian::new(self.seed ^ 0x5eed);
+        let mut coin = move |p: f64| p > 0.0 && dice.uniform() <= p;
+        let origin = Instant::now();
+        let mut last_seq = 0u64;
+        let mut rx = [0u8; 2048];
+        let mut tx = [0u8; MAX_LEN];
+        let fs = self.params.simulation.sample_rate_hz;
+        let welcome = |tx: &mut [u8; MAX_LEN], to: SocketAddr, session: u64| {
+            let n =
+                Datagram::new(Kind::Welcome, session, 0, mono_ns(origin), 0, &[fs]).encode(tx, key);
+            sock.send_to(&tx[..n], to)
+        };
+        // A Hello that ended the previous session opens this one.
+        let mut peer: Option<(SocketAddr, u64)> = self.pending.take();
+        if let Some((a, s)) = peer {
+            st.session = true;
+            welcome(&mut tx, a, s)?;
+        }
+        // The session's (or, before one, any Hello's) last sign of life.
+        let mut heard = Instant::now();
+        loop {
+            let left = self.idle.saturating_sub(heard.elapsed());
+            if left.is_zero() {
+                break;
+            }
+            sock.set_read_timeout(Some(left))?;
+            let (len, src) = match sock.recv_from(&mut rx) {
+                Ok(v) => v,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    break;
+                }
+                Err(e) => return Err(e),
+            };
+            let d = match Datagram::decode(&rx[..len], key) {
+                Ok(d) => d,
+                Err(e) if is_auth_error(e) => {
+                    st.unauthenticated += 1;
+                    continue;
+                }
+                Err(_) => {
+                    st.malformed += 1;
+                    continue;
+                }
+            };
+            let ours = peer.is_some_and(|(a, s)| a == src && s == d.session);
+            match (d.kind, peer) {
+                (Kind::Hello, _) if ours => {
+                    heard = Instant::now();
+                    welcome(&mut tx, src, d.session)?;
+                }
+                (Kind::Hello, _) if self.was_served(d.session) => st.replayed += 1,
+                // A new session, or a newer Hello before any Command was applied.
+                (Kind::Hello, _) if st.commands == 0 => {
+                    if peer.is_some() {
+                        // The earlier Hello never started its session.
+                        st.foreign += 1;
+                    }
+                    peer = Some((src, d.session));
+                    st.session = true;
+                    heard = Instant::now();
+                    welcome(&mut tx, src, d.session)?;
+                }
+                // A controller that went silent without Bye, replaced by a new one.
+                (Kind::Hello, Some((_, s))) if heard.elapsed() >= TAKEOVER_SILENCE => {
+                    self.remember(s);
+                    self.pending = Some((src, d.session));
+                    return Ok(st);
+                }
+                (_, Some(_)) if !ours => st.foreign += 1,
+                (_, None) => st.foreign += 1,
+                (Kind::Command, Some((a, s))) => {
+                    heard = Instant::now();
+                    if d.seq <= last_seq || d.n < 1 {
+                        st.stale += 1;
+                        continue;
+                    }
+                    last_seq = d.seq;
+                    let m = twin.step(d.values[0]);
+                    st.commands += 1;
+                    if faults.die_after.is_some_and(|n| st.commands >= n) {
+                        // A rig that dies mid-run: no goodbye.
+                        std::process::exit(3);
+                    }
+                    if coin(faults.drop) {
+                        continue;
+                    }
+                    if !faults.delay.is_zero() {
+                        std::thread::sleep(faults.delay);
+                    }
+                    let vals = [
+                        m.accel,
+                        m.disp,
+                        m.table_accel,
+                        m.table_disp,
+                        m.table_vel,
+                        m.pa,
+                        m.pb,
+                        m.spool,
+                    ];
+                    let n = Datagram::new(Kind::Sensors, s, d.seq, mono_ns(origin), d.seq, &vals)
+                        .encode(&mut tx, key);
+                    sock.send_to(&tx[..n], a)?;
+                    if coin(faults.duplicate) {
+                        sock.send_to(&tx[..n], a)?;
+                    }
+                    if coin(faults.garbage) {
+                        let mut g = tx;
+                        g[10] ^= 0xff;
+                        sock.send_to(&g[..n], a)?;
+                    }
+                }
+                (Kind::Bye, Some((_, s))) => {
+                    self.remember(s);
+                    return Ok(st);
+                }
+                _ => st.malformed += 1,
+            }
+        }
+        if let Some((_, s)) = peer {
+            self.remember(s);
+        }
+        Ok(st)
+    }
+}
+
+/// How long a session that has applied commands must have been silent before a
+/// new controller's Hello replaces it (a controller that died without Bye).
+pub const TAKEOVER_SILENCE: Duration = Duration::from_millis(500);
+
+/// Serves the twin as a rig on `sock` for one unauthenticated session (loopback
+/// only); see [`TwinServer`] for keys and several sessions.
 pub fn serve_twin(
     sock: &UdpSocket,
     params: &RigParams,
@@ -58,96 +307,10 @@ pub fn serve_twin(
     faults: Faults,
     idle: Duration,
 ) -> std::io::Result<ServerStats> {
-    sock.set_read_timeout(Some(idle))?;
-    let origin = Instant::now();
-    let mut st = ServerStats::default();
-    let mut peer: Option<(SocketAddr, u64)> = None;
-    let mut twin = Twin::new(params, seed).map_err(|e| std::io::Error::other(e.to_string()))?;
-    let mut dice = Gaussian::new(seed ^ 0x5eed);
-    let mut coin = move |p: f64| p > 0.0 && dice.uniform() <= p;
-    let mut last_seq = 0u64;
-    let mut rx = [0u8; 2048];
-    let mut tx = [0u8; MAX_LEN];
-    let fs = params.simulation.sample_rate_hz;
-    loop {
-        let (len, src) = match sock.recv_from(&mut rx) {
-            Ok(v) => v,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                return Ok(st);
-            }
-            Err(e) => return Err(e),
-        };
-        let d = match Datagram::decode(&rx[..len]) {
-            Ok(d) => d,
-            Err(_) => {
-                st.malformed += 1;
-                continue;
-            }
-        };
-        match (d.kind, peer) {
-            (Kind::Hello, None) => {
-                peer = Some((src, d.session));
-                st.session = true;
-                let n = Datagram::new(Kind::Welcome, d.session, 0, mono_ns(origin), 0, &[fs])
-                    .encode(&mut tx);
-                sock.send_to(&tx[..n], src)?;
-            }
-            (Kind::Hello, Some((a, s))) if a == src && s == d.session => {
-                let n =
-                    Datagram::new(Kind::Welcome, s, 0, mono_ns(origin), 0, &[fs]).encode(&mut tx);
-                sock.send_to(&tx[..n], src)?;
-            }
-            (_, Some((a, s))) if a != src || s != d.session => st.foreign += 1,
-            (_, None) => st.foreign += 1,
-            (Kind::Command, Some((a, s))) => {
-                if d.seq <= last_seq || d.n < 1 {
-                    st.stale += 1;
-                    continue;
-                }
-                last_seq = d.seq;
-                let m = twin.step(d.values[0]);
-                st.commands += 1;
-                if faults.die_after.is_some_and(|n| st.commands >= n) {
-                    // A rig that dies mid-run: no goodbye.
-                    std::process::exit(3);
-                }
-                if coin(faults.drop) {
-                    continue;
-                }
-                if !faults.delay.is_zero() {
-                    std::thread::sleep(faults.delay);
-                }
-                let vals = [
-                    m.accel,
-                    m.disp,
-                    m.table_accel,
-                    m.table_disp,
-                    m.table_vel,
-                    m.pa,
-                    m.pb,
-                    m.spool,
-                ];
-                let n = Datagram::new(Kind::Sensors, s, d.seq, mono_ns(origin), d.seq, &vals)
-                    .encode(&mut tx);
-                sock.send_to(&tx[..n], a)?;
-                if coin(faults.duplicate) {
-                    sock.send_to(&tx[..n], a)?;
-                }
-                if coin(faults.garbage) {
-                    let mut g = tx;
-                    g[10] ^= 0xff;
-                    sock.send_to(&g[..n], a)?;
-                }
-            }
-            (Kind::Bye, Some(_)) => return Ok(st),
-            _ => st.malformed += 1,
-        }
-    }
+    TwinServer::new(params, seed)
+        .faults(faults)
+        .idle(idle)
+        .serve(sock)
 }
 
 /// The sliding window of the loss-rate rule, ticks (about 1 s at 1 kHz).
@@ -223,6 +386,8 @@ pub struct LinkStats {
     pub malformed: u64,
     /// Datagrams from another address or session.
     pub foreign: u64,
+    /// Datagrams without a valid MAC on a keyed link.
+    pub unauthenticated: u64,
 }
 
 /// The controller side of the UDP boundary.
@@ -238,6 +403,7 @@ pub struct UdpIo {
     window: LossWindow,
     last: Measurement,
     fs: f64,
+    key: Option<Key>,
     /// Link statistics.
     pub stats: LinkStats,
 }
@@ -245,13 +411,17 @@ pub struct UdpIo {
 impl UdpIo {
     /// Binds a local socket, opens a session with the rig at `peer` (Hello → Welcome,
     /// five tries) and checks that the rig runs at `fs` (`None`: take the rig's rate,
-    /// see [`Io::fs`]).
+    /// see [`Io::fs`]). With a `key` every datagram is authenticated both ways;
+    /// without one the rig must be on this machine (loopback). `session` must be
+    /// fresh for every run (a rig refuses a Hello it has served before).
     pub fn connect(
         peer: SocketAddr,
         session: u64,
         fs: Option<f64>,
         budget: LinkBudget,
+        key: Option<Key>,
     ) -> std::io::Result<Self> {
+        loopback_unless_keyed(peer, key.as_ref(), "the rig at")?;
         // On the rig's own interface (loopback for a rig on this machine), and
         // connected to it: the kernel then delivers datagrams from the rig's address
         // only, so a stray sender on the network never reaches the loop or spends its
@@ -271,13 +441,33 @@ impl UdpIo {
         let mut tx = [0u8; MAX_LEN];
         let mut rx = [0u8; 2048];
         for _ in 0..5 {
-            let n = Datagram::new(Kind::Hello, session, 0, mono_ns(origin), 0, &[]).encode(&mut tx);
+            let n = Datagram::new(Kind::Hello, session, 0, mono_ns(origin), 0, &[])
+                .encode(&mut tx, key.as_ref());
             sock.send_to(&tx[..n], peer)?;
             if let Ok((len, src)) = sock.recv_from(&mut rx) {
                 if src != peer {
                     continue;
                 }
-                if let Ok(d) = Datagram::decode(&rx[..len])
+                let got = Datagram::decode(&rx[..len], key.as_ref());
+                if let Err(e) = got
+                    && is_auth_error(e)
+                {
+                    return Err(std::io::Error::new(
+                        std::io::ErrorKind::PermissionDenied,
+                        format!(
+                            "the rig at {peer} answered, but {}: give both sides the same \
+                             --key-file (or neither, on loopback)",
+                            match e {
+                                DecodeError::Unauthenticated =>
+                                    "without a MAC while this side has a key",
+                                DecodeError::UnexpectedMac =>
+                                    "with a MAC while this side has no key",
+                                _ => "under another key",
+                            }
+                        ),
+                    ));
+                }
+                if let Ok(d) = got
                     && d.kind == Kind::Welcome
                     && d.session == session
                 {
@@ -306,6 +496,7 @@ impl UdpIo {
                         window: LossWindow::default(),
                         last: Measurement::default(),
                         fs: rig_fs,
+                        key,
                         stats: LinkStats::default(),
                     });
                 }
@@ -313,8 +504,22 @@ impl UdpIo {
         }
         Err(std::io::Error::new(
             std::io::ErrorKind::TimedOut,
-            format!("no rig answered at {peer} (is `sismo twin --listen {peer}` running?)"),
+            match key {
+                None => {
+                    format!("no rig answered at {peer} (is `sismo twin --listen {peer}` running?)")
+                }
+                Some(k) => format!(
+                    "no rig answered at {peer} (is it running, and does it hold the same key? \
+                     this side's key id is {:08x}; a rig ignores a Hello under another key)",
+                    k.id()
+                ),
+            },
         ))
+    }
+
+    /// Whether the link is authenticated (a shared key).
+    pub fn keyed(&self) -> bool {
+        self.key.is_some()
     }
 
     /// The controller's own address (the rig's interface, an ephemeral port).
@@ -333,7 +538,7 @@ impl UdpIo {
             0,
             &[],
         )
-        .encode(&mut tx);
+        .encode(&mut tx, self.key.as_ref());
         let _ = self.sock.send_to(&tx[..n], self.peer);
     }
 }
@@ -353,7 +558,7 @@ impl Io for UdpIo {
             0,
             &[command],
         )
-        .encode(&mut tx);
+        .encode(&mut tx, self.key.as_ref());
         if self.sock.send_to(&tx[..n], self.peer).is_err() {
             return Err(IoFault::Disconnected);
         }
@@ -372,7 +577,8 @@ impl Io for UdpIo {
                         self.stats.foreign += 1;
                         continue;
                     }
-                    match Datagram::decode(&rx[..len]) {
+                    match Datagram::decode(&rx[..len], self.key.as_ref()) {
+                        Err(e) if is_auth_error(e) => self.stats.unauthenticated += 1,
                         Err(_) => self.stats.malformed += 1,
                         Ok(d) if d.session != self.session => self.stats.foreign += 1,
                         Ok(d) if d.kind == Kind::Sensors && d.echo == self.seq && d.n >= 2 => {
@@ -380,7 +586,10 @@ impl Io for UdpIo {
                             self.consecutive = 0;
                             self.window.push(false);
                             let st = self.stats;
-                            let bad = st.late_or_duplicate + st.malformed + st.foreign;
+                            let bad = st.late_or_duplicate
+                                + st.malformed
+                                + st.foreign
+                                + st.unauthenticated;
                             if st.sent >= 200
                                 && bad as f64 / st.sent as f64 > self.budget.max_bad_fraction
                             {
@@ -388,6 +597,7 @@ impl Io for UdpIo {
                                     ("late or duplicate", st.late_or_duplicate),
                                     ("malformed", st.malformed),
                                     ("foreign", st.foreign),
+                                    ("unauthenticated", st.unauthenticated),
                                 ]
                                 .into_iter()
                                 .max_by_key(|c| c.1)

@@ -15,7 +15,7 @@ use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
 use sismo_lab::table::{RtTable, Table, TwinTable};
 use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::timing::WaitMode;
-use sismo_rt::udp::{LinkBudget, UdpIo};
+use sismo_rt::udp::{Key, LinkBudget, UdpIo};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
@@ -118,12 +118,15 @@ pub struct Args {
     /// --help`).
     #[command(flatten)]
     pub dashboard: super::design::DashboardArgs,
+    #[command(flatten)]
+    pub key: KeyArgs,
     /// Where to write the design.
     #[arg(long, value_name = "FILE.json", default_value = "design.json")]
     pub out: PathBuf,
 }
 
 /// The backend of `--io`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Backend {
     /// The twin.
     Twin,
@@ -215,23 +218,89 @@ pub fn wait_json(w: WaitMode) -> serde_json::Value {
     }
 }
 
-/// A fresh session id for a UDP link.
-pub fn session_id() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(1)
-        ^ ((std::process::id() as u64) << 32)
+/// A fresh session id for a UDP link: 64 bits from the operating system's random
+/// source (a rig refuses a session id it has served, so ids must not repeat).
+pub fn session_id() -> Result<u64> {
+    Ok(u64::from_le_bytes(crate::random_bytes::<8>(
+        "the UDP session id",
+    )?))
 }
 
-/// Opens a UDP link to a rig.
+/// `--key-file`: the UDP link's shared key, for every command that talks to a rig.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct KeyArgs {
+    /// Over UDP: the session key shared with the rig, made by `sismo key --out
+    /// FILE` and copied to both sides (mode 600). Every datagram then carries an
+    /// HMAC-SHA256 tag and anything without a valid one is ignored. Without a key
+    /// the link is unauthenticated and kept to this machine (loopback).
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
+}
+
+impl KeyArgs {
+    /// The key, if a file was given: refused when others may read it, or when its
+    /// text is not a key.
+    pub fn load(&self) -> Result<Option<Key>> {
+        self.key_file.as_deref().map(load_key).transpose()
+    }
+
+    /// Refuses a key with a backend that does not use one.
+    pub fn only_on_a_rig(&self, backend: &Backend) -> Result<()> {
+        if self.key_file.is_some() && *backend == Backend::Twin {
+            return Err(user(
+                "--key-file goes with --io udp://HOST:PORT (the in-process twin needs no key)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Reads a key file (`--key-file`): refused when others may read it, or when its
+/// text is not a key.
+pub fn load_key(path: &Path) -> Result<Key> {
+    let shown = path.display();
+    let meta = std::fs::metadata(path)
+        .map_err(|e| user(format!("--key-file {shown}: cannot read it: {e}")))?;
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let mode = meta.permissions().mode() & 0o777;
+        if mode & 0o077 != 0 {
+            return Err(user(format!(
+                "--key-file {shown}: others may read it (mode {mode:03o}); a key anyone \
+                 can read lets them drive the table: chmod 600 {shown}"
+            )));
+        }
+    }
+    if meta.len() > 4096 {
+        return Err(user(format!(
+            "--key-file {shown}: {} bytes is not a key file (one line of 64 hex digits)",
+            meta.len()
+        )));
+    }
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| user(format!("--key-file {shown}: cannot read it: {e}")))?;
+    Key::parse(&text).map_err(|e| user(format!("--key-file {shown}: {e}")))
+}
+
+/// Opens a UDP link to a rig, authenticated when `key` names a key file.
 pub fn connect_udp(
     addr: std::net::SocketAddr,
     fs: Option<f64>,
     budget: LinkBudget,
     what: &str,
+    key: &KeyArgs,
 ) -> Result<UdpIo> {
-    UdpIo::connect(addr, session_id(), fs, budget).map_err(|e| user(format!("{what}: {e}")))
+    let k = key.load()?;
+    let keyed = k.as_ref().map(|k| k.id());
+    let io = UdpIo::connect(addr, session_id()?, fs, budget, k)
+        .map_err(|e| user(format!("{what}: {e}")))?;
+    match keyed {
+        Some(id) => eprintln!("link to {addr}: authenticated (HMAC-SHA256, key id {id:08x})"),
+        None => eprintln!(
+            "link to {addr}: unauthenticated (no --key-file), which Sismo allows on loopback only"
+        ),
+    }
+    Ok(io)
 }
 
 /// Settings from the command line.
@@ -486,6 +555,7 @@ pub fn run(a: Args) -> Result<()> {
     let s = settings(&a)?;
     let backend = parse_io(&a.io)?;
     a.dashboard.only_on_a_rig(&backend)?;
+    a.key.only_on_a_rig(&backend)?;
     let params = load_rig(a.rig.as_deref())?;
     if let Some(dir) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -494,7 +564,13 @@ pub fn run(a: Args) -> Result<()> {
     let outcome = match backend {
         Backend::Twin => design_on_twin(&params, &rig_description(a.rig.as_deref()), &s)?,
         Backend::Udp(addr) => {
-            let mut io = connect_udp(addr, None, LinkBudget::default(), &format!("--io {}", a.io))?;
+            let mut io = connect_udp(
+                addr,
+                None,
+                LinkBudget::default(),
+                &format!("--io {}", a.io),
+                &a.key,
+            )?;
             eprintln!(
                 "designing on the rig at {addr} ({} Hz) in real time: about {:.0} s of tests",
                 sismo_rt::io::Io::fs(&io),

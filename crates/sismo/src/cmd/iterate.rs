@@ -91,6 +91,8 @@ pub struct Args {
     /// --help`).
     #[command(flatten)]
     pub dashboard: super::design::DashboardArgs,
+    #[command(flatten)]
+    pub key: super::design::KeyArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     pub force: bool,
@@ -148,6 +150,7 @@ pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
 pub fn run(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
     a.dashboard.only_on_a_rig(&backend)?;
+    a.key.only_on_a_rig(&backend)?;
     let overruns = a.overruns;
     let settings = IterateSettings {
         iterations: a.iterations,
@@ -214,6 +217,7 @@ pub fn run(a: Args) -> Result<()> {
                 Some(design.fs),
                 LinkBudget::default(),
                 &format!("--io {}", a.io),
+                &a.key,
             )?;
             let rig = super::design::RigSession {
                 params: &params,

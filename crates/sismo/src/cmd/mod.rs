@@ -8,6 +8,7 @@ pub mod frf;
 pub mod identify;
 pub mod inverse;
 pub mod iterate;
+pub mod key;
 pub mod rig;
 pub mod rt;
 pub mod run;

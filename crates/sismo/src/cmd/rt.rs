@@ -94,6 +94,8 @@ pub struct Args {
     error_band: Option<f64>,
     #[command(flatten)]
     dashboard: DashboardArgs,
+    #[command(flatten)]
+    key: super::design::KeyArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     force: bool,
@@ -104,6 +106,7 @@ pub struct Args {
 
 pub fn run_cmd(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
+    a.key.only_on_a_rig(&backend)?;
     if !(a.timeout_ms.is_finite() && a.timeout_ms > 0.0 && a.timeout_ms <= 1000.0) {
         return Err(user(format!(
             "--timeout-ms must lie in (0, 1000], got {}",
@@ -159,6 +162,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
                     ..LinkBudget::default()
                 },
                 &format!("--io {}", a.io),
+                &a.key,
             )?;
             udp.insert(link)
         }
@@ -243,8 +247,10 @@ pub fn run_cmd(a: Args) -> Result<()> {
     let link = udp.as_mut().map(|u| {
         u.bye();
         let s = u.stats;
-        json!({"sent": s.sent, "received": s.received, "lost": s.lost,
-               "late_or_duplicate": s.late_or_duplicate, "malformed": s.malformed, "foreign": s.foreign})
+        json!({"authenticated": u.keyed(), "sent": s.sent, "received": s.received,
+               "lost": s.lost, "late_or_duplicate": s.late_or_duplicate,
+               "malformed": s.malformed, "foreign": s.foreign,
+               "unauthenticated": s.unauthenticated})
     });
     for w in &report.setup.warnings {
         eprintln!("warning: {w}");

@@ -1,10 +1,11 @@
 //! `sismo twin --listen`: the digital twin served as a rig over UDP.
 
+use super::design::load_key;
 use crate::rig_io::load_rig;
 use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use sismo_rt::udp::{Faults, serve_twin};
+use sismo_rt::udp::{Faults, TwinServer};
 use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
@@ -17,13 +18,22 @@ use std::time::Duration;
 /// starting the twin at rest, until --sessions have been served or --idle-timeout
 /// passes without traffic.
 ///
+/// Without --key-file it listens on loopback only; with one (the same file as the
+/// controller's, from `sismo key`) every datagram is authenticated and it may listen
+/// on any address.
+///
 /// Example: sismo twin --listen 127.0.0.1:47000   (then: sismo rt --io udp://127.0.0.1:47000 ...)
 #[derive(ClapArgs, Debug)]
 pub struct Args {
-    /// Address to listen on. Loopback unless you give another address explicitly;
-    /// port 0 picks a free port (printed).
+    /// Address to listen on; port 0 picks a free port (printed). Another address
+    /// than loopback needs --key-file.
     #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:47000")]
     listen: String,
+    /// The session key shared with the controller (made by `sismo key --out FILE`,
+    /// mode 600): every datagram is authenticated with HMAC-SHA256 and anything
+    /// without a valid tag is ignored and counted.
+    #[arg(long, value_name = "FILE")]
+    key_file: Option<PathBuf>,
     /// Rig file [default: the embedded twin].
     #[arg(long, value_name = "FILE.toml")]
     rig: Option<PathBuf>,
@@ -79,9 +89,21 @@ pub fn run(a: Args) -> Result<()> {
         return Err(user("--idle-timeout must be positive"));
     }
     let params = load_rig(a.rig.as_deref())?;
+    let key = a.key_file.as_deref().map(load_key).transpose()?;
+    if key.is_none() && !addr.ip().is_loopback() {
+        return Err(user(format!(
+            "--listen {addr}: without a key the link is unauthenticated, so the twin listens \
+             on loopback only; make a key with `sismo key --out FILE`, give it here and to \
+             the controller with --key-file FILE"
+        )));
+    }
     let sock = UdpSocket::bind(addr).map_err(|e| user(format!("cannot listen on {addr}: {e}")))?;
     let local = sock.local_addr()?;
     println!("listening on {local}");
+    match &key {
+        Some(k) => eprintln!("authenticated: HMAC-SHA256, key id {:08x}", k.id()),
+        None => eprintln!("unauthenticated (no --key-file): loopback only"),
+    }
     std::io::stdout().flush()?;
     let faults = Faults {
         drop: a.drop,
@@ -93,15 +115,13 @@ pub fn run(a: Args) -> Result<()> {
     if a.sessions == Some(0) {
         return Err(user("--sessions must be at least 1"));
     }
+    let mut server = TwinServer::new(&params, a.seed)
+        .faults(faults)
+        .idle(Duration::from_secs_f64(a.idle_timeout))
+        .key(key);
     let mut served = 0u64;
     while a.sessions.is_none_or(|n| served < n) {
-        let st = serve_twin(
-            &sock,
-            &params,
-            a.seed,
-            faults,
-            Duration::from_secs_f64(a.idle_timeout),
-        )?;
+        let st = server.serve(&sock)?;
         if !st.session {
             eprintln!(
                 "no controller for {} s: {served} session{} served",
@@ -112,8 +132,9 @@ pub fn run(a: Args) -> Result<()> {
         }
         served += 1;
         eprintln!(
-            "session {served} over: {} commands, {} malformed, {} foreign, {} stale datagrams ignored",
-            st.commands, st.malformed, st.foreign, st.stale
+            "session {served} over: {} commands; ignored: {} malformed, {} foreign, {} stale, \
+             {} unauthenticated datagrams, {} replayed Hellos",
+            st.commands, st.malformed, st.foreign, st.stale, st.unauthenticated, st.replayed
         );
     }
     Ok(())
