@@ -430,7 +430,11 @@ impl Supervisor {
                 self.stuck = 0;
             }
             self.last_accel = m.accel;
-            let names = ["displacement sensor", "pressure A transducer", "pressure B transducer"];
+            let names = [
+                "displacement sensor",
+                "pressure A transducer",
+                "pressure B transducer",
+            ];
             let mut stuck = None;
             for ((w, v), name) in self.still.iter_mut().zip([m.disp, m.pa, m.pb]).zip(names) {
                 if let Some(n) = w.push(v, x_ref, l.still_ticks) {
@@ -528,13 +532,31 @@ mod tests {
             });
             // Two seconds of good tracking (10 % error): no trip.
             for k in 0..2000 {
-                s.check(k, &meas(1.1 * r(k), 0.0), 0.0, r(k), 0.0, false, ok(), false);
+                s.check(
+                    k,
+                    &meas(1.1 * r(k), 0.0),
+                    0.0,
+                    r(k),
+                    0.0,
+                    false,
+                    ok(),
+                    false,
+                );
             }
             assert!(s.abort().is_none(), "{:?}", s.abort());
             // Then the response grows to three times the reference, inside every
             // absolute limit (3 × 3 m/s² < 2 g × 1.5).
             for k in 2000..3000 {
-                s.check(k, &meas(3.0 * r(k), 0.0), 0.0, r(k), 0.0, false, ok(), false);
+                s.check(
+                    k,
+                    &meas(3.0 * r(k), 0.0),
+                    0.0,
+                    r(k),
+                    0.0,
+                    false,
+                    ok(),
+                    false,
+                );
             }
             match band {
                 None => assert!(s.abort().is_none()),
@@ -667,7 +689,16 @@ mod tests {
         assert!(matches!(s.abort(), Some((Abort::SensorStuck(..), _))));
         let mut s = Supervisor::new(l);
         for k in 0..(l.max_saturated_ticks as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, true, ok(), false);
+            s.check(
+                k,
+                &meas(k as f64 * 1e-3, 0.0),
+                0.0,
+                1.0,
+                0.0,
+                true,
+                ok(),
+                false,
+            );
         }
         assert!(matches!(s.abort(), Some((Abort::Saturation(_), _))));
         let mut s = Supervisor::new(l);
@@ -676,7 +707,16 @@ mod tests {
             overrun: true,
         };
         for k in 0..(l.max_consecutive_overruns as usize) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, false, late, false);
+            s.check(
+                k,
+                &meas(k as f64 * 1e-3, 0.0),
+                0.0,
+                1.0,
+                0.0,
+                false,
+                late,
+                false,
+            );
         }
         assert!(matches!(s.abort(), Some((Abort::Overruns(..), _))));
         // Recorded, not acted on: a whole run of overruns goes through.
@@ -685,7 +725,16 @@ mod tests {
             ..l
         });
         for k in 0..(4 * l.ticks_per_second) {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 1.0, 0.0, false, late, false);
+            s.check(
+                k,
+                &meas(k as f64 * 1e-3, 0.0),
+                0.0,
+                1.0,
+                0.0,
+                false,
+                late,
+                false,
+            );
         }
         assert_eq!(s.abort(), None);
     }
@@ -702,7 +751,16 @@ mod tests {
         let mut k = k0;
         while s.phase() != Phase::Stopped {
             scales.push(s.reference_scale(k));
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, 0.0, false, ok(), false);
+            s.check(
+                k,
+                &meas(k as f64 * 1e-3, 0.0),
+                0.0,
+                0.0,
+                0.0,
+                false,
+                ok(),
+                false,
+            );
             k += 1;
         }
         assert_eq!(scales[0], 1.0);
@@ -729,7 +787,16 @@ mod tests {
         let (mut k, mut clock) = (k0, 0usize);
         let mut ramp_clock = 0;
         while s.phase() != Phase::Stopped {
-            s.check(k, &meas(k as f64 * 1e-3, 0.0), 0.0, 0.0, 0.0, false, late, false);
+            s.check(
+                k,
+                &meas(k as f64 * 1e-3, 0.0),
+                0.0,
+                0.0,
+                0.0,
+                false,
+                late,
+                false,
+            );
             k += 1;
             clock += 3; // this tick and the two deadlines it skipped
             if matches!(s.phase(), Phase::RampDown(_)) {

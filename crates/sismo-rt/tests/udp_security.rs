@@ -322,3 +322,55 @@ fn a_restarted_controller_takes_over_a_silent_session() {
     assert_eq!(old.commands, 200);
     assert_eq!(new.commands, 1);
 }
+
+/// The timeout is enforced: an answer 6 ms late against a 5 ms timeout is lost
+/// (bridged with the last sensors, counted), and the fourth in a row aborts naming
+/// the consecutive rule; 2 ms late against the same timeout is on time.
+#[test]
+fn answers_later_than_the_timeout_are_lost() {
+    use sismo_rt::io::IoFault;
+    for (delay_ms, lost) in [(6u64, true), (2, false)] {
+        let server = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = server.local_addr().unwrap();
+        let handle = std::thread::spawn(move || {
+            serve_twin(
+                &server,
+                &RigParams::default(),
+                7,
+                Faults {
+                    delay: Duration::from_millis(delay_ms),
+                    ..Faults::default()
+                },
+                Duration::from_millis(300),
+            )
+            .unwrap()
+        });
+        let budget = LinkBudget {
+            timeout: Duration::from_millis(5),
+            ..LinkBudget::default()
+        };
+        let mut io = UdpIo::connect(addr, 77, Some(1000.0), budget, None).unwrap();
+        if lost {
+            for n in 1..=3 {
+                io.exchange(0.0).unwrap();
+                assert_eq!(io.stats.lost, n);
+            }
+            let e = io.exchange(0.0).unwrap_err();
+            assert_eq!(
+                e,
+                IoFault::Timeout {
+                    consecutive: 4,
+                    allowed: 3
+                }
+            );
+            assert!(e.to_string().contains("4 consecutive answers lost"), "{e}");
+        } else {
+            for _ in 0..20 {
+                io.exchange(0.0).unwrap();
+            }
+            assert_eq!(io.stats.lost, 0, "{:?}", io.stats);
+        }
+        io.bye();
+        handle.join().unwrap();
+    }
+}

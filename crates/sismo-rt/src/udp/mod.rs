@@ -11,11 +11,14 @@
 pub mod protocol;
 
 use crate::io::{Io, IoFault};
+use nix::poll::{PollFd, PollFlags, ppoll};
+use nix::sys::time::TimeSpec;
 pub use protocol::Key;
 use protocol::{Datagram, DecodeError, Kind, MAX_LEN};
 use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::Gaussian;
 use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::AsFd;
 use std::time::{Duration, Instant};
 
 fn mono_ns(origin: Instant) -> u64 {
@@ -484,7 +487,11 @@ impl UdpIo {
                             "the rig at {peer} runs at {rig_fs} Hz but the controller at {fs} Hz"
                         )));
                     }
-                    sock.set_read_timeout(Some(budget.timeout))?;
+                    // From here on the loop waits with ppoll (nanosecond timeouts);
+                    // a socket's own read timeout is rounded up to the kernel's
+                    // tick (4 ms at HZ=250), which would let a 5 ms timeout pass
+                    // answers 8 ms late.
+                    sock.set_nonblocking(true)?;
                     return Ok(UdpIo {
                         sock,
                         peer,
@@ -570,7 +577,15 @@ impl Io for UdpIo {
             if left.is_zero() {
                 break;
             }
-            let _ = self.sock.set_read_timeout(Some(left));
+            // Wait for a datagram until the deadline, to the nanosecond (within the
+            // timer slack: 50 µs by default, 1 ns under --wait hybrid).
+            let mut fds = [PollFd::new(self.sock.as_fd(), PollFlags::POLLIN)];
+            match ppoll(&mut fds, Some(TimeSpec::from_duration(left)), None) {
+                Ok(0) => break,
+                Ok(_) => {}
+                Err(nix::errno::Errno::EINTR) => continue,
+                Err(_) => return Err(IoFault::Disconnected),
+            }
             match self.sock.recv_from(&mut rx) {
                 Ok((len, src)) => {
                     if src != self.peer {
@@ -631,14 +646,9 @@ impl Io for UdpIo {
                         Ok(_) => self.stats.malformed += 1,
                     }
                 }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    break;
-                }
+                // Readable but nothing to read (a datagram the kernel dropped on a
+                // bad checksum): wait on.
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => continue,
                 Err(_) => return Err(IoFault::Disconnected),
             }
         }
