@@ -120,7 +120,9 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     design_on_twin(d, "40", "d.json");
-    let (mut server, addr) = twin(d, &[]);
+    // An authenticated link, as a lab runs one.
+    ok(&sismo(&["key", "--out", "lab.key"], d), "key");
+    let (mut server, addr) = twin(d, &["--key-file", "lab.key"]);
     let io = format!("udp://{addr}");
     let mut args = vec![
         "iterate",
@@ -128,6 +130,8 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
         "d.json",
         "--io",
         &io,
+        "--key-file",
+        "lab.key",
         "--overruns",
         "record",
         "--iterations",
