@@ -111,11 +111,85 @@ impl SensingPath {
     pub fn sensor_target(&self, reference: &[f64], fs: f64) -> Vec<f64> {
         crate::filter::apply_response(reference, fs, |f| self.response(f))
     }
+
+    /// `S^share` at `f`: the sensing path raised to a power in [0, 1], factor by
+    /// factor (the anti-alias filter's phase never reaches −π, so its principal
+    /// power is continuous; the joint's factor is real and positive below its
+    /// frequency, where references have their content).
+    pub fn response_share(&self, f: f64, share: f64) -> C64 {
+        let s = C64::new(0.0, 2.0 * std::f64::consts::PI * f);
+        let pow = |h: C64| {
+            if h.norm() == 0.0 {
+                C64::new(0.0, 0.0)
+            } else {
+                C64::from_polar(h.norm().powf(share), share * h.arg())
+            }
+        };
+        let mut h = C64::new(1.0, 0.0);
+        if let Some(fc) = self.anti_alias_hz {
+            let wc = 2.0 * std::f64::consts::PI * fc;
+            h *= pow(wc * wc / (s * s + s * (std::f64::consts::SQRT_2 * wc) + wc * wc));
+        }
+        if let Some(j) = self.joint {
+            let num = s * s * j.platform_kg + s * j.damping_n_s_per_m + j.stiffness_n_per_m;
+            let den = s * j.damping_n_s_per_m + j.stiffness_n_per_m;
+            if den.norm() > 0.0 {
+                h *= pow(num / den);
+            }
+        }
+        h
+    }
+
+    /// What the sensor is made to read when the platform is corrected for `share`
+    /// of the sensing path: `S^share·reference` (1: the platform follows the
+    /// reference; 0: the sensor does; ½: each is off by about half the path).
+    pub fn target_share(&self, reference: &[f64], fs: f64, share: f64) -> Vec<f64> {
+        if share == 0.0 {
+            return reference.to_vec();
+        }
+        if share == 1.0 {
+            return self.sensor_target(reference, fs);
+        }
+        crate::filter::apply_response(reference, fs, |f| self.response_share(f, share))
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_share_of_the_path_is_its_power_and_two_halves_make_the_whole() {
+        let p = SensingPath::from_rig(&RigParams::default());
+        for f in [0.5, 5.0, 20.0, 45.0, 100.0] {
+            let whole = p.response(f);
+            let half = p.response_share(f, 0.5);
+            assert!(
+                (half * half - whole).norm() < 1e-12 * whole.norm(),
+                "{f} Hz"
+            );
+            assert!((p.response_share(f, 1.0) - whole).norm() < 1e-12, "{f} Hz");
+            assert!((p.response_share(f, 0.0) - C64::new(1.0, 0.0)).norm() < 1e-12);
+        }
+        // Applied to a signal: half then half is the whole.
+        let x: Vec<f64> = (0..4000)
+            .map(|k| (k as f64 * 0.21).sin() + 0.3 * (k as f64 * 0.05).cos())
+            .collect();
+        let h = p.target_share(&x, 1000.0, 0.5);
+        let hh = p.target_share(&h, 1000.0, 0.5);
+        let w = p.target_share(&x, 1000.0, 1.0);
+        // (Away from the ends, where each pass cuts its own transient.)
+        let e = hh[500..3500]
+            .iter()
+            .zip(&w[500..3500])
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // Each pass is cut to the record's length, and the joint's near-zero at
+        // 138 Hz gives the half path a long tail, so the two passes keep a little
+        // less than the whole one: well under 0.2 % of the signal's peak.
+        let peak = w.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(e < 2e-3 * peak, "{e} of {peak}");
+    }
 
     #[test]
     fn the_default_rig_reads_the_platform_late_and_low() {

@@ -254,11 +254,7 @@ pub fn precision_drive(
     choice: &PrecisionChoice,
     reference: &[f64],
 ) -> Result<Vec<f64>, LabError> {
-    let mut fed = if design.sensing.track == Track::Platform {
-        design.sensing.path.sensor_target(reference, design.fs)
-    } else {
-        reference.to_vec()
-    };
+    let mut fed = design.sensing.target(reference, design.fs);
     if choice.friction {
         let f = design.friction.as_ref().ok_or_else(|| {
             LabError::Design(
@@ -346,17 +342,22 @@ pub fn sensing_summary(
     kind: ControllerKind,
     reference: &[f64],
 ) -> serde_json::Value {
-    let platform = kind == ControllerKind::Precision && design.sensing.track == Track::Platform;
-    let floor = platform
-        .then(|| {
-            let s = design.sensing.path.sensor_target(reference, design.fs);
-            sismo_core::metrics::rms_index(reference, &s)
-        })
-        .flatten();
+    let precision = kind == ControllerKind::Precision;
+    let track = if precision {
+        design.sensing.track
+    } else {
+        Track::Sensor
+    };
+    let (floor, floor_true) = if track == Track::Sensor {
+        (None, None)
+    } else {
+        design.sensing.floors(reference, design.fs)
+    };
     serde_json::json!({
-        "track": if platform { "platform" } else { "sensor" },
+        "track": track.name(),
         "path": design.sensing.path,
         "floor": floor,
+        "floor_true": floor_true,
     })
 }
 

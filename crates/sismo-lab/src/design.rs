@@ -493,6 +493,10 @@ pub enum Track {
     /// The sensor: the measured acceleration follows the reference, the platform
     /// leads it by the anti-alias lag and overshoots by the joint's shape.
     Sensor,
+    /// Half way: the feedforward is fed the reference through the square root of the
+    /// sensing path, so the platform and the sensor are each off the reference by
+    /// about half the path's difference (the two indices balanced).
+    Balanced,
 }
 
 impl Track {
@@ -501,6 +505,17 @@ impl Track {
         match self {
             Track::Platform => "platform",
             Track::Sensor => "sensor",
+            Track::Balanced => "balanced",
+        }
+    }
+
+    /// The share of the sensing path the platform is corrected for: 1 platform,
+    /// ½ balanced, 0 sensor.
+    pub fn share(&self) -> f64 {
+        match self {
+            Track::Platform => 1.0,
+            Track::Balanced => 0.5,
+            Track::Sensor => 0.0,
         }
     }
 }
@@ -513,6 +528,36 @@ pub struct SensingFile {
     pub path: SensingPath,
     /// What `precision` makes follow the reference.
     pub track: Track,
+}
+
+impl SensingFile {
+    /// What the sensor is to read for `reference` (what `precision`'s feedforward
+    /// and an iteration aim the measurement at): `S^share·reference`.
+    pub fn target(&self, reference: &[f64], fs: f64) -> Vec<f64> {
+        self.path.target_share(reference, fs, self.track.share())
+    }
+
+    /// The sensing floors of `reference`: the measured and the true index a table
+    /// whose sensor read [`SensingFile::target`] exactly would score, the sensing
+    /// path being all that is left.
+    pub fn floors(&self, reference: &[f64], fs: f64) -> (Option<f64>, Option<f64>) {
+        let share = self.track.share();
+        let measured = self.path.target_share(reference, fs, share);
+        // The platform reads the sensor's target through S⁻¹: S^(share − 1).
+        let platform = sismo_core::filter::apply_response(reference, fs, |f| {
+            let full = self.path.response(f);
+            let part = self.path.response_share(f, share);
+            if full.norm() == 0.0 {
+                part
+            } else {
+                part / full
+            }
+        });
+        (
+            sismo_core::metrics::rms_index(reference, &measured),
+            sismo_core::metrics::rms_index(reference, &platform),
+        )
+    }
 }
 
 /// The friction identification: the law, its path to the acceleration, and the
@@ -744,5 +789,45 @@ impl Design {
         d.validate()
             .map_err(|e| LabError::Design(format!("{origin}: {e}")))?;
         Ok(d)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sismo_core::signal::{Level, random};
+
+    /// On the default rig's sensing path (anti-alias lag, the joint's shape) and a
+    /// 2–45 Hz random reference: tracking the platform leaves the whole path on the
+    /// measured index and nothing on the true one, tracking the sensor the reverse,
+    /// and the balanced target splits it about evenly.
+    #[test]
+    fn the_sensing_floors_of_each_target() {
+        let fs = 1000.0;
+        let r = random(fs, 20.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).unwrap();
+        let path = SensingPath::from_rig(&RigParams::default());
+        let floors = |track| SensingFile { path, track }.floors(&r, fs);
+        let (pm, pt) = floors(Track::Platform);
+        let (sm, st) = floors(Track::Sensor);
+        let (bm, bt) = floors(Track::Balanced);
+        let (pm, pt, sm, st, bm, bt) = (
+            pm.unwrap(),
+            pt.unwrap(),
+            sm.unwrap(),
+            st.unwrap(),
+            bm.unwrap(),
+            bt.unwrap(),
+        );
+        assert!(pt < 1e-9 && sm < 1e-9, "{pt} {sm}");
+        assert!(pm > 0.08 && st > 0.08, "{pm} {st}");
+        assert!((bm - bt).abs() < 0.1 * bm, "{bm} vs {bt}");
+        assert!(bm < 0.6 * pm && bt < 0.6 * st, "{bm} {bt} vs {pm} {st}");
+        // The target is what precision aims the sensor at.
+        let t = SensingFile {
+            path,
+            track: Track::Balanced,
+        }
+        .target(&r, fs);
+        assert_eq!(sismo_core::metrics::rms_index(&r, &t), Some(bm));
     }
 }

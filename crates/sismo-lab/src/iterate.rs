@@ -364,11 +364,11 @@ fn noise_floor(
     s: &IterateSettings,
 ) -> Result<NoiseFloor, LabError> {
     let fs = design.fs;
-    let sensing = if design.sensing.track == Track::Platform {
-        let t = design.sensing.path.sensor_target(reference, fs);
-        rms_index(reference, &t).unwrap_or(0.0)
-    } else {
+    let sensing = if design.sensing.track == Track::Sensor {
         0.0
+    } else {
+        let t = design.sensing.target(reference, fs);
+        rms_index(reference, &t).unwrap_or(0.0)
     };
     let r_rms =
         (reference.iter().map(|v| v * v).sum::<f64>() / reference.len().max(1) as f64).sqrt();
@@ -470,11 +470,7 @@ pub fn iterate(
         )));
     }
     let lim = table.limits();
-    let target: Vec<f64> = if design.sensing.track == Track::Platform {
-        design.sensing.path.sensor_target(reference, fs)
-    } else {
-        reference.to_vec()
-    };
+    let target: Vec<f64> = design.sensing.target(reference, fs);
     let model = ModelTracking::of(design, kind)?;
     let band = match &model {
         // Learn over the identified band too: friction's harmonics above the

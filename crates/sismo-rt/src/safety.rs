@@ -629,7 +629,8 @@ mod tests {
             pb: 8e6 - 1e8 * x(k),
             ..Measurement::default()
         };
-        let freeze: [(&str, fn(&mut Measurement)); 3] = [
+        type Freeze = fn(&mut Measurement);
+        let freeze: [(&str, Freeze); 3] = [
             ("displacement sensor", |m| m.disp = 0.0123),
             ("pressure A transducer", |m| m.pa = 7.5e6),
             ("pressure B transducer", |m| m.pb = 7.5e6),

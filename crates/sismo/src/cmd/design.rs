@@ -95,7 +95,9 @@ pub struct Args {
     /// What precision makes follow the reference: platform (its feedforward is fed
     /// the reference through the rig file's sensing path: anti-alias filter, and the
     /// rod–platform joint when the accelerometer is on the rod) or sensor (the
-    /// measured acceleration follows it; the platform then leads and overshoots).
+    /// measured acceleration follows it; the platform then leads and overshoots) or
+    /// balanced (fed through the square root of the path: platform and sensor each
+    /// off by about half the path's difference).
     #[arg(long, value_name = "WHAT", default_value = "platform")]
     pub track: String,
     /// Length of the friction test, s: slow 1 Hz sines at five velocity amplitudes
@@ -354,9 +356,10 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
     let track = match a.track.as_str() {
         "platform" => Track::Platform,
         "sensor" => Track::Sensor,
+        "balanced" => Track::Balanced,
         other => {
             return Err(user(format!(
-                "--track is platform or sensor, got '{other}'"
+                "--track is platform, sensor or balanced, got '{other}'"
             )));
         }
     };
