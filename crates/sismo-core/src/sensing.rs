@@ -140,6 +140,29 @@ impl SensingPath {
         h
     }
 
+    /// The platform's acceleration estimated from the sensor's, `S⁻¹·measured`,
+    /// kept below the band where the path's inverse is well conditioned (0.7 × the
+    /// joint's frequency with the accelerometer on the rod, and 0.45·fs): what a
+    /// table without a platform accelerometer can say about its platform.
+    pub fn platform_estimate(&self, measured: &[f64], fs: f64) -> Vec<f64> {
+        let mut cut = 0.45 * fs;
+        if let Some(j) = self.joint
+            && j.platform_kg > 0.0
+        {
+            cut = cut.min(
+                0.7 * (j.stiffness_n_per_m / j.platform_kg).sqrt() / (2.0 * std::f64::consts::PI),
+            );
+        }
+        crate::filter::apply_response(measured, fs, |f| {
+            let h = self.response(f);
+            if f <= cut && h.norm() > 0.0 {
+                C64::new(1.0, 0.0) / h
+            } else {
+                C64::new(0.0, 0.0)
+            }
+        })
+    }
+
     /// What the sensor is made to read when the platform is corrected for `share`
     /// of the sensing path: `S^share·reference` (1: the platform follows the
     /// reference; 0: the sensor does; ½: each is off by about half the path).

@@ -355,6 +355,7 @@ pub fn sensing_summary(
     };
     serde_json::json!({
         "track": track.name(),
+        "share": if precision { Some(design.sensing.share()) } else { None },
         "path": design.sensing.path,
         "floor": floor,
         "floor_true": floor_true,

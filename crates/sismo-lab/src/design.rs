@@ -462,6 +462,13 @@ pub struct ValidationRun {
     pub rms_index: f64,
     /// Its RMS index on the platform's acceleration, where the table reports it.
     pub rms_index_true: Option<f64>,
+    /// Its platform index estimated from the measurement through the inverse
+    /// sensing path (what any table can say about its platform).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rms_index_platform_estimate: Option<f64>,
+    /// The share of the sensing path it ran with (track auto), when not 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
 }
 
 /// The feedforward `precision` runs and the evidence for it.
@@ -497,6 +504,10 @@ pub enum Track {
     /// sensing path, so the platform and the sensor are each off the reference by
     /// about half the path's difference (the two indices balanced).
     Balanced,
+    /// Chosen by the design: the share of the path (1, ¾ or ½) whose validation run
+    /// scores the lowest of its measured index and its platform index estimated
+    /// through the inverse path (`SensingFile::share`).
+    Auto,
 }
 
 impl Track {
@@ -506,14 +517,15 @@ impl Track {
             Track::Platform => "platform",
             Track::Sensor => "sensor",
             Track::Balanced => "balanced",
+            Track::Auto => "auto",
         }
     }
 
     /// The share of the sensing path the platform is corrected for: 1 platform,
-    /// ½ balanced, 0 sensor.
+    /// ½ balanced, 0 sensor (auto: 1 until the design has chosen).
     pub fn share(&self) -> f64 {
         match self {
-            Track::Platform => 1.0,
+            Track::Platform | Track::Auto => 1.0,
             Track::Balanced => 0.5,
             Track::Sensor => 0.0,
         }
@@ -528,20 +540,30 @@ pub struct SensingFile {
     pub path: SensingPath,
     /// What `precision` makes follow the reference.
     pub track: Track,
+    /// With `track` auto: the share of the path the design chose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub share: Option<f64>,
 }
 
 impl SensingFile {
+    /// The share of the sensing path the platform is corrected for.
+    pub fn share(&self) -> f64 {
+        self.share
+            .filter(|s| s.is_finite() && (0.0..=1.0).contains(s))
+            .unwrap_or(self.track.share())
+    }
+
     /// What the sensor is to read for `reference` (what `precision`'s feedforward
     /// and an iteration aim the measurement at): `S^share·reference`.
     pub fn target(&self, reference: &[f64], fs: f64) -> Vec<f64> {
-        self.path.target_share(reference, fs, self.track.share())
+        self.path.target_share(reference, fs, self.share())
     }
 
     /// The sensing floors of `reference`: the measured and the true index a table
     /// whose sensor read [`SensingFile::target`] exactly would score, the sensing
     /// path being all that is left.
     pub fn floors(&self, reference: &[f64], fs: f64) -> (Option<f64>, Option<f64>) {
-        let share = self.track.share();
+        let share = self.share();
         let measured = self.path.target_share(reference, fs, share);
         // The platform reads the sensor's target through S⁻¹: S^(share − 1).
         let platform = sismo_core::filter::apply_response(reference, fs, |f| {
@@ -806,7 +828,14 @@ mod tests {
         let fs = 1000.0;
         let r = random(fs, 20.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).unwrap();
         let path = SensingPath::from_rig(&RigParams::default());
-        let floors = |track| SensingFile { path, track }.floors(&r, fs);
+        let floors = |track| {
+            SensingFile {
+                path,
+                track,
+                share: None,
+            }
+            .floors(&r, fs)
+        };
         let (pm, pt) = floors(Track::Platform);
         let (sm, st) = floors(Track::Sensor);
         let (bm, bt) = floors(Track::Balanced);
@@ -826,6 +855,7 @@ mod tests {
         let t = SensingFile {
             path,
             track: Track::Balanced,
+            share: None,
         }
         .target(&r, fs);
         assert_eq!(sismo_core::metrics::rms_index(&r, &t), Some(bm));

@@ -356,6 +356,19 @@ pub fn correction(
 
 /// Measures the noise floor: a still test (the controller on a zero reference) for
 /// the sensor noise, and the sensing path's own index on the reference.
+/// What an iteration makes the sensor read: the reference through the whole sensing
+/// path (so the platform converges on the reference) unless the design tracks the
+/// sensor. A feedforward balances platform and sensor because it leaves a residual
+/// on both (`Track::Balanced`, `Track::Auto`); an iteration can remove the residual,
+/// so it aims at the platform.
+pub fn iteration_target(design: &Design, reference: &[f64]) -> Vec<f64> {
+    if design.sensing.track == Track::Sensor {
+        reference.to_vec()
+    } else {
+        design.sensing.path.sensor_target(reference, design.fs)
+    }
+}
+
 fn noise_floor(
     table: &mut dyn Table,
     design: &Design,
@@ -367,7 +380,7 @@ fn noise_floor(
     let sensing = if design.sensing.track == Track::Sensor {
         0.0
     } else {
-        let t = design.sensing.target(reference, fs);
+        let t = iteration_target(design, reference);
         rms_index(reference, &t).unwrap_or(0.0)
     };
     let r_rms =
@@ -470,7 +483,7 @@ pub fn iterate(
         )));
     }
     let lim = table.limits();
-    let target: Vec<f64> = design.sensing.target(reference, fs);
+    let target: Vec<f64> = iteration_target(design, reference);
     let model = ModelTracking::of(design, kind)?;
     let band = match &model {
         // Learn over the identified band too: friction's harmonics above the

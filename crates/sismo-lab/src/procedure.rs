@@ -89,7 +89,7 @@ impl Default for DesignSettings {
             generator_inverse: GeneratorInverseSpec::default(),
             validation_duration_s: 20.0,
             friction_duration_s: 40.0,
-            track: Track::Platform,
+            track: Track::Auto,
         }
     }
 }
@@ -683,6 +683,7 @@ pub fn design(
         precision: None,
         friction: None,
         sensing: SensingFile {
+            share: None,
             path: table.sensing_path(),
             track: s.track,
         },
@@ -712,8 +713,13 @@ pub fn design(
     }
     let sp = &design.sensing.path;
     design.notes.push(format!(
-        "precision tracks the {}: the rig file's sensing path is {}{}",
-        design.sensing.track.name(),
+        "precision tracks {}: the rig file's sensing path is {}{}",
+        match design.sensing.track {
+            Track::Platform => "the platform",
+            Track::Sensor => "the sensor",
+            Track::Balanced => "half way between platform and sensor",
+            Track::Auto => "the share of the sensing path its validation runs choose",
+        },
         sp.anti_alias_hz
             .map(|f| format!("a {f} Hz anti-alias filter"))
             .unwrap_or_else(|| "no anti-alias filter".into()),
@@ -863,10 +869,18 @@ pub fn choose_precision(
             Ok(record) => {
                 let summary = summarise(&record, fs, &lim);
                 if let Some(idx) = summary.rms_index {
+                    let est = design.sensing.path.platform_estimate(&record.accel, fs);
+                    let share = design.sensing.share();
                     runs.push(ValidationRun {
                         controller: label,
                         rms_index: idx,
                         rms_index_true: summary.rms_index_true_accel,
+                        rms_index_platform_estimate: sismo_core::metrics::rms_index(
+                            &record.reference,
+                            &est,
+                        )
+                        .filter(|v| v.is_finite()),
+                        share: (share != 1.0).then_some(share),
                     });
                     tried.push(choice);
                 }
@@ -941,7 +955,56 @@ pub fn choose_precision(
             play(choice, label, design, &mut runs, &mut tried)?;
         }
     }
-    match best_of(&runs) {
+    // Track auto: the best candidate again at ¾ and ½ of the sensing path; the share
+    // whose larger index (measured, or the platform's estimated through the inverse
+    // path) is the lowest wins. The twin's truth is never looked at.
+    let mut auto_pick = None;
+    if design.sensing.track == Track::Auto
+        && let Some(i) = best_of(&runs)
+    {
+        let base = tried[i].clone();
+        let label = runs[i].controller.clone();
+        let mut scored = vec![(1.0, i)];
+        for share in [0.75, 0.5] {
+            design.sensing.share = Some(share);
+            let before = runs.len();
+            play(
+                base.clone(),
+                format!("{label} at {share} of the sensing path"),
+                design,
+                &mut runs,
+                &mut tried,
+            )?;
+            if runs.len() > before {
+                scored.push((share, runs.len() - 1));
+            }
+        }
+        let worst = |j: usize| {
+            let v = &runs[j];
+            v.rms_index
+                .max(v.rms_index_platform_estimate.unwrap_or(f64::INFINITY))
+        };
+        let (share, j) = scored
+            .iter()
+            .copied()
+            .min_by(|a, b| worst(a.1).total_cmp(&worst(b.1)))
+            .unwrap_or((1.0, i));
+        design.sensing.share = Some(share);
+        design.notes.push(format!(
+            "precision tracks {share} of the sensing path (track auto): {}",
+            scored
+                .iter()
+                .map(|&(s, k)| format!(
+                    "at {s}: measured {:.2} %, platform estimated {:.2} %",
+                    100.0 * runs[k].rms_index,
+                    100.0 * runs[k].rms_index_platform_estimate.unwrap_or(f64::NAN)
+                ))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ));
+        auto_pick = Some(j);
+    }
+    match auto_pick.or_else(|| best_of(&runs)) {
         Some(i) => {
             let b = runs[i].clone();
             let choice = tried[i].clone();

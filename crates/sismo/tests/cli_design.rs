@@ -127,6 +127,10 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
         "proposed",
         "--io",
         &io,
+        // The twin shares the two cores: a stall of the machine, not the link,
+        // must not abort the run (the budget is tested in cli_udp).
+        "--timeout-ms",
+        "20",
         "--overruns",
         "record",
     ];
@@ -190,6 +194,10 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
             "design",
             "--io",
             &io,
+            // The twin shares the two cores: a stall of the machine, not the
+            // link, must not abort the design (the budget is tested in cli_udp).
+            "--timeout-ms",
+            "20",
             "--overruns",
             "record",
             "--ident-duration",

@@ -132,6 +132,10 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
         &io,
         "--key-file",
         "lab.key",
+        // The twin shares the two cores: a stall of the machine, not the link,
+        // must not abort the iteration (the budget is tested in cli_udp).
+        "--timeout-ms",
+        "20",
         "--overruns",
         "record",
         "--iterations",

@@ -14,6 +14,18 @@ use std::time::Duration;
 /// tests record them: the twin steps once per command, so a loaded machine changes
 /// nothing but the timing figures).
 fn rt(dir: &Path, io: &str, overruns: &str, out: &str, seconds: &str) -> Output {
+    rt_with(dir, io, overruns, out, seconds, &[])
+}
+
+/// [`rt`] with more options.
+fn rt_with(
+    dir: &Path,
+    io: &str,
+    overruns: &str,
+    out: &str,
+    seconds: &str,
+    extra: &[&str],
+) -> Output {
     Command::new(bin())
         .args([
             "rt",
@@ -28,6 +40,7 @@ fn rt(dir: &Path, io: &str, overruns: &str, out: &str, seconds: &str) -> Output 
             "--out",
             out,
         ])
+        .args(extra)
         .current_dir(dir)
         .output()
         .unwrap()
@@ -179,7 +192,16 @@ fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
     // 0.3 % of answers lost at random over 60 s: each lost answer holds the last
     // sensors for its tick; the run completes and says how many it bridged.
     let (mut server, addr) = twin(d, &["--drop", "0.003", "--seed", "11"]);
-    let o = rt(d, &format!("udp://{addr}"), "record", "lossy", "60");
+    // A 10 ms timeout: over 60 s on two shared cores the machine itself may stall the
+    // twin for 20 ms; the losses under test are the injected ones.
+    let o = rt_with(
+        d,
+        &format!("udp://{addr}"),
+        "record",
+        "lossy",
+        "60",
+        &["--timeout-ms", "10"],
+    );
     let _ = server.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = summary(d, "lossy");
@@ -231,6 +253,35 @@ fn bad_io_configuration_is_refused_before_start() {
     let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
+    // The link options are checked by every command that talks to a rig.
+    for (args, needle) in [
+        (
+            vec!["design", "--io", "udp://127.0.0.1:9", "--timeout-ms", "0"],
+            "--timeout-ms must lie in (0, 1000]",
+        ),
+        (
+            vec![
+                "iterate",
+                "--io",
+                "udp://127.0.0.1:9",
+                "--max-lost",
+                "5000",
+                "--reference",
+                "random",
+                "--out",
+                "it",
+            ],
+            "--max-lost must lie in 0..=1000",
+        ),
+        (
+            vec!["design", "--key-file", "k", "--out", "x.json"],
+            "--key-file goes with --io udp://",
+        ),
+    ] {
+        let o = sismo(&args, d);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
     for (io, needle) in [
         ("udp://not-an-address", "not an address"),
         ("tcp://127.0.0.1:5", "not available"),

@@ -92,13 +92,16 @@ pub struct Args {
     /// band; below LO the model extrapolates). HI is capped at 0.45·fs.
     #[arg(long, value_name = "LO,HI", default_value = "2,100")]
     pub ident_band: String,
-    /// What precision makes follow the reference: platform (its feedforward is fed
+    /// What precision makes follow the reference: auto (the design plays precision
+    /// at 1, ¾ and ½ of the sensing path and keeps the share whose larger index —
+    /// measured, or the platform's estimated through the inverse path — is lowest),
+    /// platform (its feedforward is fed
     /// the reference through the rig file's sensing path: anti-alias filter, and the
     /// rod–platform joint when the accelerometer is on the rod) or sensor (the
     /// measured acceleration follows it; the platform then leads and overshoots) or
     /// balanced (fed through the square root of the path: platform and sensor each
     /// off by about half the path's difference).
-    #[arg(long, value_name = "WHAT", default_value = "platform")]
+    #[arg(long, value_name = "WHAT", default_value = "auto")]
     pub track: String,
     /// Length of the friction test, s: slow 1 Hz sines at five velocity amplitudes
     /// through the TVC, fitted to Coulomb, Stribeck and viscous friction from the
@@ -121,7 +124,7 @@ pub struct Args {
     #[command(flatten)]
     pub dashboard: super::design::DashboardArgs,
     #[command(flatten)]
-    pub key: KeyArgs,
+    pub link: LinkArgs,
     /// Where to write the design.
     #[arg(long, value_name = "FILE.json", default_value = "design.json")]
     pub out: PathBuf,
@@ -228,18 +231,48 @@ pub fn session_id() -> Result<u64> {
     )?))
 }
 
-/// `--key-file`: the UDP link's shared key, for every command that talks to a rig.
-#[derive(clap::Args, Debug, Clone, Default)]
-pub struct KeyArgs {
+/// How a command talks to a rig over UDP: the shared key and the link budget, for
+/// every command that runs with `--io udp://…`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct LinkArgs {
     /// Over UDP: the session key shared with the rig, made by `sismo key --out
     /// FILE` and copied to both sides (mode 600). Every datagram then carries an
     /// HMAC-SHA256 tag and anything without a valid one is ignored. Without a key
     /// the link is unauthenticated and kept to this machine (loopback).
     #[arg(long, value_name = "FILE")]
     pub key_file: Option<PathBuf>,
+    /// Over UDP: how long each tick waits for the rig's answer, ms (enforced to the
+    /// timer's slack). A later answer is lost and bridged with the last sensors.
+    #[arg(long, value_name = "MS", default_value_t = 5.0)]
+    pub timeout_ms: f64,
+    /// Over UDP: consecutive lost answers that abort the run (more than this many;
+    /// the rig's watchdog must outlast them).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub max_lost: u64,
 }
 
-impl KeyArgs {
+impl LinkArgs {
+    /// The link budget of these options.
+    pub fn budget(&self) -> Result<LinkBudget> {
+        if !(self.timeout_ms.is_finite() && self.timeout_ms > 0.0 && self.timeout_ms <= 1000.0) {
+            return Err(user(format!(
+                "--timeout-ms must lie in (0, 1000], got {}",
+                self.timeout_ms
+            )));
+        }
+        if self.max_lost > 1000 {
+            return Err(user(format!(
+                "--max-lost must lie in 0..=1000, got {}",
+                self.max_lost
+            )));
+        }
+        Ok(LinkBudget {
+            timeout: std::time::Duration::from_secs_f64(self.timeout_ms / 1000.0),
+            max_consecutive_lost: self.max_lost,
+            ..LinkBudget::default()
+        })
+    }
+
     /// The key, if a file was given: refused when others may read it, or when its
     /// text is not a key.
     pub fn load(&self) -> Result<Option<Key>> {
@@ -284,15 +317,16 @@ pub fn load_key(path: &Path) -> Result<Key> {
     Key::parse(&text).map_err(|e| user(format!("--key-file {shown}: {e}")))
 }
 
-/// Opens a UDP link to a rig, authenticated when `key` names a key file.
+/// Opens a UDP link to a rig with the budget of `link`, authenticated when it
+/// names a key file.
 pub fn connect_udp(
     addr: std::net::SocketAddr,
     fs: Option<f64>,
-    budget: LinkBudget,
     what: &str,
-    key: &KeyArgs,
+    link: &LinkArgs,
 ) -> Result<UdpIo> {
-    let k = key.load()?;
+    let budget = link.budget()?;
+    let k = link.load()?;
     let keyed = k.as_ref().map(|k| k.id());
     let io = UdpIo::connect(addr, session_id()?, fs, budget, k)
         .map_err(|e| user(format!("{what}: {e}")))?;
@@ -357,9 +391,10 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
         "platform" => Track::Platform,
         "sensor" => Track::Sensor,
         "balanced" => Track::Balanced,
+        "auto" => Track::Auto,
         other => {
             return Err(user(format!(
-                "--track is platform, sensor or balanced, got '{other}'"
+                "--track is platform, sensor, balanced or auto, got '{other}'"
             )));
         }
     };
@@ -558,7 +593,7 @@ pub fn run(a: Args) -> Result<()> {
     let s = settings(&a)?;
     let backend = parse_io(&a.io)?;
     a.dashboard.only_on_a_rig(&backend)?;
-    a.key.only_on_a_rig(&backend)?;
+    a.link.only_on_a_rig(&backend)?;
     let params = load_rig(a.rig.as_deref())?;
     if let Some(dir) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -567,13 +602,7 @@ pub fn run(a: Args) -> Result<()> {
     let outcome = match backend {
         Backend::Twin => design_on_twin(&params, &rig_description(a.rig.as_deref()), &s)?,
         Backend::Udp(addr) => {
-            let mut io = connect_udp(
-                addr,
-                None,
-                LinkBudget::default(),
-                &format!("--io {}", a.io),
-                &a.key,
-            )?;
+            let mut io = connect_udp(addr, None, &format!("--io {}", a.io), &a.link)?;
             eprintln!(
                 "designing on the rig at {addr} ({} Hz) in real time: about {:.0} s of tests",
                 sismo_rt::io::Io::fs(&io),

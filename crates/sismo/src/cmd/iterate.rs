@@ -14,7 +14,6 @@ use serde_json::json;
 use sismo_lab::iterate::{IterateOutcome, IterateSettings, Target, iterate};
 use sismo_lab::table::TwinTable;
 use sismo_rt::safety::OverrunPolicy;
-use sismo_rt::udp::LinkBudget;
 use std::path::{Path, PathBuf};
 
 /// Iterate the drive of a controller until the table replicates the reference.
@@ -92,7 +91,7 @@ pub struct Args {
     #[command(flatten)]
     pub dashboard: super::design::DashboardArgs,
     #[command(flatten)]
-    pub key: super::design::KeyArgs,
+    pub link: super::design::LinkArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     pub force: bool,
@@ -150,7 +149,7 @@ pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
 pub fn run(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
     a.dashboard.only_on_a_rig(&backend)?;
-    a.key.only_on_a_rig(&backend)?;
+    a.link.only_on_a_rig(&backend)?;
     let overruns = a.overruns;
     let settings = IterateSettings {
         iterations: a.iterations,
@@ -212,13 +211,7 @@ pub fn run(a: Args) -> Result<()> {
             .map_err(lab)?
         }
         Backend::Udp(addr) => {
-            let mut io = connect_udp(
-                addr,
-                Some(design.fs),
-                LinkBudget::default(),
-                &format!("--io {}", a.io),
-                &a.key,
-            )?;
+            let mut io = connect_udp(addr, Some(design.fs), &format!("--io {}", a.io), &a.link)?;
             let rig = super::design::RigSession {
                 params: &params,
                 io_name: &a.io,

@@ -19,7 +19,7 @@ use sismo_rt::live::LiveView;
 use sismo_rt::recorder::Recorder;
 use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, Tee, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
-use sismo_rt::udp::{LinkBudget, UdpIo};
+use sismo_rt::udp::UdpIo;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -68,12 +68,6 @@ pub struct Args {
     /// Ask for SCHED_FIFO, locked memory and a pinned CPU (falls back with a warning).
     #[arg(long)]
     realtime: bool,
-    /// Wait for each answer over UDP, ms.
-    #[arg(long, value_name = "MS", default_value_t = 5.0)]
-    timeout_ms: f64,
-    /// Consecutive lost UDP answers that abort the run.
-    #[arg(long, value_name = "N", default_value_t = 3)]
-    max_lost: u64,
     /// What a loop overrun (a tick that misses its period) does: abort, as a real
     /// table needs, or record (count it in the summary and go on), only for a twin,
     /// which steps once per command whatever the clock says.
@@ -95,7 +89,7 @@ pub struct Args {
     #[command(flatten)]
     dashboard: DashboardArgs,
     #[command(flatten)]
-    key: super::design::KeyArgs,
+    link: super::design::LinkArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     force: bool,
@@ -106,13 +100,8 @@ pub struct Args {
 
 pub fn run_cmd(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
-    a.key.only_on_a_rig(&backend)?;
-    if !(a.timeout_ms.is_finite() && a.timeout_ms > 0.0 && a.timeout_ms <= 1000.0) {
-        return Err(user(format!(
-            "--timeout-ms must lie in (0, 1000], got {}",
-            a.timeout_ms
-        )));
-    }
+    a.link.only_on_a_rig(&backend)?;
+    a.link.budget()?;
     let Prepared {
         kind,
         params,
@@ -153,17 +142,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
             &mut twin_io
         }
         Backend::Udp(addr) => {
-            let link = connect_udp(
-                addr,
-                Some(fs),
-                LinkBudget {
-                    timeout: Duration::from_secs_f64(a.timeout_ms / 1000.0),
-                    max_consecutive_lost: a.max_lost,
-                    ..LinkBudget::default()
-                },
-                &format!("--io {}", a.io),
-                &a.key,
-            )?;
+            let link = connect_udp(addr, Some(fs), &format!("--io {}", a.io), &a.link)?;
             udp.insert(link)
         }
     };
