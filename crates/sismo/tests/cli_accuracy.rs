@@ -37,10 +37,14 @@ fn precision_tracks_el_centro_and_its_spectrum() {
             .unwrap()
             .max(r["rms_index_platform_estimate"].as_f64().unwrap())
     };
+    // At 1: the best candidate (lowest measured index); at ¾ and ½: its replays.
     let at = |s: f64| {
         runs.iter()
             .filter(|r| r["share"].as_f64().unwrap_or(1.0) == s)
-            .last()
+            .min_by(|a, b| {
+                let m = |r: &serde_json::Value| r["rms_index"].as_f64().unwrap();
+                m(a).total_cmp(&m(b))
+            })
             .unwrap()
     };
     let (kept, others) = (worst(at(share)), [1.0, 0.75, 0.5].map(|s| worst(at(s))));
