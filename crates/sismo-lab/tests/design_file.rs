@@ -77,15 +77,41 @@ fn precision_runs_the_candidate_that_measured_best() {
         .as_ref()
         .expect("the design validated its feedforwards");
     // Every candidate twice: as identified, and friction compensated; when a friction
-    // candidate wins, its correction is also tried a sample early and one or two late.
+    // candidate wins, its correction is also tried a sample early and one or two late;
+    // then the best again at ¾ and ½ of the sensing path (track auto).
     assert!(d.friction.is_some());
     let n = ControllerKind::PRECISION_CANDIDATES.len();
-    assert_eq!(p.runs.len(), if p.friction { 2 * n + 3 } else { 2 * n });
+    assert_eq!(
+        p.runs.len(),
+        (if p.friction { 2 * n + 3 } else { 2 * n }) + 2
+    );
     let best = p
         .runs
         .iter()
+        .filter(|r| r.share.is_none())
         .min_by(|a, b| a.rms_index.total_cmp(&b.rms_index))
         .unwrap();
+    // The share kept is the one whose larger index (measured, or the platform's
+    // estimated through the inverse path) is the lowest of the three.
+    let worst = |r: &sismo_lab::design::ValidationRun| {
+        r.rms_index
+            .max(r.rms_index_platform_estimate.unwrap_or(f64::INFINITY))
+    };
+    let at = |s: f64| {
+        if s == 1.0 {
+            best
+        } else {
+            p.runs.iter().find(|r| r.share == Some(s)).unwrap()
+        }
+    };
+    let share = d.sensing.share.expect("track auto chose a share");
+    for s in [1.0, 0.75, 0.5] {
+        assert!(
+            worst(at(share)) <= worst(at(s)),
+            "kept {share}, {s} is better"
+        );
+        assert!(at(s).controller.starts_with(&best.controller));
+    }
     let (name, delay) = best
         .controller
         .split_once('@')
@@ -336,7 +362,8 @@ fn a_validation_run_the_supervisor_stops_ends_the_design_and_a_diverged_one_is_e
         .unwrap()
         .design;
     let p = d.precision.as_ref().unwrap();
-    assert_eq!(p.runs.len(), if p.friction { 8 } else { 5 });
+    // (+2: the best again at ¾ and ½ of the sensing path.)
+    assert_eq!(p.runs.len(), (if p.friction { 8 } else { 5 }) + 2);
     assert!(p.runs.iter().all(|r| r.controller != "ffinv-zpetc"));
     assert!(p.inverse != "zpetc" || p.friction);
     assert!(
@@ -436,5 +463,5 @@ fn a_table_without_pressures_gets_no_friction_compensation() {
     assert!(d.notes.iter().any(|n| n.contains("no chamber pressures")));
     let p = d.precision.as_ref().unwrap();
     assert!(!p.friction);
-    assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len());
+    assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len() + 2);
 }
