@@ -95,6 +95,12 @@ fn items() -> Vec<Item> {
             per_call: CTRL_STEPS,
             setup: setup_ctrl_tvc,
         },
+        Item {
+            name: "udp_datagram_keyed",
+            what: "one tick's datagrams on a keyed link: a Command and an 8-value Sensors answer encoded and decoded with their HMAC-SHA256 tags",
+            per_call: DATAGRAMS,
+            setup: setup_datagrams_keyed,
+        },
     ]
 }
 
@@ -158,6 +164,27 @@ fn setup_twin() -> Box<dyn FnMut()> {
 }
 
 const CTRL_STEPS: u64 = 1000;
+
+const DATAGRAMS: u64 = 1000;
+
+/// What the UDP link adds to a tick when keyed: both datagrams through the MAC.
+fn setup_datagrams_keyed() -> Box<dyn FnMut()> {
+    use sismo_rt::udp::protocol::{Datagram, Key, Kind, MAX_LEN};
+    let key = Key::new(&[0x3c; 32]);
+    Box::new(move || {
+        let mut buf = [0u8; MAX_LEN];
+        let mut acc = 0.0;
+        for k in 0..DATAGRAMS {
+            let c = Datagram::new(Kind::Command, 7, k + 1, k, 0, &[black_box(0.25)]);
+            let n = c.encode(&mut buf, Some(&key));
+            acc += Datagram::decode(&buf[..n], Some(&key)).map_or(0.0, |d| d.values[0]);
+            let s = Datagram::new(Kind::Sensors, 7, k + 1, k, k + 1, &[black_box(1.0); 8]);
+            let n = s.encode(&mut buf, Some(&key));
+            acc += Datagram::decode(&buf[..n], Some(&key)).map_or(0.0, |d| d.values[7]);
+        }
+        black_box(acc);
+    })
+}
 
 /// A controller of the default design (`sismo design` on the embedded twin), stepped
 /// through `dyn Controller` on recorded-like measurements.
