@@ -60,40 +60,47 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// The founding paper's experiment on the twin: tune TVC, identify, design the
-    /// ZMETC inverse and the observer, compare the controllers, write a report.
+    #[command(
+        about = "The founding paper's experiment on the twin: tune TVC, identify, design the ZMETC inverse and the observer, compare the controllers, write a report"
+    )]
     Experiment(cmd::experiment::Args),
-    /// Tour of the toolbox: simulate an identification test on the paper's eq. 25,
-    /// estimate H1, fit a (6,6) model and compare it with the truth.
+    #[command(
+        about = "Tour of the toolbox: simulate an identification test on the paper's eq. 25, estimate H1, fit a (6,6) model and compare it with the truth"
+    )]
     Demo(cmd::demo::Args),
-    /// Design every controller for a table (tune, identify, invert, observer) and
-    /// save it as a design file.
+    #[command(
+        about = "Design every controller for a table (tune, identify, invert, observer) and save it as a design file"
+    )]
     Design(cmd::design::Args),
-    /// Run one acceleration-tracking test on the digital twin and record it.
+    #[command(about = "Run one acceleration-tracking test on the digital twin and record it")]
     Run(cmd::run::Args),
-    /// Run the controller in real time against a rig behind the I/O boundary.
+    #[command(about = "Run the controller in real time against a rig behind the I/O boundary")]
     Rt(cmd::rt::Args),
-    /// Iterate a controller's drive until the table replicates the reference (time
-    /// waveform replication), on the twin or a rig.
+    #[command(
+        about = "Iterate a controller's drive until the table replicates the reference (time waveform replication), on the twin or a rig"
+    )]
     Iterate(cmd::iterate::Args),
-    /// A design's robustness: controllers × references × rig variants (payload,
-    /// specimen, oil, friction, valve, noise), on every core.
+    #[command(
+        about = "A design's robustness: controllers × references × rig variants (payload, specimen, oil, friction, valve, noise), on every core"
+    )]
     Study(cmd::study::Args),
-    /// Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation).
+    #[command(about = "Serve the digital twin as a rig over UDP (hardware-in-the-loop simulation)")]
     Twin(cmd::twin::Args),
-    /// Make a shared session key for the UDP link (--key-file on both sides).
+    #[command(about = "Make a shared session key for the UDP link (--key-file on both sides)")]
     Key(cmd::key::Args),
-    /// Print the default rig file, or check one and report ωh, ξh and Kv.
+    #[command(about = "Print the default rig file, or check one and report ωh, ξh and Kv")]
     Rig(cmd::rig::Args),
-    /// Estimate an FRF (H1) from a test record and fit a discrete model to it.
+    #[command(about = "Estimate an FRF (H1) from a test record and fit a discrete model to it")]
     Identify(cmd::identify::Args),
-    /// Estimate an FRF (H1, H2, coherence) from a test record and write it as CSV.
+    #[command(about = "Estimate an FRF (H1, H2, coherence) from a test record and write it as CSV")]
     Frf(cmd::frf::Args),
-    /// Design a stable inverse (ZMETC, ZPETC, NPZ-ignore, exact with preview) of a model.
+    #[command(
+        about = "Design a stable inverse (ZMETC, ZPETC, NPZ-ignore, exact with preview) of a model"
+    )]
     Inverse(cmd::inverse::Args),
-    /// Design the disturbance observer and test its robust stability.
+    #[command(about = "Design the disturbance observer and test its robust stability")]
     Dob(cmd::dob::Args),
-    /// Run the benchmarks and print their figures.
+    #[command(about = "Run the benchmarks and print their figures")]
     Bench(bench::Args),
 }
 

@@ -482,3 +482,20 @@ fn a_keyed_link_runs_and_bad_keys_are_refused() {
     );
     assert!(!d.join("x").exists());
 }
+
+/// `--help` teaches: each command's long description, not only its one-line summary.
+#[test]
+fn help_shows_each_command_s_long_description() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (cmd, needle) in [
+        ("key", "HMAC-SHA256 tag (16 bytes)"),
+        ("twin", "Without --key-file it listens on loopback only"),
+        ("rt", "crash-safely"),
+    ] {
+        let o = sismo(&[cmd, "--help"], tmp.path());
+        assert!(o.status.success());
+        let text = String::from_utf8_lossy(&o.stdout).replace('\n', " ");
+        let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+        assert!(text.contains(needle), "sismo {cmd} --help: {text}");
+    }
+}
