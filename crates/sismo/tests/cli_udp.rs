@@ -127,7 +127,14 @@ fn a_rig_killed_mid_run_ends_in_a_controlled_abort_within_100_ms() {
     let (mut server, addr) = twin(&d, &[]);
     let dd = d.clone();
     let run = std::thread::spawn(move || rt(&dd, &format!("udp://{addr}"), "record", "k", "5"));
-    std::thread::sleep(Duration::from_millis(2500));
+    // `sismo rt` designs on the twin first (a few seconds, more on a busy machine);
+    // the rig dies a second into the real-time run, whose recording starts once the
+    // link is open.
+    let started = std::time::Instant::now();
+    while !d.join("k/run.csv").exists() && started.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1000));
     // SIGKILL: no Bye, the answers just stop.
     server.kill().unwrap();
     let _ = server.wait();
