@@ -58,22 +58,27 @@ impl SensingPath {
         }
     }
 
-    /// `a_measured/a_platform` at `f` Hz.
-    pub fn response(&self, f: f64) -> C64 {
+    /// The path's factors at `f` Hz: the anti-alias filter's and the joint's (1 for
+    /// a factor the rig does not have).
+    fn factors(&self, f: f64) -> [C64; 2] {
         let s = C64::new(0.0, 2.0 * std::f64::consts::PI * f);
-        let mut h = C64::new(1.0, 0.0);
-        if let Some(fc) = self.anti_alias_hz {
+        let one = C64::new(1.0, 0.0);
+        let filter = self.anti_alias_hz.map_or(one, |fc| {
             let wc = 2.0 * std::f64::consts::PI * fc;
-            h *= wc * wc / (s * s + s * (std::f64::consts::SQRT_2 * wc) + wc * wc);
-        }
-        if let Some(j) = self.joint {
+            wc * wc / (s * s + s * (std::f64::consts::SQRT_2 * wc) + wc * wc)
+        });
+        let joint = self.joint.map_or(one, |j| {
             let num = s * s * j.platform_kg + s * j.damping_n_s_per_m + j.stiffness_n_per_m;
             let den = s * j.damping_n_s_per_m + j.stiffness_n_per_m;
-            if den.norm() > 0.0 {
-                h *= num / den;
-            }
-        }
-        h
+            if den.norm() > 0.0 { num / den } else { one }
+        });
+        [filter, joint]
+    }
+
+    /// `a_measured/a_platform` at `f` Hz.
+    pub fn response(&self, f: f64) -> C64 {
+        let [filter, joint] = self.factors(f);
+        filter * joint
     }
 
     /// Checks the numbers (positive corner, positive joint stiffness and mass,
@@ -112,32 +117,22 @@ impl SensingPath {
         crate::filter::apply_response(reference, fs, |f| self.response(f))
     }
 
-    /// `S^share` at `f`: the sensing path raised to a power in [0, 1], factor by
-    /// factor (the anti-alias filter's phase never reaches −π, so its principal
-    /// power is continuous; the joint's factor is real and positive below its
-    /// frequency, where references have their content).
+    /// `S^share` at `f`: the sensing path raised to a real power, factor by factor
+    /// (the anti-alias filter's phase never reaches −π, so its principal power is
+    /// continuous; the joint's factor is real and positive below its frequency,
+    /// where references have their content). `share` in [0, 1] is a part of the
+    /// path; `share − 1` the part left between the sensor's target and the platform.
     pub fn response_share(&self, f: f64, share: f64) -> C64 {
-        let s = C64::new(0.0, 2.0 * std::f64::consts::PI * f);
-        let pow = |h: C64| {
-            if h.norm() == 0.0 {
-                C64::new(0.0, 0.0)
-            } else {
-                C64::from_polar(h.norm().powf(share), share * h.arg())
-            }
-        };
-        let mut h = C64::new(1.0, 0.0);
-        if let Some(fc) = self.anti_alias_hz {
-            let wc = 2.0 * std::f64::consts::PI * fc;
-            h *= pow(wc * wc / (s * s + s * (std::f64::consts::SQRT_2 * wc) + wc * wc));
-        }
-        if let Some(j) = self.joint {
-            let num = s * s * j.platform_kg + s * j.damping_n_s_per_m + j.stiffness_n_per_m;
-            let den = s * j.damping_n_s_per_m + j.stiffness_n_per_m;
-            if den.norm() > 0.0 {
-                h *= pow(num / den);
-            }
-        }
-        h
+        self.factors(f)
+            .iter()
+            .map(|h| {
+                if h.norm() == 0.0 {
+                    C64::new(0.0, 0.0)
+                } else {
+                    C64::from_polar(h.norm().powf(share), share * h.arg())
+                }
+            })
+            .product()
     }
 
     /// The platform's acceleration estimated from the sensor's, `S⁻¹·measured`,

@@ -567,13 +567,7 @@ impl SensingFile {
         let measured = self.path.target_share(reference, fs, share);
         // The platform reads the sensor's target through S⁻¹: S^(share − 1).
         let platform = sismo_core::filter::apply_response(reference, fs, |f| {
-            let full = self.path.response(f);
-            let part = self.path.response_share(f, share);
-            if full.norm() == 0.0 {
-                part
-            } else {
-                part / full
-            }
+            self.path.response_share(f, share - 1.0)
         });
         (
             sismo_core::metrics::rms_index(reference, &measured),
