@@ -14,6 +14,36 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+/// `rt::run` at 1 kHz, paced by the clock on a machine that may be busy: overruns are
+/// counted, not acted on (the twin steps once per command, so timing cannot change
+/// what it does). Returns the report, the recorded rows and the limits used.
+fn paced_run(
+    io: &mut dyn sismo_rt::io::Io,
+    ctrl: &mut dyn sismo_rt::controller::Controller,
+    params: &sismo_core::plant::RigParams,
+    stop: &AtomicBool,
+) -> (sismo_rt::rt::RtReport, MemorySink, SafetyLimits) {
+    let limits = SafetyLimits {
+        overruns: OverrunPolicy::Record,
+        ..SafetyLimits::for_rig(params)
+    };
+    let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
+    let report = run(
+        io,
+        ctrl,
+        RtConfig {
+            period: Duration::from_millis(1),
+            realtime: false,
+            priority: 80,
+            wait: sismo_rt::timing::WaitMode::Sleep,
+        },
+        &mut sink,
+        limits,
+        stop,
+    );
+    (report, sink, limits)
+}
+
 fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
@@ -33,34 +63,15 @@ fn every_controller_ramps_in_and_ramps_down_on_a_stop() {
         let mut io = TwinIo {
             twin: Twin::new(&params, 5).unwrap(),
         };
-        // Paced by the clock on a machine that may be busy: overruns are counted,
-        // not acted on, so the only abort is the operator's (the twin steps once
-        // per command, so timing cannot change what it does).
-        let limits = SafetyLimits {
-            overruns: OverrunPolicy::Record,
-            ..SafetyLimits::for_rig(&params)
-        };
-        let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let stop = Arc::new(AtomicBool::new(false));
         let s2 = Arc::clone(&stop);
-        // The operator stops the run after 1.5 s.
+        // The operator stops the run after 1.5 s (the only abort: overruns are
+        // recorded).
         let t = std::thread::spawn(move || {
             std::thread::sleep(Duration::from_millis(1500));
             s2.store(true, Ordering::Relaxed);
         });
-        let report = run(
-            &mut io,
-            ctrl.as_mut(),
-            RtConfig {
-                period: Duration::from_millis(1),
-                realtime: false,
-                priority: 80,
-                wait: sismo_rt::timing::WaitMode::Sleep,
-            },
-            &mut sink,
-            limits,
-            &stop,
-        );
+        let (report, sink, limits) = paced_run(&mut io, ctrl.as_mut(), &params, &stop);
         t.join().unwrap();
         let (cause, k_stop) = report.abort.expect("the stop must abort the run");
         assert_eq!(cause, Abort::Operator, "{kind}");
@@ -149,25 +160,8 @@ fn a_frozen_displacement_sensor_aborts_the_run() {
         at,
         held: 0.0,
     };
-    let limits = SafetyLimits {
-        overruns: OverrunPolicy::Record,
-        ..SafetyLimits::for_rig(&params)
-    };
-    let mut sink = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
-    let stop = AtomicBool::new(false);
-    let report = run(
-        &mut io,
-        ctrl.as_mut(),
-        RtConfig {
-            period: Duration::from_millis(1),
-            realtime: false,
-            priority: 80,
-            wait: sismo_rt::timing::WaitMode::Sleep,
-        },
-        &mut sink,
-        limits,
-        &stop,
-    );
+    let (report, sink, limits) =
+        paced_run(&mut io, ctrl.as_mut(), &params, &AtomicBool::new(false));
     let (cause, k) = report.abort.expect("a frozen sensor must abort the run");
     assert!(
         matches!(cause, Abort::SensorStuck("displacement sensor", _, _)),

@@ -4,25 +4,32 @@
 use sismo_core::plant::RigParams;
 use sismo_rt::io::Io;
 use sismo_rt::udp::protocol::{Datagram, Kind, MAX_LEN};
-use sismo_rt::udp::{Faults, Key, LinkBudget, TwinServer, UdpIo, serve_twin};
-use std::net::UdpSocket;
+use sismo_rt::udp::{Faults, Key, LinkBudget, ServerStats, TwinServer, UdpIo};
+use std::net::{SocketAddr, UdpSocket};
 use std::time::Duration;
+
+/// Serves `sessions` sessions of `server` on a fresh loopback port, in a thread;
+/// returns the address and the thread, which gives each session's statistics.
+fn serving(
+    mut server: TwinServer,
+    sessions: usize,
+) -> (SocketAddr, std::thread::JoinHandle<Vec<ServerStats>>) {
+    let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = sock.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        (0..sessions)
+            .map(|_| server.serve(&sock).unwrap())
+            .collect()
+    });
+    (addr, handle)
+}
 
 #[test]
 fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let params = RigParams::default();
-    let handle = std::thread::spawn(move || {
-        serve_twin(
-            &server,
-            &params,
-            7,
-            Faults::default(),
-            Duration::from_millis(500),
-        )
-        .unwrap()
-    });
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7).idle(Duration::from_millis(500)),
+        1,
+    );
     let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), None).unwrap();
     for _ in 0..50 {
         io.exchange(0.01).unwrap();
@@ -40,7 +47,7 @@ fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
         io.exchange(0.01).unwrap();
     }
     io.bye();
-    let st = handle.join().unwrap();
+    let st = handle.join().unwrap()[0];
     assert_eq!(
         st.commands, 100,
         "the intruder's commands were applied: {st:?}"
@@ -52,17 +59,10 @@ fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
 
 #[test]
 fn a_rig_at_another_sample_rate_is_refused() {
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let handle = std::thread::spawn(move || {
-        serve_twin(
-            &server,
-            &RigParams::default(),
-            7,
-            Faults::default(),
-            Duration::from_millis(300),
-        )
-    });
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7).idle(Duration::from_millis(300)),
+        1,
+    );
     let err = UdpIo::connect(addr, 1, Some(5000.0), LinkBudget::default(), None).unwrap_err();
     assert!(err.to_string().contains("1000 Hz"), "{err}");
     let _ = handle.join();
@@ -70,18 +70,10 @@ fn a_rig_at_another_sample_rate_is_refused() {
 
 #[test]
 fn strays_sent_to_the_controller_never_reach_its_loop() {
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let handle = std::thread::spawn(move || {
-        serve_twin(
-            &server,
-            &RigParams::default(),
-            7,
-            Faults::default(),
-            Duration::from_millis(500),
-        )
-        .unwrap()
-    });
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7).idle(Duration::from_millis(500)),
+        1,
+    );
     let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), None).unwrap();
     let me = io.local_addr().unwrap();
     assert!(me.ip().is_loopback(), "bound to {me} for a rig on loopback");
@@ -119,16 +111,12 @@ fn lab_key() -> Key {
 fn an_early_hello_and_a_spray_do_not_stop_a_run() {
     for key in [None, Some(lab_key())] {
         let keyed = key.is_some();
-        let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let k2 = key.clone();
-        let handle = std::thread::spawn(move || {
+        let (addr, handle) = serving(
             TwinServer::new(&RigParams::default(), 7)
                 .idle(Duration::from_millis(500))
-                .key(k2)
-                .serve(&server)
-                .unwrap()
-        });
+                .key(key.clone()),
+            1,
+        );
         let intruder = UdpSocket::bind("127.0.0.1:0").unwrap();
         let mut buf = [0u8; MAX_LEN];
         // The intruder has no key: its datagrams are unkeyed.
@@ -154,7 +142,7 @@ fn an_early_hello_and_a_spray_do_not_stop_a_run() {
             );
         }
         io.bye();
-        let st = handle.join().unwrap();
+        let st = handle.join().unwrap()[0];
         assert_eq!(st.commands, 500, "keyed {keyed}: {st:?}");
         assert_eq!(io.stats.received, 500, "keyed {keyed}: {:?}", io.stats);
         assert_eq!(io.stats.lost, 0);
@@ -175,15 +163,12 @@ fn an_early_hello_and_a_spray_do_not_stop_a_run() {
 #[test]
 fn a_replayed_hello_is_refused() {
     let key = lab_key();
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let k2 = key.clone();
-    let handle = std::thread::spawn(move || {
-        let mut s = TwinServer::new(&RigParams::default(), 7)
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7)
             .idle(Duration::from_millis(400))
-            .key(Some(k2));
-        [s.serve(&server).unwrap(), s.serve(&server).unwrap()]
-    });
+            .key(Some(key.clone())),
+        2,
+    );
     let mut io = UdpIo::connect(
         addr,
         1234,
@@ -217,7 +202,9 @@ fn a_replayed_hello_is_refused() {
         io.exchange(0.0).unwrap();
     }
     io.bye();
-    let [first, second] = handle.join().unwrap();
+    let [first, second] = handle.join().unwrap()[..] else {
+        panic!("two sessions")
+    };
     assert_eq!(first.commands, 10);
     assert_eq!(second.replayed, 1, "{second:?}");
     assert_eq!(second.commands, 10, "{second:?}");
@@ -226,21 +213,18 @@ fn a_replayed_hello_is_refused() {
 #[test]
 fn mismatched_keys_and_unkeyed_links_off_loopback_are_refused() {
     // Another key: the rig ignores the Hello, and the controller says why it may be.
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let handle = std::thread::spawn(move || {
+    let (addr, handle) = serving(
         TwinServer::new(&RigParams::default(), 7)
             .idle(Duration::from_millis(1500))
-            .key(Some(lab_key()))
-            .serve(&server)
-            .unwrap()
-    });
+            .key(Some(lab_key())),
+        1,
+    );
     let other = Key::new(&[0x42; 32]);
     let err = UdpIo::connect(addr, 9, Some(1000.0), LinkBudget::default(), Some(other))
         .unwrap_err()
         .to_string();
     assert!(err.contains("same key"), "{err}");
-    let st = handle.join().unwrap();
+    let st = handle.join().unwrap()[0];
     assert_eq!(st.unauthenticated, 5, "five Hellos tried: {st:?}");
     assert!(!st.session);
 
@@ -294,12 +278,10 @@ fn mismatched_keys_and_unkeyed_links_off_loopback_are_refused() {
 /// starts from the table at rest.
 #[test]
 fn a_restarted_controller_takes_over_a_silent_session() {
-    let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let addr = server.local_addr().unwrap();
-    let handle = std::thread::spawn(move || {
-        let mut s = TwinServer::new(&RigParams::default(), 7).idle(Duration::from_secs(5));
-        [s.serve(&server).unwrap(), s.serve(&server).unwrap()]
-    });
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7).idle(Duration::from_secs(5)),
+        2,
+    );
     let mut dead = UdpIo::connect(addr, 1, Some(1000.0), LinkBudget::default(), None).unwrap();
     for _ in 0..200 {
         dead.exchange(0.3).unwrap();
@@ -318,7 +300,9 @@ fn a_restarted_controller_takes_over_a_silent_session() {
         "the new session did not start at rest: {m:?}"
     );
     io.bye();
-    let [old, new] = handle.join().unwrap();
+    let [old, new] = handle.join().unwrap()[..] else {
+        panic!("two sessions")
+    };
     assert_eq!(old.commands, 200);
     assert_eq!(new.commands, 1);
 }
@@ -330,21 +314,15 @@ fn a_restarted_controller_takes_over_a_silent_session() {
 fn answers_later_than_the_timeout_are_lost() {
     use sismo_rt::io::IoFault;
     for (delay_ms, lost) in [(6u64, true), (2, false)] {
-        let server = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = server.local_addr().unwrap();
-        let handle = std::thread::spawn(move || {
-            serve_twin(
-                &server,
-                &RigParams::default(),
-                7,
-                Faults {
+        let (addr, handle) = serving(
+            TwinServer::new(&RigParams::default(), 7)
+                .faults(Faults {
                     delay: Duration::from_millis(delay_ms),
                     ..Faults::default()
-                },
-                Duration::from_millis(300),
-            )
-            .unwrap()
-        });
+                })
+                .idle(Duration::from_millis(300)),
+            1,
+        );
         let budget = LinkBudget {
             timeout: Duration::from_millis(5),
             ..LinkBudget::default()
@@ -373,4 +351,68 @@ fn answers_later_than_the_timeout_are_lost() {
         io.bye();
         handle.join().unwrap();
     }
+}
+
+/// A session whose controller went silent ends after the idle time even while
+/// another socket keeps spraying the port: only the session's own datagrams keep
+/// it alive.
+#[test]
+fn a_spray_does_not_keep_a_silent_session_alive() {
+    let (addr, handle) = serving(
+        TwinServer::new(&RigParams::default(), 7).idle(Duration::from_millis(300)),
+        1,
+    );
+    let mut io = UdpIo::connect(addr, 5, Some(1000.0), LinkBudget::default(), None).unwrap();
+    for _ in 0..10 {
+        io.exchange(0.0).unwrap();
+    }
+    let t0 = std::time::Instant::now();
+    let sprayer = UdpSocket::bind("127.0.0.1:0").unwrap();
+    while !handle.is_finished() && t0.elapsed() < Duration::from_secs(3) {
+        sprayer.send_to(b"spray", addr).unwrap();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let ended = t0.elapsed();
+    assert!(handle.is_finished(), "the session outlived 3 s of spray");
+    assert!(ended < Duration::from_millis(800), "ended after {ended:?}");
+    let st = handle.join().unwrap()[0];
+    assert_eq!(st.commands, 10);
+    assert!(st.malformed > 10, "{st:?}");
+}
+
+/// A rig (here a hand-made one) whose answers carry no MAC on a keyed link: the
+/// controller ignores them, counts them as unauthenticated and loses the tick.
+#[test]
+fn the_controller_counts_unauthenticated_answers() {
+    let key = lab_key();
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = rig.local_addr().unwrap();
+    let k2 = key.clone();
+    let handle = std::thread::spawn(move || {
+        let mut rx = [0u8; 2048];
+        let mut tx = [0u8; MAX_LEN];
+        // Welcome under the key, then one unkeyed and one keyed answer to Command 1.
+        let (len, src) = rig.recv_from(&mut rx).unwrap();
+        let hello = Datagram::decode(&rx[..len], Some(&k2)).unwrap();
+        let n = Datagram::new(Kind::Welcome, hello.session, 0, 0, 0, &[1000.0])
+            .encode(&mut tx, Some(&k2));
+        rig.send_to(&tx[..n], src).unwrap();
+        for keyed in [false, true] {
+            let (len, _) = rig.recv_from(&mut rx).unwrap();
+            let c = Datagram::decode(&rx[..len], Some(&k2)).unwrap();
+            let n = Datagram::new(Kind::Sensors, c.session, c.seq, 0, c.seq, &[0.5, 0.001])
+                .encode(&mut tx, if keyed { Some(&k2) } else { None });
+            rig.send_to(&tx[..n], src).unwrap();
+        }
+    });
+    let mut io = UdpIo::connect(addr, 9, Some(1000.0), LinkBudget::default(), Some(key)).unwrap();
+    // Command 1: only an unkeyed answer, which is not taken: lost, bridged.
+    let m = io.exchange(0.0).unwrap();
+    assert_eq!(m.accel, 0.0, "an unauthenticated answer was taken");
+    assert_eq!((io.stats.unauthenticated, io.stats.lost), (1, 1));
+    // Command 2: the keyed answer is.
+    let m = io.exchange(0.0).unwrap();
+    assert_eq!(m.accel, 0.5);
+    assert_eq!(io.stats.received, 1);
+    handle.join().unwrap();
 }
