@@ -301,21 +301,6 @@ impl TwinServer {
 /// new controller's Hello replaces it (a controller that died without Bye).
 pub const TAKEOVER_SILENCE: Duration = Duration::from_millis(500);
 
-/// Serves the twin as a rig on `sock` for one unauthenticated session (loopback
-/// only); see [`TwinServer`] for keys and several sessions.
-pub fn serve_twin(
-    sock: &UdpSocket,
-    params: &RigParams,
-    seed: u64,
-    faults: Faults,
-    idle: Duration,
-) -> std::io::Result<ServerStats> {
-    TwinServer::new(params, seed)
-        .faults(faults)
-        .idle(idle)
-        .serve(sock)
-}
-
 /// The sliding window of the loss-rate rule, ticks (about 1 s at 1 kHz).
 pub const LOSS_WINDOW: u32 = 1024;
 
