@@ -90,6 +90,70 @@ pub fn lowpass_fft(x: &[f64], fs: f64, fc_hz: f64) -> Vec<f64> {
     y
 }
 
+/// The RMS index split by frequency: for each band `[edges[i], edges[i+1])` Hz,
+/// `sqrt(Σ_band |E|² / Σ_all |R|²)` with `E`, `R` the spectra of `r − y` and `r`
+/// (one real FFT of the whole record each, no window). By Parseval the squares of
+/// the parts add up to the square of [`rms_index`] when the edges cover 0 to fs/2
+/// (the last band includes fs/2). `None` where [`rms_index`] is, or for edges that
+/// are not increasing.
+///
+/// ```
+/// use sismo_core::metrics::{rms_index, rms_index_by_band};
+/// let r: Vec<f64> = (0..1000).map(|k| (0.02 * k as f64).sin()).collect();
+/// let y: Vec<f64> = r.iter().enumerate().map(|(k, v)| 0.9 * v + 0.01 * (2.0 * k as f64).sin()).collect();
+/// let parts = rms_index_by_band(&r, &y, 1000.0, &[0.0, 100.0, 500.0]).unwrap();
+/// let whole: f64 = parts.iter().map(|p| p * p).sum::<f64>().sqrt();
+/// assert!((whole - rms_index(&r, &y).unwrap()).abs() < 1e-12);
+/// ```
+pub fn rms_index_by_band(r: &[f64], y: &[f64], fs: f64, edges: &[f64]) -> Option<Vec<f64>> {
+    rms_index(r, y)?;
+    let increasing = edges.windows(2).all(|w| w[0] < w[1]);
+    if edges.len() < 2 || !increasing || fs.is_nan() || fs <= 0.0 {
+        return None;
+    }
+    let n = r.len();
+    let mut planner = realfft::RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(n);
+    let spectrum = |x: Vec<f64>| {
+        let mut buf = x;
+        let mut spec = fwd.make_output_vec();
+        fwd.process(&mut buf, &mut spec).ok().map(|_| spec)
+    };
+    let e = spectrum(r.iter().zip(y).map(|(a, b)| a - b).collect())?;
+    let rs = spectrum(r.to_vec())?;
+    // One-sided spectrum: every bin but DC (and Nyquist for an even length) stands
+    // for two.
+    let weight = |k: usize| {
+        if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
+            1.0
+        } else {
+            2.0
+        }
+    };
+    let total: f64 = rs
+        .iter()
+        .enumerate()
+        .map(|(k, c)| weight(k) * c.norm_sqr())
+        .sum();
+    let df = fs / n as f64;
+    let last = edges.len() - 2;
+    let parts = (0..=last)
+        .map(|b| {
+            let part: f64 = e
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| {
+                    let f = *k as f64 * df;
+                    f >= edges[b] && (f < edges[b + 1] || (b == last && f <= edges[b + 1]))
+                })
+                .map(|(k, c)| weight(k) * c.norm_sqr())
+                .sum();
+            (part / total).sqrt()
+        })
+        .collect::<Vec<f64>>();
+    parts.iter().all(|v| v.is_finite()).then_some(parts)
+}
+
 /// The RMS index of the parts of `r` and `y` below `fc_hz`.
 pub fn rms_index_in_band(r: &[f64], y: &[f64], fs: f64, fc_hz: f64) -> Option<f64> {
     rms_index(&lowpass_fft(r, fs, fc_hz), &lowpass_fft(y, fs, fc_hz))
@@ -273,6 +337,42 @@ pub fn lab_metrics(r: &[f64], y: &[f64], truth: Option<&[f64]>, fs: f64) -> LabM
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_index_split_by_band_finds_an_error_where_it_is_and_adds_up() {
+        let fs = 1000.0;
+        let n = 20_000;
+        let r = crate::signal::band_limited_noise(n, fs, 2.0, 45.0, 3).unwrap();
+        let rr = (r.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        // A 150 Hz sine of RMS 0.05·rr on a perfect run: all of it in 128–256 Hz.
+        let a = 0.05 * rr * std::f64::consts::SQRT_2;
+        let y: Vec<f64> = r
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + a * (2.0 * std::f64::consts::PI * 150.0 * k as f64 / fs).sin())
+            .collect();
+        let edges = [0.0, 2.0, 45.0, 128.0, 256.0, 500.0];
+        let parts = rms_index_by_band(&r, &y, fs, &edges).unwrap();
+        assert!((parts[3] - 0.05).abs() < 1e-9, "{parts:?}");
+        assert!(parts.iter().enumerate().all(|(i, p)| i == 3 || *p < 1e-12));
+        // A scaled, noisy run: the squares add up to the whole index's, for even
+        // and odd lengths (the Nyquist bin counted once).
+        for len in [n, n - 1] {
+            let mut g = crate::noise::Gaussian::new(5);
+            let (r, y): (Vec<f64>, Vec<f64>) = r[..len]
+                .iter()
+                .map(|v| (*v, 0.93 * v + 0.02 * g.sample()))
+                .unzip();
+            let parts = rms_index_by_band(&r, &y, fs, &edges).unwrap();
+            let whole = parts.iter().map(|p| p * p).sum::<f64>().sqrt();
+            let idx = rms_index(&r, &y).unwrap();
+            assert!((whole - idx).abs() < 1e-12 * idx, "{whole} vs {idx}");
+        }
+        // Bad edges and a silent reference give nothing.
+        assert_eq!(rms_index_by_band(&r, &y, fs, &[0.0, 0.0, 500.0]), None);
+        assert_eq!(rms_index_by_band(&r, &y, fs, &[10.0]), None);
+        assert_eq!(rms_index_by_band(&[0.0; 8], &[1.0; 8], fs, &edges), None);
+    }
 
     #[test]
     fn lab_metrics_of_a_perfect_and_of_a_scaled_run() {

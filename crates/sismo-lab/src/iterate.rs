@@ -63,7 +63,7 @@ use crate::table::Table;
 use sismo_core::C64;
 use sismo_core::control::preview_limits;
 use sismo_core::filter::{apply_response, band_weight};
-use sismo_core::metrics::{reference_band, rms_index};
+use sismo_core::metrics::{reference_band, rms_index, rms_index_by_band};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
 use sismo_rt::offline::RunRecord;
 
@@ -145,8 +145,114 @@ pub struct Iteration {
     pub rms_index_sensed: f64,
     /// Its figures (against the reference at its level).
     pub summary: RunSummary,
+    /// Where its error lies in frequency (`None` for a non-finite run).
+    pub residual: Option<Residual>,
     /// Its record.
     pub record: RunRecord,
+}
+
+/// One band of an error budget: the RMS index restricted to `[lo_hz, hi_hz)`,
+/// as a fraction of the whole target's RMS (the squares of a budget's bands add up
+/// to the square of the whole index).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BandShare {
+    /// Lower edge, Hz.
+    pub lo_hz: f64,
+    /// Upper edge, Hz.
+    pub hi_hz: f64,
+    /// Measured acceleration against what the sensor must read.
+    pub sensed: f64,
+    /// The platform against the reference, where the truth is known (the twin).
+    #[serde(rename = "true")]
+    pub truth: Option<f64>,
+}
+
+/// Where a run's error lies: below, inside and above the learning band (what
+/// an iteration can correct is inside), and octave by octave.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Residual {
+    /// Below the learning band.
+    pub below: BandShare,
+    /// Inside the learning band: what the iterations correct.
+    pub learned: BandShare,
+    /// Above the learning band, up to fs/2: out of reach of a correction learnt
+    /// inside it (on the default twin, friction's stick–slip at every reversal).
+    pub above: BandShare,
+    /// Octaves 0–1, 1–2, 2–4 … Hz, the last ending at fs/2.
+    pub octaves: Vec<BandShare>,
+}
+
+/// The error budget of a run: `y` (measured) against `target` (what the sensor
+/// must read), and `truth` (the platform, where known) against `reference`, split
+/// at the learning band `band` and by octave. `None` when an index is undefined.
+pub fn residual(
+    target: &[f64],
+    y: &[f64],
+    reference: &[f64],
+    truth: Option<&[f64]>,
+    fs: f64,
+    band: (f64, f64),
+) -> Option<Residual> {
+    let nyq = 0.5 * fs;
+    let split = |edges: &[f64]| -> Option<Vec<BandShare>> {
+        let sensed = rms_index_by_band(target, y, fs, edges)?;
+        let truth = match truth {
+            Some(t) => Some(rms_index_by_band(reference, t, fs, edges)?),
+            None => None,
+        };
+        Some(
+            edges
+                .windows(2)
+                .enumerate()
+                .map(|(i, w)| BandShare {
+                    lo_hz: w[0],
+                    hi_hz: w[1],
+                    sensed: sensed[i],
+                    truth: truth.as_ref().map(|t| t[i]),
+                })
+                .collect(),
+        )
+    };
+    let (lo, hi) = (band.0.clamp(0.0, nyq), band.1.clamp(0.0, nyq));
+    // Empty outer bands (a band from 0 or up to fs/2) are kept, at zero.
+    let mut edges = vec![0.0];
+    if lo > 0.0 {
+        edges.push(lo);
+    }
+    if hi > edges[edges.len() - 1] {
+        edges.push(hi);
+    }
+    if nyq > edges[edges.len() - 1] {
+        edges.push(nyq);
+    }
+    let parts = split(&edges)?;
+    let zero = |lo_hz: f64, hi_hz: f64| BandShare {
+        lo_hz,
+        hi_hz,
+        sensed: 0.0,
+        truth: truth.map(|_| 0.0),
+    };
+    let mut it = parts.into_iter();
+    let below = if lo > 0.0 { it.next()? } else { zero(0.0, 0.0) };
+    let learned = it.next()?;
+    let above = it.next().unwrap_or(zero(hi, hi));
+    let mut oct = vec![0.0, 1.0];
+    while 2.0 * oct[oct.len() - 1] < nyq {
+        let next = 2.0 * oct[oct.len() - 1];
+        oct.push(next);
+    }
+    if nyq > oct[oct.len() - 1] {
+        oct.push(nyq);
+    } else {
+        oct.truncate(oct.len() - 1);
+        oct.push(nyq);
+    }
+    Some(Residual {
+        below,
+        learned,
+        above,
+        octaves: split(&oct)?,
+    })
 }
 
 /// The measured index a perfect table would score with this sensor, and how it
@@ -182,6 +288,8 @@ pub struct IterateOutcome {
     pub stop: String,
     /// What a perfect table would measure.
     pub floor: NoiseFloor,
+    /// The learning band, Hz.
+    pub learning_band_hz: (f64, f64),
 }
 
 /// The best full-level run so far: its index in the iterations, its sensed index,
@@ -552,12 +660,23 @@ pub fn iterate(
         ));
         let full = level >= 1.0;
         let finite = y.iter().all(|v| v.is_finite()) && idx.is_finite();
+        let truth: Option<Vec<f64>> = record
+            .table_accel
+            .get(lead..lead + n)
+            .filter(|t| t.iter().all(|v| v.is_finite()))
+            .map(<[f64]>::to_vec);
+        let residual = if finite {
+            residual(&t_lvl, &y, &r_lvl, truth.as_deref(), fs, band)
+        } else {
+            None
+        };
         iterations.push(Iteration {
             iteration: k,
             level,
             gain,
             rms_index_sensed: idx,
             summary: summary.clone(),
+            residual,
             record,
         });
         if !finite {
@@ -620,5 +739,6 @@ pub fn iterate(
         drive: best_drive,
         stop,
         floor,
+        learning_band_hz: band,
     })
 }

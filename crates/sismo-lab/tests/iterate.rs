@@ -118,6 +118,45 @@ fn iteration_brings_the_platform_closer_and_keeps_the_best_drive() {
         "{f:?}"
     );
     assert!((f.noise_floor - f.sensing.hypot(f.noise)).abs() < 1e-12);
+    // Every run's error budget adds up to its indices (sensed, and true on the twin),
+    // split at the learning band and by octave up to fs/2.
+    let (lo, hi) = out.learning_band_hz;
+    assert!(
+        lo > 0.0 && lo < 2.0 && hi > 45.0 && hi <= 400.0,
+        "{lo}–{hi}"
+    );
+    let rss = |v: &mut dyn Iterator<Item = f64>| v.map(|x| x * x).sum::<f64>().sqrt();
+    for it in &out.iterations {
+        let b = it.residual.as_ref().expect("a finite run has its budget");
+        let parts = [b.below, b.learned, b.above];
+        assert_eq!((b.below.hi_hz, b.learned.lo_hz), (lo, lo));
+        assert_eq!(
+            (b.learned.hi_hz, b.above.lo_hz, b.above.hi_hz),
+            (hi, hi, 500.0)
+        );
+        let sensed = rss(&mut parts.iter().map(|p| p.sensed));
+        assert!(
+            (sensed - it.rms_index_sensed).abs() < 1e-9,
+            "{sensed} vs {}",
+            it.rms_index_sensed
+        );
+        let truth = rss(&mut parts.iter().map(|p| p.truth.unwrap()));
+        // (The summary's index also counts the controller's lead-in ticks.)
+        let t = it.summary.rms_index_true_accel.unwrap();
+        assert!((truth - t).abs() < 1e-6 * t, "{truth} vs {t}");
+        let oct = rss(&mut b.octaves.iter().map(|p| p.sensed));
+        assert!((oct - it.rms_index_sensed).abs() < 1e-9);
+        assert_eq!(b.octaves.first().map(|o| o.lo_hz), Some(0.0));
+        assert_eq!(b.octaves.last().map(|o| o.hi_hz), Some(500.0));
+    }
+    // What the iterations correct is what falls: the part inside the learning band.
+    let inside = |i: usize| out.iterations[i].residual.as_ref().unwrap().learned.sensed;
+    assert!(
+        inside(out.best) < 0.5 * inside(0),
+        "{} vs {}",
+        inside(out.best),
+        inside(0)
+    );
 }
 
 #[test]

@@ -53,6 +53,33 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
     common::report_is_readable(&it);
     let html = std::fs::read_to_string(it.join("report.html")).unwrap();
     assert!(html.contains("convergence.png") && html.contains("figures/psd.png"));
+    // Where the error is left: the best run's budget in summary.json (its three
+    // parts add up to the sensed index), each iteration's in iterations.json, one
+    // line on the terminal and a figure and table in the report.
+    let band = s["learning_band_hz"].as_array().unwrap();
+    let (lo, hi) = (band[0].as_f64().unwrap(), band[1].as_f64().unwrap());
+    assert!(lo > 0.0 && lo < hi, "{band:?}");
+    let res = &s["residual"];
+    let part = |k: &str| res[k]["sensed"].as_f64().unwrap();
+    let whole = (part("below").powi(2) + part("learned").powi(2) + part("above").powi(2)).sqrt();
+    let sensed_best = s["rms_index_sensed"].as_f64().unwrap();
+    assert!(
+        (whole - sensed_best).abs() < 1e-9,
+        "{whole} vs {sensed_best}"
+    );
+    assert_eq!(res["learned"]["lo_hz"].as_f64(), Some(lo));
+    assert_eq!(res["above"]["hi_hz"].as_f64(), Some(500.0));
+    assert!(res["octaves"].as_array().unwrap().len() >= 9);
+    assert!(
+        rows.iter()
+            .all(|r| r["residual"]["learned"]["sensed"].is_f64())
+    );
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("inside the learning band") && out.contains("above it"),
+        "{out}"
+    );
+    assert!(html.contains("Where the error is left") && html.contains("figures/residual.png"));
     // The saved drive replays the best run exactly (same noise seed).
     let seed = s["noise_seed"].as_u64().unwrap().to_string();
     let o = sismo(

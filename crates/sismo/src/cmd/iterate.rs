@@ -11,7 +11,7 @@ use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
-use sismo_lab::iterate::{IterateOutcome, IterateSettings, Target, iterate};
+use sismo_lab::iterate::{BandShare, IterateOutcome, IterateSettings, Residual, Target, iterate};
 use sismo_lab::table::TwinTable;
 use sismo_rt::safety::OverrunPolicy;
 use std::path::{Path, PathBuf};
@@ -259,6 +259,9 @@ pub fn run(a: Args) -> Result<()> {
         v["gain_after"] = json!(it.gain);
         v["rms_index_in_band_60hz"] = json!(it.summary.rms_index_in_band_60hz);
         v["limits_exceeded"] = json!(it.summary.limits_exceeded);
+        v["residual"] = json!(it.residual.as_ref().map(|r| json!({
+            "below": r.below, "learned": r.learned, "above": r.above,
+        })));
         rows.push(v);
     }
     write_text(
@@ -292,6 +295,8 @@ pub fn run(a: Args) -> Result<()> {
     summary["rms_index_sensed"] = json!(best.rms_index_sensed);
     summary["iterations_played"] = json!(outcome.iterations.len());
     summary["stopped"] = json!(outcome.stop);
+    summary["learning_band_hz"] = json!([outcome.learning_band_hz.0, outcome.learning_band_hz.1]);
+    summary["residual"] = json!(best.residual);
     summary["noise_floor"] = json!(outcome.floor.noise_floor);
     summary["noise_floor_how"] = json!({
         "method": "√(sensing² + noise²): sensing = RMS index of the reference through the design's sensing path (0 when the sensor is tracked); noise = RMS of the measured acceleration on a still test (the controller on a zero reference, first 0.5 s left out) over the reference's RMS",
@@ -397,6 +402,9 @@ pub fn run(a: Args) -> Result<()> {
         100.0 * outcome.floor.noise_floor,
         outcome.stop
     );
+    if let Some(r) = &best.residual {
+        println!("{}", residual_line(r, outcome.learning_band_hz));
+    }
     write_report(
         &a.out,
         &outcome,
@@ -415,6 +423,23 @@ pub fn run(a: Args) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// Where the best run's error is left, in one sentence: the parts of its RMS index
+/// below, inside and above the learning band.
+fn residual_line(r: &Residual, band: (f64, f64)) -> String {
+    let part = |b: &BandShare| match b.truth {
+        Some(t) => format!("{:.2} % ({:.2} % true)", 100.0 * b.sensed, 100.0 * t),
+        None => format!("{:.2} %", 100.0 * b.sensed),
+    };
+    format!(
+        "left in the best run (sensed): {} inside the learning band {:.2}–{:.1} Hz, {} above it (out of reach of a correction learnt inside it), {} below it",
+        part(&r.learned),
+        band.0,
+        band.1,
+        part(&r.above),
+        part(&r.below)
+    )
 }
 
 /// What the iteration's report says it ran.
@@ -564,6 +589,11 @@ fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<(
             ),
         });
     }
+    // Where the error is left: the sensed index octave by octave, first and best.
+    let budget = residual_section(&fig_dir, o, first, best)?;
+    if let Some((fig, _)) = &budget {
+        figs.push(fig.clone());
+    }
     let rows: Vec<Vec<String>> = o
         .iterations
         .iter()
@@ -627,13 +657,112 @@ fn write_report(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<(
 <em>measured</em>: against the reference itself; <em>true</em>: on the platform, where the rig reports it. The best
 iteration (bold) is the one drive.csv holds. Noise floor {floor:.2} %: the measured index of a perfect table with
 this sensor noise.</p>
-{figures}"#,
+{figures}
+{budget}"#,
         controller = esc(h.controller),
         floor = 100.0 * o.floor.noise_floor,
+        budget = budget.map(|(_, t)| t).unwrap_or_default(),
         figures = html::figures(&figs, 1),
     );
     write_text(
         &out.join("report.html"),
         &html::page("Sismo drive iteration", &body, out),
     )
+}
+
+/// The report's error budget: a figure of the sensed RMS index octave by octave for
+/// the first and the best run, and the table of the best run's parts below,
+/// inside and above the learning band with its octaves. `None` when a run has no
+/// budget (a non-finite response).
+fn residual_section(
+    fig_dir: &Path,
+    o: &IterateOutcome,
+    first: &sismo_lab::iterate::Iteration,
+    best: &sismo_lab::iterate::Iteration,
+) -> Result<Option<(Figure, String)>> {
+    let (Some(r0), Some(rb)) = (&first.residual, &best.residual) else {
+        return Ok(None);
+    };
+    // Octave centres on a log axis (the first octave, from 0, at 0.5 Hz); a part too
+    // small for the log axis is drawn at 0.001 %.
+    let centre = |b: &BandShare| {
+        if b.lo_hz > 0.0 {
+            (b.lo_hz * b.hi_hz).sqrt()
+        } else {
+            0.5 * b.hi_hz
+        }
+    };
+    let f: Vec<f64> = rb.octaves.iter().map(centre).collect();
+    let pct = |r: &Residual| -> Vec<f64> {
+        r.octaves
+            .iter()
+            .map(|b| (100.0 * b.sensed).max(1e-3))
+            .collect()
+    };
+    let (y0, yb) = (pct(r0), pct(rb));
+    let name0 = format!("iteration {}", first.iteration);
+    let nameb = format!("iteration {} (best)", best.iteration);
+    let mut curves = vec![Line {
+        name: &name0,
+        x: &f,
+        y: &y0,
+    }];
+    if o.best != 0 {
+        curves.push(Line {
+            name: &nameb,
+            x: &f,
+            y: &yb,
+        });
+    }
+    plots::spectra(
+        &fig_dir.join("residual"),
+        "sensed RMS index by octave",
+        "part of the RMS index (%)",
+        &curves,
+    )?;
+    let (lo, hi) = o.learning_band_hz;
+    let fig = Figure {
+        png: "figures/residual.png".into(),
+        title: "Where the error is left".into(),
+        caption: format!(
+            "The sensed RMS index of iteration {} and of iteration {} split by octave (each point one octave, at \
+             its centre; the squares of the parts add up to the square of the index). The iterations learn over \
+             {lo:.2}–{hi:.1} Hz; what stays above it is out of reach of a correction learnt there.",
+            first.iteration, best.iteration
+        ),
+    };
+    let cell = |v: Option<f64>| {
+        v.map(|x| format!("{:.2}", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    let row = |what: String, b: &BandShare| vec![what, cell(Some(b.sensed)), cell(b.truth)];
+    let mut rows = vec![
+        row(
+            format!("below the learning band (&lt; {lo:.2} Hz)"),
+            &rb.below,
+        ),
+        row(
+            format!("<b>inside the learning band ({lo:.2}–{hi:.1} Hz)</b>"),
+            &rb.learned,
+        ),
+        row(
+            format!("above the learning band (&gt; {hi:.1} Hz)"),
+            &rb.above,
+        ),
+    ];
+    rows.extend(
+        rb.octaves
+            .iter()
+            .map(|b| row(format!("octave {:.0}–{:.0} Hz", b.lo_hz, b.hi_hz), b)),
+    );
+    let table = html::table(&["band", "sensed (%)", "true (%)"], &rows, 1);
+    Ok(Some((
+        fig,
+        format!(
+            "<h2>Where the error is left (iteration {})</h2>\n{table}\n<p class=\"small\">Parts of the RMS index \
+             by band (one FFT of the whole run): the squares of the three parts, as of the octaves, add up to the \
+             square of the index.</p>",
+            best.iteration
+        ),
+    )))
 }
