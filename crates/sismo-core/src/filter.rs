@@ -56,6 +56,19 @@ impl SosCoeffs {
         Ok(SosCoeffs { sections })
     }
 
+    /// Appends a section already normalised (`[b0, b1, b2, a1, a2]`, a0 = 1): the
+    /// cascade then runs it after the others.
+    pub fn push_normalised(&mut self, section: [f64; 5]) -> Result<()> {
+        if section.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "SOS coefficients",
+                index: self.sections.len(),
+            });
+        }
+        self.sections.push(section);
+        Ok(())
+    }
+
     /// Number of sections.
     pub fn len(&self) -> usize {
         self.sections.len()

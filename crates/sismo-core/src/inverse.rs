@@ -383,6 +383,15 @@ impl CausalInverse {
         })
     }
 
+    /// This inverse followed by the TVC generator's inverse `g`, as one cascade:
+    /// the same sections in the same order, so each sample of a finite input gives
+    /// what `g.step(self.step(x))` gives, to the last bit, in one pass.
+    pub fn followed_by(mut self, g: &crate::control::GeneratorInverse) -> Result<Self> {
+        self.coeffs.push_normalised(g.section())?;
+        self.state = SosFilter::new(&self.coeffs);
+        Ok(self)
+    }
+
     /// One sample. Allocation-free.
     #[inline]
     pub fn step(&mut self, x: f64) -> f64 {
@@ -400,6 +409,22 @@ impl CausalInverse {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_inverse_followed_by_the_generator_inverse_is_the_two_in_series_to_the_bit() {
+        use crate::control::{GeneratorInverse, GeneratorInverseSpec, Gsig};
+        let fs = 1000.0;
+        let inv = design(&model(), InverseMethod::Zpetc).unwrap();
+        let g = GeneratorInverse::new(Gsig::DAMPED, GeneratorInverseSpec::default(), fs).unwrap();
+        let mut two = (CausalInverse::new(&inv).unwrap(), g);
+        let mut one = CausalInverse::new(&inv).unwrap().followed_by(&g).unwrap();
+        let x = crate::signal::band_limited_noise(4000, fs, 0.5, 200.0, 2).unwrap();
+        for (k, &v) in x.iter().enumerate() {
+            let a = two.1.step(two.0.step(v));
+            let b = one.step(v);
+            assert_eq!(a.to_bits(), b.to_bits(), "sample {k}: {a} vs {b}");
+        }
+    }
 
     fn model() -> Zpk {
         // A delay plus a real NMP zero at 3 and a stable pair.

@@ -32,9 +32,7 @@ use crate::LabError;
 use crate::design::{Design, PrecisionChoice, Track};
 use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
-use sismo_rt::controller::{
-    Controller, Direct, Feedforward, GeneratorInverted, OuterLoop, Proposed, TvcController,
-};
+use sismo_rt::controller::{Controller, Direct, Feedforward, OuterLoop, Proposed, TvcController};
 
 /// A controller of a design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -204,19 +202,25 @@ pub fn build_driven<'a>(
             FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
         return boxed(tvc, Proposed { step, preview }, reference, drive);
     }
-    let inverse =
+    let mut inverse =
         CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
-    let outer = Feedforward { inverse, preview };
     if kind.inverts_generator() {
-        let inverse = GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
-            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?;
-        let outer = GeneratorInverted {
-            inner: outer,
-            inverse,
-        };
-        return boxed(tvc, outer, reference, drive);
+        inverse = then_generator_inverse(design, inverse)?;
     }
-    boxed(tvc, outer, reference, drive)
+    boxed(tvc, Feedforward { inverse, preview }, reference, drive)
+}
+
+/// `inverse` followed by the regularised inverse of the TVC's generator, run as
+/// one cascade (what `GeneratorInverted` computes, to the bit, in one pass).
+fn then_generator_inverse(
+    design: &Design,
+    inverse: CausalInverse,
+) -> Result<CausalInverse, LabError> {
+    let g = GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
+        .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?;
+    inverse
+        .followed_by(&g)
+        .map_err(|e| LabError::Design(format!("generator inverse: {e}")))
 }
 
 /// The controller, fed `drive` when there is one.
@@ -307,10 +311,9 @@ fn build_precision_driven<'a>(
     };
     let preview = inv.preview;
     let inverse = CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{name}: {e}")))?;
-    let outer = GeneratorInverted {
-        inner: Feedforward { inverse, preview },
-        inverse: GeneratorInverse::new(design.tvc.gsig, design.generator_inverse, design.fs)
-            .map_err(|e| LabError::Design(format!("generator inverse: {e}")))?,
+    let outer = Feedforward {
+        inverse: then_generator_inverse(design, inverse)?,
+        preview,
     };
     let fed = match drive {
         Some(d) => d,

@@ -130,6 +130,13 @@ impl GeneratorInverse {
         Ok(GeneratorInverse { b, a, s: [0.0; 2] })
     }
 
+    /// The biquad as a normalised SOS section `[b0, b1, b2, a1, a2]`: a
+    /// [`crate::filter::SosFilter`] section computes exactly what [`Self::step`]
+    /// does for a finite input.
+    pub fn section(&self) -> [f64; 5] {
+        [self.b[0], self.b[1], self.b[2], self.a[0], self.a[1]]
+    }
+
     /// One sample: the acceleration reference that makes the generator put out the
     /// high-passed `u`.
     #[inline]

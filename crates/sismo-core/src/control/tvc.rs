@@ -304,7 +304,7 @@ impl Tvc {
     }
 
     /// One tick from the acceleration reference and the two measurements.
-    #[inline]
+    #[inline(always)]
     pub fn step(&mut self, a_ref: f64, x_meas: f64, a_meas: f64) -> TvcOutput {
         // Bad numbers: hold the generator and synthesis, command zero (safety acts).
         if !(a_ref.is_finite() && x_meas.is_finite() && a_meas.is_finite()) {
