@@ -135,11 +135,11 @@ impl SensingPath {
             .product()
     }
 
-    /// The platform's acceleration estimated from the sensor's, `S⁻¹·measured`,
-    /// kept below the band where the path's inverse is well conditioned (0.7 × the
-    /// joint's frequency with the accelerometer on the rod, and 0.45·fs): what a
-    /// table without a platform accelerometer can say about its platform.
-    pub fn platform_estimate(&self, measured: &[f64], fs: f64) -> Vec<f64> {
+    /// The frequency below which the sensor tells the platform's acceleration:
+    /// 0.7 × the joint's frequency with the accelerometer on the rod (nearer the
+    /// joint the rod's reading is mostly the joint's own deflection, and the
+    /// path's inverse grows without bound), else 0.45·fs.
+    pub fn observable_below_hz(&self, fs: f64) -> f64 {
         let mut cut = 0.45 * fs;
         if let Some(j) = self.joint
             && j.platform_kg > 0.0
@@ -148,6 +148,15 @@ impl SensingPath {
                 0.7 * (j.stiffness_n_per_m / j.platform_kg).sqrt() / (2.0 * std::f64::consts::PI),
             );
         }
+        cut
+    }
+
+    /// The platform's acceleration estimated from the sensor's, `S⁻¹·measured`,
+    /// kept below the band where the path's inverse is well conditioned (0.7 × the
+    /// joint's frequency with the accelerometer on the rod, and 0.45·fs): what a
+    /// table without a platform accelerometer can say about its platform.
+    pub fn platform_estimate(&self, measured: &[f64], fs: f64) -> Vec<f64> {
+        let cut = self.observable_below_hz(fs);
         crate::filter::apply_response(measured, fs, |f| {
             let h = self.response(f);
             if f <= cut && h.norm() > 0.0 {

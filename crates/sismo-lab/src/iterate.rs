@@ -24,7 +24,10 @@
 //! * `W` is the learning band (the reference's own band, 0.5 %–99.5 % of its power,
 //!   widened by half an octave each side, and below 0.4·fs; for a controller whose
 //!   tracking function the design models, up to the identification band's top too,
-//!   where friction's harmonics are) with raised-cosine edges. Where the measured
+//!   where friction's harmonics are), kept below the frequency where the sensor
+//!   stops telling the platform's motion when the platform is aimed at (0.7 × the
+//!   joint's frequency with the accelerometer on the rod:
+//!   `SensingPath::observable_below_hz`), with raised-cosine edges. Where the measured
 //!   FRF is coherent (γ² ≥ 0.8) it is used; where it is not (γ² < 0.6: the drive has
 //!   little power there) the design's model `P·C` is, inside the identified band;
 //!   between, a blend; elsewhere, and where |T̂| < 0.1, no learning.
@@ -602,16 +605,32 @@ pub fn iterate(
         }
         None => learning_band(reference, fs),
     };
+    // When the platform is aimed at, only where the sensor tells the platform's
+    // motion: above, matching the sensor's target moves the platform away from
+    // the reference (on the default twin identified to 400 Hz, learning to 400 Hz
+    // left 7.9 % true against 5.4 % with the band kept below the joint).
+    let observable = design.sensing.path.observable_below_hz(fs);
+    let capped = design.sensing.track != Track::Sensor && band.1 > observable;
+    let band = if capped {
+        (band.0.min(0.5 * observable), observable)
+    } else {
+        band
+    };
     let floor = noise_floor(table, design, kind, reference, s)?;
     progress(&format!(
-        "noise floor {:.2} % (sensing path {:.2} %, sensor noise {:.2} %: {:.4} m/s² RMS on a {} s still test); learning over {:.2}–{:.1} Hz",
+        "noise floor {:.2} % (sensing path {:.2} %, sensor noise {:.2} %: {:.4} m/s² RMS on a {} s still test); learning over {:.2}–{:.1} Hz{}",
         100.0 * floor.noise_floor,
         100.0 * floor.sensing,
         100.0 * floor.noise,
         floor.still_rms_m_s2,
         floor.still_s,
         band.0,
-        band.1
+        band.1,
+        if capped {
+            " (kept below 0.7 × the joint's frequency: above it the rod's accelerometer does not tell the platform's motion)"
+        } else {
+            ""
+        }
     ));
     let mut frf = PooledFrf::new(fs, n)?;
     // The iterated quantity is the motion asked of the controller, `v`: the drive

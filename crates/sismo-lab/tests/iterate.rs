@@ -297,3 +297,54 @@ fn a_drive_beyond_the_rig_s_limits_is_never_played() {
     let e = check_drive(&d, ControllerKind::Precision, &r, &lim).unwrap_err();
     assert!(e.to_string().contains("scaled by 0."), "{e}");
 }
+
+#[test]
+fn the_learning_band_stays_where_the_sensor_tells_the_platform() {
+    // A design whose model holds to 400 Hz: the iteration would learn up to there.
+    let (params, mut d) = common::quick_design();
+    d.identification.band_hz = [2.0, 400.0];
+    let r = random_reference(4.0);
+    let band_of = |d: &sismo_lab::design::Design| {
+        let mut table = TwinTable {
+            params: params.clone(),
+            ..common::default_table()
+        };
+        let s = IterateSettings {
+            iterations: 0,
+            ..IterateSettings::default()
+        };
+        let mut said = String::new();
+        let out = iterate(&mut table, d, ControllerKind::Precision, &r, &s, &mut |m| {
+            said.push_str(m)
+        })
+        .unwrap();
+        (out.learning_band_hz, said)
+    };
+    // Accelerometer on the rod, platform aimed at: kept below 0.7 × the joint's
+    // frequency (138 Hz on the default rig), and said so.
+    let j = d
+        .sensing
+        .path
+        .joint
+        .expect("the default rig's accelerometer is on the rod");
+    let fj = (j.stiffness_n_per_m / j.platform_kg).sqrt() / (2.0 * std::f64::consts::PI);
+    let ((_, hi), said) = band_of(&d);
+    assert!(
+        (hi - 0.7 * fj).abs() < 1e-9,
+        "{hi} Hz against the joint's {fj} Hz"
+    );
+    assert!(
+        said.contains("kept below 0.7 × the joint's frequency"),
+        "{said}"
+    );
+    // The sensor tracked instead: the platform is not aimed at, nothing is kept back.
+    let mut sensor = d.clone();
+    sensor.sensing.track = sismo_lab::design::Track::Sensor;
+    assert_eq!(band_of(&sensor).0.1, 400.0);
+    // An accelerometer on the platform tells its motion up to 0.45·fs.
+    let mut platform = d.clone();
+    platform.sensing.path.joint = None;
+    let ((_, hi), said) = band_of(&platform);
+    assert_eq!(hi, 400.0);
+    assert!(!said.contains("kept below"), "{said}");
+}
