@@ -290,7 +290,7 @@ mod tests {
         );
         for k in 0..200 {
             let (x, y) = ((0.37 * k as f64).sin(), (0.11 * k as f64).cos());
-            let out = p.step(&c, [x, y]);
+            let out = p.step([x, y]);
             assert_eq!(out, [a.step(&c, x), b.step(&c, y)]);
         }
     }
@@ -423,28 +423,47 @@ impl DelayLine {
 /// measurement are such a pair. Each lane gives exactly what a [`SosFilter`] gives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SosFilterPair {
-    state: Vec<[[f64; 2]; 2]>,
+    /// Per section: each coefficient twice (one per lane, so a packed load needs no
+    /// shuffle), then the two lanes' states.
+    sections: Vec<PairSection>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PairSection {
+    c: [[f64; 2]; 5],
+    s: [[f64; 2]; 2],
 }
 
 impl SosFilterPair {
-    /// Zero state for `coeffs`.
+    /// Zero state for `coeffs`, whose coefficients the pair keeps.
     pub fn new(coeffs: &SosCoeffs) -> Self {
         SosFilterPair {
-            state: vec![[[0.0; 2]; 2]; coeffs.len()],
+            sections: coeffs
+                .sections
+                .iter()
+                .map(|c| PairSection {
+                    c: c.map(|v| [v, v]),
+                    s: [[0.0; 2]; 2],
+                })
+                .collect(),
         }
     }
 
     /// One sample of each lane. Allocation-free.
     #[inline]
-    pub fn step(&mut self, coeffs: &SosCoeffs, x: [f64; 2]) -> [f64; 2] {
+    pub fn step(&mut self, x: [f64; 2]) -> [f64; 2] {
         let mut v = x;
-        for (c, s) in coeffs.sections.iter().zip(self.state.iter_mut()) {
-            let y = [c[0] * v[0] + s[0][0], c[0] * v[1] + s[0][1]];
+        for p in &mut self.sections {
+            let (c, s) = (&p.c, &mut p.s);
+            let y = [c[0][0] * v[0] + s[0][0], c[0][1] * v[1] + s[0][1]];
             s[0] = [
-                c[1] * v[0] - c[3] * y[0] + s[1][0],
-                c[1] * v[1] - c[3] * y[1] + s[1][1],
+                c[1][0] * v[0] - c[3][0] * y[0] + s[1][0],
+                c[1][1] * v[1] - c[3][1] * y[1] + s[1][1],
             ];
-            s[1] = [c[2] * v[0] - c[4] * y[0], c[2] * v[1] - c[4] * y[1]];
+            s[1] = [
+                c[2][0] * v[0] - c[4][0] * y[0],
+                c[2][1] * v[1] - c[4][1] * y[1],
+            ];
             v = y;
         }
         v
@@ -452,8 +471,8 @@ impl SosFilterPair {
 
     /// Clears both lanes.
     pub fn reset(&mut self) {
-        for s in &mut self.state {
-            *s = [[0.0; 2]; 2];
+        for p in &mut self.sections {
+            p.s = [[0.0; 2]; 2];
         }
     }
 }

@@ -13,7 +13,6 @@ use crate::filter::{Fir, SosCoeffs, SosFilterPair};
 /// the reference by the inverse's preview.
 #[derive(Debug, Clone)]
 pub struct FeedforwardDob {
-    inv: SosCoeffs,
     pair: SosFilterPair,
     fir_r: Fir,
     fir_y: Fir,
@@ -28,7 +27,6 @@ impl FeedforwardDob {
         let inv = SosCoeffs::new(&design.inverse.filter.to_sos()?)?;
         Ok(FeedforwardDob {
             pair: SosFilterPair::new(&inv),
-            inv,
             fir_r: Fir::new(design.inverse.fir.clone())?,
             fir_y: Fir::new(design.inverse.fir.clone())?,
             has_fir: design.inverse.fir.as_slice() != [1.0],
@@ -49,7 +47,7 @@ impl FeedforwardDob {
         } else {
             [r, y]
         };
-        let [uff, fy] = self.pair.step(&self.inv, x);
+        let [uff, fy] = self.pair.step(x);
         self.core.update(uff, fy)
     }
 
