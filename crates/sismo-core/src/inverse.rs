@@ -369,6 +369,8 @@ pub struct CausalInverse {
     coeffs: SosCoeffs,
     state: SosFilter,
     fir: Fir,
+    // Most inverses have a unit FIR part (x·1 = x exactly): skipped on the hot path.
+    unit_fir: bool,
 }
 
 impl CausalInverse {
@@ -380,6 +382,7 @@ impl CausalInverse {
             coeffs,
             state,
             fir: Fir::new(inv.fir.clone())?,
+            unit_fir: inv.fir.as_slice() == [1.0],
         })
     }
 
@@ -395,7 +398,7 @@ impl CausalInverse {
     /// One sample. Allocation-free.
     #[inline]
     pub fn step(&mut self, x: f64) -> f64 {
-        let v = self.fir.step(x);
+        let v = if self.unit_fir { x } else { self.fir.step(x) };
         self.state.step(&self.coeffs, v)
     }
 
