@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 /// Plays the reference with a controller of a design (precision by default), measures,
 /// corrects the drive with an inverse of the measured frequency response (the FRF
 /// from drive to measured acceleration, re-estimated from the iterations' own runs,
-/// learning only where it is coherent and in the reference's band), and plays again,
+/// learning only where it is coherent, in the reference's and the identified band,
+/// and, with the accelerometer on the rod, below 0.7 × the joint's frequency, where
+/// the sensor still tells the platform's motion), and plays again,
 /// with a gain of G, G/2, G/3 … so that later iterations average rather than learn
 /// the sensor's noise. When the design tracks the platform, the drive is corrected
 /// toward the reference seen through the sensing path, so the platform converges.
@@ -35,7 +37,9 @@ use std::path::{Path, PathBuf};
 /// (the best drive: time_s, reference_m_s2, motion_m_s2 the motion asked of the
 /// controller, drive_m_s2 what its feedforward was fed), DIR/summary.json (the best
 /// run's figures, the noise floor a perfect table would measure and how it was
-/// measured, why it stopped), DIR/convergence.png|svg and DIR/iter_K/run.csv.
+/// measured, why it stopped, and where its error is left: the index split below,
+/// inside and above the learning band and by octave), DIR/report.html,
+/// DIR/convergence.png|svg and DIR/iter_K/run.csv.
 /// `sismo run --drive DIR/drive.csv` and `sismo rt --drive …` replay the drive.
 ///
 /// Example: sismo design --out d.json && sismo iterate --design d.json --reference
