@@ -197,7 +197,7 @@ impl Coeffs {
     }
 
     /// Time derivative of the state with spool command `u` (after the dead zone).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn deriv(&self, s: &TwinState, u: f64) -> TwinState {
         let (xr, vr, xt, vt) = (s[XR], s[VR], s[XT], s[VT]);
         let (pa, pb, xv, vv) = (s[PA], s[PB], s[XV], s[VV]);
