@@ -5,7 +5,7 @@ use crate::controller::Controller;
 use crate::io::Io;
 use crate::offline::RunRecord;
 use crate::recorder::Recorder;
-use crate::safety::{Abort, Phase, SafetyLimits, Supervisor};
+use crate::safety::{Abort, Observed, Phase, SafetyLimits, Supervisor};
 use crate::timing::{JitterStats, JitterSummary, Periodic, RtSetup, WaitMode, Wake, try_realtime};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -278,10 +278,7 @@ pub fn run(
         let phase = sup.check(
             k,
             &m,
-            tick.v_hat,
-            scale * tick.reference,
-            tick.x_ref,
-            tick.saturated,
+            Observed::of(&tick, scale),
             w,
             stop.load(Ordering::Relaxed),
         );

@@ -295,6 +295,31 @@ impl StuckWatch {
     }
 }
 
+/// What the controller says of a tick that the supervisor watches.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Observed {
+    /// The controller's velocity estimate, m/s.
+    pub velocity: f64,
+    /// The acceleration it tracks (scaled as the supervisor asked), m/s².
+    pub reference: f64,
+    /// Its displacement reference, m.
+    pub x_ref: f64,
+    /// True when its command was clamped.
+    pub saturated: bool,
+}
+
+impl Observed {
+    /// From a controller's tick run at reference scale `scale`.
+    pub fn of(tick: &crate::controller::Tick, scale: f64) -> Self {
+        Observed {
+            velocity: tick.v_hat,
+            reference: scale * tick.reference,
+            x_ref: tick.x_ref,
+            saturated: tick.saturated,
+        }
+    }
+}
+
 /// Per-tick supervision state. Allocation-free.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -376,27 +401,29 @@ impl Supervisor {
         };
     }
 
-    /// Checks one tick (`velocity` is the controller's velocity estimate,
-    /// `reference` the acceleration it tracks, `x_ref` its displacement reference);
-    /// returns the phase to run in.
+    /// Checks one tick from the measurement, what the controller said of it
+    /// (`o`), how late the tick woke and whether a stop was asked; returns the
+    /// phase to run in.
     ///
     /// Stuck sensors: the accelerometer when it repeats one value for
     /// `stuck_ticks` while the reference asks for motion; the displacement sensor
     /// and each pressure transducer the rig reports when one repeats a value for
     /// `still_ticks` while the displacement reference moves by more than
     /// [`STUCK_SPAN_M`] (a still table reads still, and is not stuck).
-    #[allow(clippy::too_many_arguments)]
     pub fn check(
         &mut self,
         k: usize,
         m: &Measurement,
-        velocity: f64,
-        reference: f64,
-        x_ref: f64,
-        saturated: bool,
+        o: Observed,
         wake: Wake,
         stop: bool,
     ) -> Phase {
+        let Observed {
+            velocity,
+            reference,
+            x_ref,
+            saturated,
+        } = o;
         let l = self.limits;
         if velocity.abs() > l.velocity_m_per_s {
             self.trip(Abort::Velocity(velocity), k);
@@ -507,6 +534,15 @@ mod tests {
         SafetyLimits::for_rig(&RigParams::default())
     }
 
+    fn obs(velocity: f64, reference: f64, x_ref: f64, saturated: bool) -> Observed {
+        Observed {
+            velocity,
+            reference,
+            x_ref,
+            saturated,
+        }
+    }
+
     fn ok() -> Wake {
         Wake {
             late_ns: 0,
@@ -535,10 +571,7 @@ mod tests {
                 s.check(
                     k,
                     &meas(1.1 * r(k), 0.0),
-                    0.0,
-                    r(k),
-                    0.0,
-                    false,
+                    obs(0.0, r(k), 0.0, false),
                     ok(),
                     false,
                 );
@@ -550,10 +583,7 @@ mod tests {
                 s.check(
                     k,
                     &meas(3.0 * r(k), 0.0),
-                    0.0,
-                    r(k),
-                    0.0,
-                    false,
+                    obs(0.0, r(k), 0.0, false),
                     ok(),
                     false,
                 );
@@ -593,7 +623,7 @@ mod tests {
         ];
         for (m, sat, w, stop, want) in cases {
             let mut s = Supervisor::new(limits());
-            s.check(10, &m, 0.0, 1.0, 0.0, sat, w, stop);
+            s.check(10, &m, obs(0.0, 1.0, 0.0, sat), w, stop);
             match s.abort() {
                 Some((a, k)) => {
                     assert!(
@@ -606,13 +636,13 @@ mod tests {
             }
         }
         let mut s = Supervisor::new(limits());
-        s.check(3, &meas(0.0, 0.0), 0.5, 1.0, 0.0, false, ok(), false);
+        s.check(3, &meas(0.0, 0.0), obs(0.5, 1.0, 0.0, false), ok(), false);
         assert!(matches!(s.abort(), Some((Abort::Velocity(_), 3))));
         // Stroke: beyond the software limit but inside the sensor's range.
         let mut l = limits();
         l.disp_full_scale = 0.2;
         let mut s = Supervisor::new(l);
-        s.check(0, &meas(0.0, 0.106), 0.0, 1.0, 0.0, false, ok(), false);
+        s.check(0, &meas(0.0, 0.106), obs(0.0, 1.0, 0.0, false), ok(), false);
         assert!(matches!(s.abort(), Some((Abort::Stroke(_), 0))));
     }
 
@@ -642,7 +672,7 @@ mod tests {
                 if k >= 20 {
                     f(&mut m);
                 }
-                s.check(k, &m, 0.0, 1.0, x(k), false, ok(), false);
+                s.check(k, &m, obs(0.0, 1.0, x(k), false), ok(), false);
             }
             match s.abort() {
                 Some((Abort::SensorStuck(who, _, ticks), at)) => {
@@ -658,13 +688,13 @@ mod tests {
             for k in 0..(3 * n) {
                 let mut m = healthy(k);
                 f(&mut m);
-                s.check(k, &m, 0.0, 1.0, 0.002, false, ok(), false);
+                s.check(k, &m, obs(0.0, 1.0, 0.002, false), ok(), false);
             }
             assert_eq!(s.abort(), None, "{name} on a still table");
         }
         let mut s = Supervisor::new(l);
         for k in 0..(3 * n) {
-            s.check(k, &healthy(k), 0.0, 1.0, x(k), false, ok(), false);
+            s.check(k, &healthy(k), obs(0.0, 1.0, x(k), false), ok(), false);
         }
         assert_eq!(s.abort(), None);
         // Channels the rig does not report (NaN pressures) are not watched.
@@ -675,7 +705,7 @@ mod tests {
                 pb: f64::NAN,
                 ..healthy(k)
             };
-            s.check(k, &m, 0.0, 1.0, x(k), false, ok(), false);
+            s.check(k, &m, obs(0.0, 1.0, x(k), false), ok(), false);
         }
         assert_eq!(s.abort(), None);
     }
@@ -685,7 +715,7 @@ mod tests {
         let l = limits();
         let mut s = Supervisor::new(l);
         for k in 0..(l.stuck_ticks as usize + 2) {
-            s.check(k, &meas(0.25, 0.0), 0.0, 1.0, 0.0, false, ok(), false);
+            s.check(k, &meas(0.25, 0.0), obs(0.0, 1.0, 0.0, false), ok(), false);
         }
         assert!(matches!(s.abort(), Some((Abort::SensorStuck(..), _))));
         let mut s = Supervisor::new(l);
@@ -693,10 +723,7 @@ mod tests {
             s.check(
                 k,
                 &meas(k as f64 * 1e-3, 0.0),
-                0.0,
-                1.0,
-                0.0,
-                true,
+                obs(0.0, 1.0, 0.0, true),
                 ok(),
                 false,
             );
@@ -711,10 +738,7 @@ mod tests {
             s.check(
                 k,
                 &meas(k as f64 * 1e-3, 0.0),
-                0.0,
-                1.0,
-                0.0,
-                false,
+                obs(0.0, 1.0, 0.0, false),
                 late,
                 false,
             );
@@ -729,10 +753,7 @@ mod tests {
             s.check(
                 k,
                 &meas(k as f64 * 1e-3, 0.0),
-                0.0,
-                1.0,
-                0.0,
-                false,
+                obs(0.0, 1.0, 0.0, false),
                 late,
                 false,
             );
@@ -755,10 +776,7 @@ mod tests {
             s.check(
                 k,
                 &meas(k as f64 * 1e-3, 0.0),
-                0.0,
-                0.0,
-                0.0,
-                false,
+                obs(0.0, 0.0, 0.0, false),
                 ok(),
                 false,
             );
@@ -791,10 +809,7 @@ mod tests {
             s.check(
                 k,
                 &meas(k as f64 * 1e-3, 0.0),
-                0.0,
-                0.0,
-                0.0,
-                false,
+                obs(0.0, 0.0, 0.0, false),
                 late,
                 false,
             );
