@@ -239,17 +239,14 @@ pub fn residual(
     let below = if lo > 0.0 { it.next()? } else { zero(0.0, 0.0) };
     let learned = it.next()?;
     let above = it.next().unwrap_or(zero(hi, hi));
-    let mut oct = vec![0.0, 1.0];
-    while 2.0 * oct[oct.len() - 1] < nyq {
-        let next = 2.0 * oct[oct.len() - 1];
-        oct.push(next);
+    // 0, 1, 2, 4 … Hz below fs/2, then fs/2.
+    let mut oct = vec![0.0];
+    let mut edge = 1.0;
+    while edge < nyq {
+        oct.push(edge);
+        edge *= 2.0;
     }
-    if nyq > oct[oct.len() - 1] {
-        oct.push(nyq);
-    } else {
-        oct.truncate(oct.len() - 1);
-        oct.push(nyq);
-    }
+    oct.push(nyq);
     Some(Residual {
         below,
         learned,

@@ -146,7 +146,11 @@ fn iteration_brings_the_platform_closer_and_keeps_the_best_drive() {
         assert!((truth - t).abs() < 1e-6 * t, "{truth} vs {t}");
         let oct = rss(&mut b.octaves.iter().map(|p| p.sensed));
         assert!((oct - it.rms_index_sensed).abs() < 1e-9);
-        assert_eq!(b.octaves.first().map(|o| o.lo_hz), Some(0.0));
+        let edges: Vec<f64> = b.octaves.iter().map(|o| o.lo_hz).collect();
+        assert_eq!(
+            edges,
+            [0.0, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0]
+        );
         assert_eq!(b.octaves.last().map(|o| o.hi_hz), Some(500.0));
     }
     // What the iterations correct is what falls: the part inside the learning band.
