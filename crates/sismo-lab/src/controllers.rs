@@ -211,7 +211,9 @@ pub fn build_driven<'a>(
 }
 
 /// `inverse` followed by the regularised inverse of the TVC's generator, run as
-/// one cascade (what `GeneratorInverted` computes, to the bit, in one pass).
+/// one cascade (`CausalInverse::followed_by`: the two in series, to the bit). The
+/// TVC then tracks what the feedforward asks for, high-passed only below the
+/// generator inverse's corner.
 fn then_generator_inverse(
     design: &Design,
     inverse: CausalInverse,

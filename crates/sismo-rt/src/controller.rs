@@ -19,7 +19,7 @@
 //! and its controlled abort ramps it back to 0 while the loop stays closed. Every
 //! implementor honours it (it is a required method, not a default).
 
-use sismo_core::control::{FeedforwardDob, GeneratorInverse, Tvc, TvcOutput};
+use sismo_core::control::{FeedforwardDob, Tvc, TvcOutput};
 use sismo_core::inverse::CausalInverse;
 use sismo_core::plant::Measurement;
 
@@ -119,30 +119,6 @@ impl OuterLoop for Proposed {
     #[inline]
     fn shape(&mut self, r: f64, m: &Measurement) -> f64 {
         self.step.step(r, m.accel)
-    }
-}
-
-/// An outer loop followed by the regularised inverse of the TVC's reference
-/// generator: the TVC then tracks what the inner loop asks for, high-passed only
-/// below the inverse's corner (see `sismo_core::control::GeneratorInverse`). The
-/// inner loop's observer, if it has one, keeps its own plant: from the generator's
-/// output onwards.
-#[derive(Debug, Clone)]
-pub struct GeneratorInverted<O: OuterLoop> {
-    /// The feedforward (and observer) in front.
-    pub inner: O,
-    /// The generator's inverse.
-    pub inverse: GeneratorInverse,
-}
-
-impl<O: OuterLoop> OuterLoop for GeneratorInverted<O> {
-    fn preview(&self) -> usize {
-        self.inner.preview()
-    }
-    #[inline]
-    fn shape(&mut self, r: f64, m: &Measurement) -> f64 {
-        let u = self.inner.shape(r, m);
-        self.inverse.step(u)
     }
 }
 
