@@ -370,10 +370,19 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
     assert!(a.iter().all(|v| v.is_finite() && v.abs() < 5.0 * G));
 }
 
-/// 10 s of the benchmark's work (`twin_tvc_10s`: the twin with TVC on a 0.5 g
-/// 2–45 Hz random reference) at `substeps` sub-steps per tick; returns the true
-/// platform acceleration and the measured (rod, anti-aliased) one.
-fn tvc_run_at(substeps: usize, ideal_converters: bool) -> (Vec<f64>, Vec<f64>) {
+/// The reference of the fine-step test: the benchmark's work (`twin_tvc_10s`: the
+/// twin with TVC on a 0.5 g 2–45 Hz random reference, 10 s), or a 0.8 Hz sine of
+/// 80 mm, most of the stroke (the chambers' volumes then swing far from the
+/// mid-stroke ones the exponential step's linear part is built on).
+#[derive(Clone, Copy)]
+enum FineCase {
+    Random,
+    LongStroke,
+}
+
+/// 10 s of a case at `substeps` sub-steps per tick; returns the true platform
+/// acceleration and the measured (rod, anti-aliased) one.
+fn tvc_run_at(case: FineCase, substeps: usize, ideal_converters: bool) -> (Vec<f64>, Vec<f64>) {
     let mut p = RigParams::default();
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
     p.simulation.substeps = substeps;
@@ -381,7 +390,19 @@ fn tvc_run_at(substeps: usize, ideal_converters: bool) -> (Vec<f64>, Vec<f64>) {
         p.sensors.adc_bits = 31;
         p.sensors.dac_bits = 31;
     }
-    let r = random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap();
+    let r = match case {
+        FineCase::Random => random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap(),
+        FineCase::LongStroke => {
+            let w = 2.0 * std::f64::consts::PI * 0.8;
+            (0..10_000)
+                .map(|k| {
+                    let t = k as f64 * 1e-3;
+                    // Faded in over 2 s, then 80 mm of displacement.
+                    -0.08 * w * w * (w * t).sin() * (t / 2.0).min(1.0)
+                })
+                .collect()
+        }
+    };
     let mut twin = Twin::new(&p, 1).unwrap();
     let mut tvc = Tvc::new(cfg).unwrap();
     let mut m = twin.step(0.0);
@@ -401,29 +422,36 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
     (e / n).sqrt()
 }
 
-/// The twin's integration against the truth: its acceleration at the 10 sub-steps
-/// that every run uses stays within 1e-3 (relative RMS) of a run at a ten times
-/// finer step, and the error falls as the step does (measured: 2.2e-4 on the
-/// platform and 5.0e-4 measured at 10 sub-steps, 2.2e-5 at 20). The converters are ideal
-/// here: a 12-bit DAC level that flips on a difference of one ulp turns any two
-/// runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %, 0.83 % at 10, 20
-/// and 40 sub-steps), which says nothing about the integrator.
+/// The twin's integration against the truth: its acceleration at the default
+/// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
+/// ten times finer step, and the error falls as the step does, at fourth order.
+/// Measured on the benchmark's run at 5 sub-steps: 6.6e-4 on the platform and
+/// 7.3e-4 measured, 5.5e-5 at 10 (classical RK4 at 10 sub-steps, the previous
+/// default: 2.2e-4 and 5.0e-4); on the long stroke 2.4e-4 and 2.8e-4. The
+/// converters are ideal here: a 12-bit DAC level that flips on a difference of
+/// one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
+/// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
+/// integrator.
 #[test]
 fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
-    let (fine, fine_meas) = tvc_run_at(100, true);
-    let (t10, m10) = tvc_run_at(10, true);
-    let (t20, _) = tvc_run_at(20, true);
-    let e10 = rel_rms(&t10, &fine);
-    let e20 = rel_rms(&t20, &fine);
-    let m = rel_rms(&m10, &fine_meas);
-    println!(
-        "platform acceleration: 10 sub-steps {e10:.2e}, 20 sub-steps {e20:.2e}; measured (rod, anti-aliased) at 10: {m:.2e}"
-    );
-    assert!(e10 <= 1e-3, "10 sub-steps: {e10:.3e} from the fine step");
-    assert!(
-        e20 < 0.5 * e10,
-        "the error does not fall with the step: {e10:.2e} → {e20:.2e}"
-    );
-    // The measured channel too: the anti-alias filter is integrated with the plant.
-    assert!(m <= 1e-3, "measured: {m:.3e}");
+    let n = RigParams::default().simulation.substeps;
+    for case in [FineCase::Random, FineCase::LongStroke] {
+        let (fine, fine_meas) = tvc_run_at(case, 10 * n, true);
+        let (t1, m1) = tvc_run_at(case, n, true);
+        let (t2, _) = tvc_run_at(case, 2 * n, true);
+        let e1 = rel_rms(&t1, &fine);
+        let e2 = rel_rms(&t2, &fine);
+        let m = rel_rms(&m1, &fine_meas);
+        println!(
+            "platform acceleration: {n} sub-steps {e1:.2e}, {} sub-steps {e2:.2e}; measured (rod, anti-aliased) at {n}: {m:.2e}",
+            2 * n
+        );
+        assert!(e1 <= 1e-3, "{n} sub-steps: {e1:.3e} from the fine step");
+        assert!(
+            e2 < e1 / 8.0,
+            "the error does not fall at fourth order with the step: {e1:.2e} → {e2:.2e}"
+        );
+        // The measured channel too: the anti-alias filter is integrated with the plant.
+        assert!(m <= 1e-3, "measured: {m:.3e}");
+    }
 }

@@ -179,7 +179,8 @@ pub struct LimitParams {
 pub struct SimulationParams {
     /// Controller sample rate, Hz.
     pub sample_rate_hz: f64,
-    /// RK4 sub-steps per control period (10 at 1 kHz gives h = 1e-4 s).
+    /// Integration sub-steps per control period (5 at 1 kHz gives h = 2e-4 s; the
+    /// twin's step is ETDRK4 with the joint mode carried exactly).
     pub substeps: usize,
     /// Samples between reading the sensors and applying the command (0 or 1).
     pub computation_delay_samples: usize,
@@ -289,7 +290,7 @@ impl Default for RigParams {
             },
             simulation: SimulationParams {
                 sample_rate_hz: 1000.0,
-                substeps: 10,
+                substeps: 5,
                 computation_delay_samples: 1,
             },
         }
@@ -536,9 +537,10 @@ impl RigParams {
                 "must be 0 (command applied at once) or 1 (applied at the next sample)",
             ));
         }
-        // Stiffness the fixed-step RK4 must integrate (real-axis limit |λh| < 2.78,
-        // imaginary-axis limit 2.83): refuse parameters that would silently give
-        // numerical garbage.
+        // Stiffness the fixed step must integrate outside the joint mode, which the
+        // exponential step carries exactly: what remains sees classical RK4
+        // (real-axis limit |λh| < 2.78, imaginary-axis limit 2.83). Refuse
+        // parameters that would silently give numerical garbage.
         let h = 1.0 / (fs * self.simulation.substeps as f64);
         let friction_rate = self.friction.static_n.max(self.friction.coulomb_n)
             / (self.friction.smoothing_velocity_m_per_s * self.table_mass());
@@ -555,7 +557,10 @@ impl RigParams {
         }
         let mu = self.mass.rod_kg * self.table_mass() / (self.mass.rod_kg + self.table_mass());
         let joint_w = (self.joint.stiffness_n_per_m / mu).sqrt();
-        if joint_w * h > 2.0 {
+        // The exponential step carries the joint mode exactly, but what drives it
+        // is taken as a cubic over the step: past four radians of the mode per
+        // step that stops being accurate.
+        if joint_w * h > 4.0 {
             errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",
                 format!(

@@ -1,5 +1,20 @@
 //! The nonlinear twin: valve, four-land orifices, chambers, rod, joint, platform,
-//! specimen, sensors and converters, integrated by fixed-step RK4.
+//! specimen, sensors and converters, integrated by a fixed-step exponential
+//! Runge–Kutta method (ETDRK4, Cox and Matthews 2002).
+//!
+//! The integrator. The fastest dynamics are the rod ringing against the platform
+//! on the joint (1.0–1.6 kHz on the default rig, lightly damped, rung at every
+//! crossing of the joint's free play). In centre-of-mass and deflection
+//! coordinates that mode, with the oil's coupling of the load pressure to it, is
+//! a 3×3 linear block L on (e, ė, p_A − p_B) for each piece of the joint's law;
+//! the step carries it exactly through e^{Lt} and its φ functions, and treats what
+//! drives it (valve flows, friction, the centre of mass's motion) as a cubic in
+//! time. Every other state sees classical RK4 on the same four stages. A step
+//! never crosses a kink of the joint's law: the crossing is located on a cubic
+//! Hermite interpolant and the sub-step is split there, on a grid of 1/32 of
+//! it. Against a run at a ten times finer step, the default 5 sub-steps per
+//! millisecond keep the acceleration within 1e-3 (relative RMS), where classical
+//! RK4 needed 10 (the test `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
 //!
 //! State (SI): rod position and velocity, platform position and velocity, chamber
 //! pressures A and B, spool position and velocity (normalised, 1 = full opening),
@@ -68,6 +83,11 @@ pub(crate) struct Coeffs {
     pub cj: f64,
     pub kes: f64,
     pub ces: f64,
+    /// Rod and platform shares of the moving mass, m_rod/M and m_table/M.
+    pub share_rod: f64,
+    pub share_table: f64,
+    /// 1/μ = 1/m_rod + 1/m_table, the inverse of the joint mode's reduced mass.
+    pub inv_mu: f64,
 }
 
 impl Coeffs {
@@ -115,6 +135,9 @@ impl Coeffs {
             cj: p.joint.damping_n_s_per_m,
             kes: p.end_stops.stiffness_n_per_m,
             ces: p.end_stops.damping_n_s_per_m,
+            share_rod: p.mass.rod_kg / (p.mass.rod_kg + p.table_mass()),
+            share_table: p.table_mass() / (p.mass.rod_kg + p.table_mass()),
+            inv_mu: 1.0 / p.mass.rod_kg + 1.0 / p.table_mass(),
         }
     }
 
@@ -172,16 +195,58 @@ impl Coeffs {
         level * sign + self.bv * v
     }
 
-    /// Spring force of the joint for a deflection e = x_rod − x_table.
+    /// The spring force of the joint for a deflection e = x_rod − x_table on one
+    /// piece of its law (the preload springs' stiffness inside the free play, the
+    /// joint's own outside it), extended linearly beyond the piece (the
+    /// integrator keeps a piece through a sub-step and moves to the next one at
+    /// the crossing, so that a step never spans the kink).
+    #[inline(always)]
+    fn joint_piece_spring(&self, piece: Piece, e: f64) -> f64 {
+        // The offsets make the law continuous at e = ±half_gap.
+        let off = (self.kpre - self.kj) * self.half_gap;
+        match piece {
+            Piece::Inside => self.kpre * e,
+            Piece::Above => self.kj * e + off,
+            Piece::Below => self.kj * e - off,
+        }
+    }
+
+    /// True when the joint has a kink at all (free play with a stiffness that
+    /// changes across it).
     #[inline]
-    fn joint_spring(&self, e: f64) -> f64 {
-        let ae = e.abs();
-        let f = if ae <= self.half_gap {
-            self.kpre * ae
-        } else {
-            self.kpre * self.half_gap + self.kj * (ae - self.half_gap)
+    fn joint_has_kinks(&self) -> bool {
+        self.half_gap > 0.0 && self.kpre != self.kj
+    }
+
+    /// The linear part the exponential step carries exactly, on the block
+    /// z = (e, ė, p_L) with p_L = p_A − p_B: the joint's spring and damper on one
+    /// piece, and the oil's coupling of the load pressure to the rod's motion (at
+    /// mid-stroke volumes V₀):
+    ///
+    /// ```text
+    /// d/dt e   = ė
+    /// d/dt ė   = −k/μ·e − c_j/μ·ė + A_p/m_rod·p_L + …
+    /// d/dt p_L = −2β·A_p·(m_table/M)/V₀·ė + …
+    /// ```
+    ///
+    /// (the rod's velocity is the centre of mass's plus m_table/M·ė). The rest
+    /// of the derivative, nonlinear, is integrated as a cubic in time.
+    fn joint_matrix(&self, piece: Piece) -> Mz {
+        let k = match piece {
+            Piece::Inside => self.kpre,
+            Piece::Above | Piece::Below => self.kj,
         };
-        f.copysign(e)
+        let v0 = self.vdead + self.ap * self.half_stroke;
+        let kp = 2.0 * self.beta * self.ap * self.share_table / v0;
+        [
+            [0.0, 1.0, 0.0],
+            [
+                -k * self.inv_mu,
+                -self.cj * self.inv_mu,
+                self.ap * self.inv_m_rod,
+            ],
+            [0.0, -kp, 0.0],
+        ]
     }
 
     #[inline]
@@ -197,8 +262,14 @@ impl Coeffs {
     }
 
     /// Time derivative of the state with spool command `u` (after the dead zone).
-    #[inline(always)]
+    #[inline]
     pub(crate) fn deriv(&self, s: &TwinState, u: f64) -> TwinState {
+        self.deriv_in(s, u, Piece::of(self, s[XR] - s[XT]))
+    }
+
+    /// The derivative with the joint's spring held on one piece of its law.
+    #[inline(always)]
+    fn deriv_in(&self, s: &TwinState, u: f64, piece: Piece) -> TwinState {
         let (xr, vr, xt, vt) = (s[XR], s[VR], s[XT], s[VT]);
         let (pa, pb, xv, vv) = (s[PA], s[PB], s[XV], s[VV]);
         let ap = self.ap;
@@ -228,7 +299,7 @@ impl Coeffs {
             dpb = 0.0;
         }
         // Mechanics.
-        let fj = self.joint_spring(xr - xt) + self.cj * (vr - vt);
+        let fj = self.joint_piece_spring(piece, xr - xt) + self.cj * (vr - vt);
         let fr = ap * (pa - pb) - self.end_stop(xr, vr) - fj;
         let (fspec, dvs) = if self.m_spec > 0.0 {
             let f = self.k_spec * (xt - s[XS]) + self.c_spec * (vt - s[VS]);
@@ -267,6 +338,251 @@ impl Coeffs {
             s[VV] = s[VV].max(0.0);
         }
     }
+}
+
+/// The joint mode's block: deflection, its rate and the load pressure p_A − p_B.
+const NZ: usize = 3;
+/// A matrix on that block, row-major.
+type Mz = [[f64; NZ]; NZ];
+/// A vector on that block.
+type Vz = [f64; NZ];
+
+fn mulz(a: &Mz, b: &Mz) -> Mz {
+    let mut c = [[0.0; NZ]; NZ];
+    for i in 0..NZ {
+        for k in 0..NZ {
+            for j in 0..NZ {
+                c[i][j] += a[i][k] * b[k][j];
+            }
+        }
+    }
+    c
+}
+
+#[inline(always)]
+fn applyz(a: &Mz, x: &Vz) -> Vz {
+    let mut y = [0.0; NZ];
+    for i in 0..NZ {
+        y[i] = a[i][0] * x[0] + a[i][1] * x[1] + a[i][2] * x[2];
+    }
+    y
+}
+
+/// φ₀…φ₃ of L·τ: φ₀(A) = e^A and φ_k(A) = Σ_j A^j/(j+k)!, so that
+/// φ₁(A) = A⁻¹(e^A − I) and so on without the inverse (L may be singular).
+///
+/// The series is summed on a balanced D·A·D⁻¹ (L mixes 1, ω² and β/V: its
+/// entries span 20 decades; balanced, they are all of the order of the step's
+/// phase ωτ) and mapped back. Terms are added until they fall below 1e-20.
+fn phis(l: &Mz, tau: f64) -> [Mz; 4] {
+    let mut a = *l;
+    for row in a.iter_mut() {
+        for v in row.iter_mut() {
+            *v *= tau;
+        }
+    }
+    // Balancing (Parlett and Reinsch): scale each index until its row and
+    // column (off the diagonal) weigh the same; powers of two keep it exact.
+    let mut d = [1.0f64; NZ];
+    for _ in 0..16 {
+        let mut done = true;
+        for i in 0..NZ {
+            let (mut r, mut c) = (0.0, 0.0);
+            for j in 0..NZ {
+                if j != i {
+                    r += a[i][j].abs();
+                    c += a[j][i].abs();
+                }
+            }
+            if r == 0.0 || c == 0.0 {
+                continue;
+            }
+            let f = 2f64.powi(((c / r).log2() / 2.0).round() as i32);
+            if f != 1.0 {
+                done = false;
+                d[i] *= f;
+                for j in 0..NZ {
+                    a[i][j] *= f;
+                    a[j][i] /= f;
+                }
+            }
+        }
+        if done {
+            break;
+        }
+    }
+    let mut out = [[[0.0; NZ]; NZ]; 4];
+    // term = A^j / j!; φ_k gets A^j/(j+k)! = term · j!/(j+k)!.
+    let mut term = [[0.0; NZ]; NZ];
+    for (i, row) in term.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    let mut j = 0usize;
+    loop {
+        let mut ratio = 1.0;
+        for (k, phi) in out.iter_mut().enumerate() {
+            if k > 0 {
+                ratio /= (j + k) as f64;
+            }
+            for r in 0..NZ {
+                for c in 0..NZ {
+                    phi[r][c] += term[r][c] * ratio;
+                }
+            }
+        }
+        j += 1;
+        term = mulz(&term, &a);
+        let inv = 1.0 / j as f64;
+        for row in term.iter_mut() {
+            for v in row.iter_mut() {
+                *v *= inv;
+            }
+        }
+        let size = term.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        if size < 1e-20 || j >= 400 {
+            break;
+        }
+    }
+    // Back from the balanced frame: φ(A) = D⁻¹ φ(DAD⁻¹) D.
+    for phi in out.iter_mut() {
+        for r in 0..NZ {
+            for c in 0..NZ {
+                phi[r][c] *= d[c] / d[r];
+            }
+        }
+    }
+    out
+}
+
+/// The matrices of one ETDRK4 step of length τ for a linear part L (Cox and
+/// Matthews 2002, in the φ-function form): the half and whole step's
+/// propagators, the half step's φ₁, and the weights of the four stage
+/// derivatives in the update.
+#[derive(Debug, Clone, Copy)]
+struct Etd {
+    /// e^{Lτ/2}.
+    eh: Mz,
+    /// φ₁(Lτ/2).
+    p1h: Mz,
+    /// e^{Lτ}.
+    ef: Mz,
+    /// φ₁ − 3φ₂ + 4φ₃ at Lτ: the first stage's weight (1/6 for L = 0).
+    w1: Mz,
+    /// 2φ₂ − 4φ₃: the two middle stages' weight (1/3 each for L = 0).
+    w2: Mz,
+    /// 4φ₃ − φ₂: the last stage's weight (1/6 for L = 0).
+    w3: Mz,
+}
+
+impl Etd {
+    fn new(l: &Mz, tau: f64) -> Etd {
+        let half = phis(l, 0.5 * tau);
+        let [e, p1, p2, p3] = phis(l, tau);
+        let comb = |a: f64, b: f64, c: f64| {
+            let mut m = [[0.0; NZ]; NZ];
+            for r in 0..NZ {
+                for k in 0..NZ {
+                    m[r][k] = a * p1[r][k] + b * p2[r][k] + c * p3[r][k];
+                }
+            }
+            m
+        };
+        Etd {
+            eh: half[0],
+            p1h: half[1],
+            ef: e,
+            w1: comb(1.0, -3.0, 4.0),
+            w2: comb(0.0, 2.0, -4.0),
+            w3: comb(0.0, -1.0, 4.0),
+        }
+    }
+}
+
+/// Where the joint block z = (e, ė, p_A − p_B) sits in the modal state.
+const ZI: [usize; NZ] = [XT, VT, PA];
+
+#[inline(always)]
+fn zget(v: &TwinState) -> Vz {
+    [v[XT], v[VT], v[PA]]
+}
+
+#[inline(always)]
+fn zset(v: &mut TwinState, f: impl Fn(usize) -> f64) {
+    for (i, &j) in ZI.iter().enumerate() {
+        v[j] = f(i);
+    }
+}
+
+/// The pieces of the joint's piecewise-linear spring: inside the free play
+/// (|e| ≤ half the clearance), and beyond it on either side.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Piece {
+    Inside,
+    Above,
+    Below,
+}
+
+impl Piece {
+    /// The piece a deflection lies in (a joint without kinks is all `Above`, whose
+    /// law is then `kj·e` everywhere).
+    #[inline]
+    fn of(c: &Coeffs, e: f64) -> Piece {
+        if !c.joint_has_kinks() || e > c.half_gap {
+            Piece::Above
+        } else if e < -c.half_gap {
+            Piece::Below
+        } else {
+            Piece::Inside
+        }
+    }
+
+    /// Where a sub-step that began in this piece and ended at deflection `e` left
+    /// it: the boundary it crossed and the piece beyond, or `None` if `e` is still
+    /// in it.
+    #[inline]
+    fn left_at(self, c: &Coeffs, e: f64) -> Option<(f64, Piece)> {
+        let g = c.half_gap;
+        match self {
+            _ if !c.joint_has_kinks() => None,
+            Piece::Inside if e > g => Some((g, Piece::Above)),
+            Piece::Inside if e < -g => Some((-g, Piece::Below)),
+            Piece::Above if e < g => Some((g, Piece::Inside)),
+            Piece::Below if e > -g => Some((-g, Piece::Inside)),
+            _ => None,
+        }
+    }
+}
+
+/// The fraction θ ∈ [0, 1] of a sub-step at which the deflection crosses `b`, from
+/// the cubic Hermite interpolant of the deflection through its values `e0`, `e1`
+/// and rates `r0`, `r1` (scaled by the sub-step) at both ends: fourth-order
+/// accurate like the step itself. `e1` lies beyond `b`; if `e0` does too (or
+/// sits on it) the answer is 0.
+fn crossing(e0: f64, r0: f64, e1: f64, r1: f64, b: f64) -> f64 {
+    let beyond = (e1 - b).signum();
+    let g = |t: f64| {
+        let t2 = t * t;
+        let t3 = t2 * t;
+        (2.0 * t3 - 3.0 * t2 + 1.0) * e0
+            + (t3 - 2.0 * t2 + t) * r0
+            + (3.0 * t2 - 2.0 * t3) * e1
+            + (t3 - t2) * r1
+            - b
+    };
+    if beyond * (e0 - b) >= 0.0 {
+        return 0.0;
+    }
+    // Bisection keeps the bracket [lo, hi] with g(lo) short of b and g(hi) beyond.
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..48 {
+        let mid = 0.5 * (lo + hi);
+        if beyond * g(mid) > 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
 }
 
 /// The analog anti-alias filters in front of the ADCs (2nd-order Butterworth at
@@ -354,8 +670,24 @@ pub struct Twin {
     k_end: TwinState,
     k_end_u: f64,
     k_end_valid: bool,
+    /// The piece of the joint's law the integrator is on (a discrete state: it
+    /// changes only where a sub-step is found to cross a kink).
+    piece: Piece,
+    /// The exponential step's matrices of the linear part inside the play and
+    /// beyond it, for 1 … GRID units of the sub-step (index piece·GRID + units − 1).
+    etd: Vec<Etd>,
+    /// The linear parts themselves, inside the play and beyond it.
+    lin: [Mz; 2],
     nonfinite: bool,
 }
+
+/// Kink crossings handled within one sub-step before its last try is taken as it is.
+const MAX_CROSSINGS: usize = 4;
+
+/// A sub-step split at a kink is split on this grid (a crossing is placed to the
+/// nearest 1/32 of the sub-step), so that every part's exponential matrices are
+/// computed once, with the twin.
+const GRID: usize = 32;
 
 fn quantise(v: f64, lsb: f64, range: f64) -> f64 {
     ((v / lsb).round() * lsb).clamp(-range, range)
@@ -391,6 +723,15 @@ impl Twin {
             k_end: [0.0; NSTATE],
             k_end_u: 0.0,
             k_end_valid: false,
+            piece: Piece::of(&c, 0.0),
+            etd: [Piece::Inside, Piece::Above]
+                .iter()
+                .flat_map(|&p| {
+                    let l = c.joint_matrix(p);
+                    (1..=GRID).map(move |j| Etd::new(&l, j as f64 / (GRID as f64 * rate)))
+                })
+                .collect(),
+            lin: [Piece::Inside, Piece::Above].map(|p| c.joint_matrix(p)),
             nonfinite: false,
             c,
             params: params.clone(),
@@ -428,56 +769,224 @@ impl Twin {
         }
     }
 
-    /// One RK4 sub-step of the plant and, on the same stages, of the anti-alias
-    /// filters fed by it.
-    fn rk4(&mut self, u: f64) {
-        let h = self.h;
+    /// The mechanics in the coordinates the integrator uses: the centre of mass of
+    /// rod and platform (position, velocity) in the rod's slots, the joint's
+    /// deflection e = x_rod − x_table and its rate in the platform's, the load
+    /// pressure p_A − p_B and the sum p_A + p_B in the chambers'; the other states
+    /// as they are.
+    #[inline(always)]
+    fn modal(&self, s: &TwinState) -> TwinState {
+        let (br, bt) = (self.c.share_rod, self.c.share_table);
+        let mut q = *s;
+        q[XR] = br * s[XR] + bt * s[XT];
+        q[VR] = br * s[VR] + bt * s[VT];
+        q[XT] = s[XR] - s[XT];
+        q[VT] = s[VR] - s[VT];
+        q[PA] = s[PA] - s[PB];
+        q[PB] = s[PA] + s[PB];
+        q
+    }
+
+    /// The inverse of [`Twin::modal`].
+    #[inline(always)]
+    fn physical(&self, q: &TwinState) -> TwinState {
+        let (br, bt) = (self.c.share_rod, self.c.share_table);
+        let mut s = *q;
+        s[XR] = q[XR] + bt * q[XT];
+        s[XT] = q[XR] - br * q[XT];
+        s[VR] = q[VR] + bt * q[VT];
+        s[VT] = q[VR] - br * q[VT];
+        s[PA] = 0.5 * (q[PB] + q[PA]);
+        s[PB] = 0.5 * (q[PB] - q[PA]);
+        s
+    }
+
+    /// The derivative of the modal state, less the linear part L·z on the joint
+    /// block z = (e, ė, p_A, p_B) (which the step propagates exactly), from the
+    /// derivative `d` of the state and the modal state `q`.
+    #[inline(always)]
+    fn modal_rest(&self, d: &TwinState, q: &TwinState, l: &Mz) -> TwinState {
+        let mut k = *d;
+        k[XR] = q[VR];
+        k[VR] = self.c.share_rod * d[VR] + self.c.share_table * d[VT];
+        k[XT] = q[VT];
+        k[VT] = d[VR] - d[VT];
+        k[PA] = d[PA] - d[PB];
+        k[PB] = d[PA] + d[PB];
+        let lz = applyz(l, &zget(q));
+        for (i, &j) in ZI.iter().enumerate() {
+            k[j] -= lz[i];
+        }
+        k
+    }
+
+    /// One step of length `dt` of the plant and, on the same stages, of the
+    /// anti-alias filters fed by it, from the current state with the joint held on
+    /// `piece`, over `units` of the sub-step's [`GRID`]; `d1` is the state's
+    /// derivative there.
+    ///
+    /// The scheme is ETDRK4 (Cox and Matthews 2002). The joint mode (1.0–1.6 kHz
+    /// on the default rig, the fastest dynamics of the twin, lightly damped and
+    /// rung at every crossing of the free play) and the oil's coupling of the
+    /// chambers to it are carried exactly by e^{Lt} and its φ functions; what
+    /// drives them is integrated as a cubic in time. The other states have L = 0,
+    /// where the scheme is classical RK4 on the same stages; so are the
+    /// anti-alias filters. Returns the plant state (clamped to its physical
+    /// limits) and the filters' state at the end.
+    #[inline(never)]
+    fn step_from(
+        &self,
+        d1: &TwinState,
+        u: f64,
+        piece: Piece,
+        units: usize,
+    ) -> (TwinState, [f64; 4]) {
+        let h = self.h * units as f64 / GRID as f64;
+        let p = usize::from(piece != Piece::Inside);
+        let l = &self.lin[p];
+        let m = &self.etd[p * GRID + units - 1];
         let s = self.s;
+        let q = self.modal(&s);
         let f = self.aa.f;
-        // The first stage is the derivative at the end of the last sub-step when the
-        // command is the same (within a control period), else computed afresh.
-        let k1 = if self.k_end_valid && self.k_end_u == u {
-            self.k_end
-        } else {
-            self.c.deriv(&s, u)
-        };
-        let g1 = self.aa.deriv(&f, self.sensed_accel(&k1), s[XR]);
-        let mut t = [0.0; NSTATE];
+        let z = zget(&q);
+        let zh = applyz(&m.eh, &z);
+        let k1 = self.modal_rest(d1, &q, l);
+        let g1 = self.aa.deriv(&f, self.sensed_accel(d1), s[XR]);
+        // Stage a: half a step on the first derivative.
+        let mut a = [0.0; NSTATE];
         let mut ft = [0.0; 4];
         for i in 0..NSTATE {
-            t[i] = s[i] + 0.5 * h * k1[i];
+            a[i] = q[i] + 0.5 * h * k1[i];
         }
+        let p = applyz(&m.p1h, &zget(&k1));
+        zset(&mut a, |i| zh[i] + 0.5 * h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + 0.5 * h * g1[i];
         }
-        let k2 = self.c.deriv(&t, u);
-        let g2 = self.aa.deriv(&ft, self.sensed_accel(&k2), t[XR]);
+        let st = self.physical(&a);
+        let d2 = self.c.deriv_in(&st, u, piece);
+        let k2 = self.modal_rest(&d2, &a, l);
+        let g2 = self.aa.deriv(&ft, self.sensed_accel(&d2), st[XR]);
+        // Stage b: half a step on stage a's derivative.
+        let mut t = [0.0; NSTATE];
         for i in 0..NSTATE {
-            t[i] = s[i] + 0.5 * h * k2[i];
+            t[i] = q[i] + 0.5 * h * k2[i];
         }
+        let p = applyz(&m.p1h, &zget(&k2));
+        zset(&mut t, |i| zh[i] + 0.5 * h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + 0.5 * h * g2[i];
         }
-        let k3 = self.c.deriv(&t, u);
-        let g3 = self.aa.deriv(&ft, self.sensed_accel(&k3), t[XR]);
+        let st = self.physical(&t);
+        let d3 = self.c.deriv_in(&st, u, piece);
+        let k3 = self.modal_rest(&d3, &t, l);
+        let g3 = self.aa.deriv(&ft, self.sensed_accel(&d3), st[XR]);
+        // Stage c: a whole step, from stage a on the joint block.
         for i in 0..NSTATE {
-            t[i] = s[i] + h * k3[i];
+            t[i] = q[i] + h * k3[i];
         }
+        let ea = applyz(&m.eh, &zget(&a));
+        let (z1, z3) = (zget(&k1), zget(&k3));
+        let p = applyz(&m.p1h, &std::array::from_fn(|i| 2.0 * z3[i] - z1[i]));
+        zset(&mut t, |i| ea[i] + 0.5 * h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + h * g3[i];
         }
-        let k4 = self.c.deriv(&t, u);
-        let g4 = self.aa.deriv(&ft, self.sensed_accel(&k4), t[XR]);
+        let st = self.physical(&t);
+        let d4 = self.c.deriv_in(&st, u, piece);
+        let k4 = self.modal_rest(&d4, &t, l);
+        let g4 = self.aa.deriv(&ft, self.sensed_accel(&d4), st[XR]);
         let mut n = [0.0; NSTATE];
         for i in 0..NSTATE {
-            n[i] = s[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
+            n[i] = q[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
+        let zf = applyz(&m.ef, &z);
+        let z2 = zget(&k2);
+        let x1 = applyz(&m.w1, &z1);
+        let x2 = applyz(&m.w2, &std::array::from_fn(|i| z2[i] + z3[i]));
+        let x3 = applyz(&m.w3, &zget(&k4));
+        zset(&mut n, |i| zf[i] + h * (x1[i] + x2[i] + x3[i]));
+        let mut nf = [0.0; 4];
         for i in 0..4 {
-            self.aa.f[i] = f[i] + h / 6.0 * (g1[i] + 2.0 * (g2[i] + g3[i]) + g4[i]);
+            nf[i] = f[i] + h / 6.0 * (g1[i] + 2.0 * (g2[i] + g3[i]) + g4[i]);
         }
+        let mut n = self.physical(&n);
         self.c.clamp(&mut n);
+        (n, nf)
+    }
+
+    /// One sub-step. The step holds the joint on one piece of its piecewise-linear
+    /// law: a step across a kink loses the method's order there (measured with
+    /// the kinks stepped over: 8.6e-5 from the fine step at 10 sub-steps, falling
+    /// only 4.9 times at 20; handled, 5.5e-5 falling 14.5 times). When a try ends
+    /// beyond the piece, the crossing is located on the deflection's cubic
+    /// Hermite interpolant and rounded to the nearest 1/32 of the sub-step, the
+    /// step is taken up to it, and the rest of the sub-step continues on the next
+    /// piece.
+    fn substep(&mut self, u: f64) {
+        // Grid units of the sub-step already taken.
+        let mut done = 0;
+        for attempt in 0..MAX_CROSSINGS {
+            let piece = self.piece;
+            let left = GRID - done;
+            // The first stage is the derivative at the end of the last sub-step when
+            // the command and the piece are the same, else computed afresh. (By
+            // reference: a copy read back with wide loads what was just written with
+            // narrow stores, which the processor cannot forward.)
+            let fresh;
+            let k1 = if self.k_end_valid && self.k_end_u == u {
+                &self.k_end
+            } else {
+                fresh = self.c.deriv_in(&self.s, u, piece);
+                &fresh
+            };
+            let (n, nf) = self.step_from(k1, u, piece, left);
+            let e1 = n[XR] - n[XT];
+            let crossed = if attempt + 1 < MAX_CROSSINGS {
+                piece.left_at(&self.c, e1)
+            } else {
+                None
+            };
+            let Some((b, next)) = crossed else {
+                self.accept(n, nf, u, piece);
+                return;
+            };
+            let s = &self.s;
+            let dt = self.h * left as f64 / GRID as f64;
+            let theta = crossing(
+                s[XR] - s[XT],
+                (s[VR] - s[VT]) * dt,
+                e1,
+                (n[VR] - n[VT]) * dt,
+                b,
+            );
+            // The crossing, to the nearest grid point.
+            let units = ((theta * left as f64).round() as usize).min(left);
+            if units == left {
+                // In the last half unit: the step stands, the next one starts on
+                // the next piece.
+                self.accept(n, nf, u, next);
+                self.piece = next;
+                return;
+            }
+            if units > 0 {
+                let (n, nf) = self.step_from(k1, u, piece, units);
+                self.s = n;
+                self.aa.f = nf;
+                done += units;
+            }
+            self.piece = next;
+            self.k_end_valid = false;
+        }
+    }
+
+    /// Takes a step's end as the state; its derivative (on `piece`) is the next
+    /// sub-step's first stage.
+    #[inline(always)]
+    fn accept(&mut self, n: TwinState, nf: [f64; 4], u: f64, piece: Piece) {
         self.s = n;
-        self.k_end = self.c.deriv(&n, u);
+        self.aa.f = nf;
+        self.k_end = self.c.deriv_in(&n, u, piece);
         self.k_end_u = u;
         self.k_end_valid = true;
     }
@@ -494,8 +1003,9 @@ impl Twin {
         let u = self.c.dead_zone(self.held);
         let start = self.s;
         let start_aa = self.aa.f;
+        let start_piece = self.piece;
         for _ in 0..self.substeps {
-            self.rk4(u);
+            self.substep(u);
         }
         let mut acc_f = self.aa.f[0];
         let mut disp_f = self.aa.f[2];
@@ -504,6 +1014,7 @@ impl Twin {
         if !self.s.iter().all(|v| v.is_finite()) || !acc_f.is_finite() {
             self.s = start;
             self.aa.f = start_aa;
+            self.piece = start_piece;
             self.k_end_valid = false;
             self.nonfinite = true;
             acc_f = 0.0;
@@ -543,6 +1054,113 @@ impl Twin {
             pb: self.s[PB],
             spool: self.s[XV],
             applied_command: applied,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: &Mz, b: &Mz, rel: f64) {
+        let scale = b.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        for r in 0..NZ {
+            for c in 0..NZ {
+                let d = (a[r][c] - b[r][c]).abs();
+                // Entry-wise relative where the entry is not tiny beside the rest.
+                let tol = rel * b[r][c].abs().max(1e-9 * scale);
+                assert!(d <= tol, "entry ({r},{c}): {} against {}", a[r][c], b[r][c]);
+            }
+        }
+    }
+
+    /// e^{Lτ} of a damped oscillator against its closed form, and φ₀…φ₃ of the
+    /// default rig's own blocks (singular: the load pressure and the deflection
+    /// have an invariant combination) against the exponential of the augmented
+    /// matrix [[A, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]], whose top
+    /// block row is (e^A, φ₁, φ₂, φ₃) (nalgebra's Padé exponential), at a whole
+    /// 5-sub-step step and at one grid unit of it.
+    #[test]
+    fn the_phi_functions_match_closed_forms() {
+        let (w2, c) = (1.0e8, 2000.0);
+        let l: Mz = [[0.0, 1.0, 0.0], [-w2, -c, 0.0], [0.0, 0.0, 0.0]];
+        let t = 2e-4;
+        let a = 0.5 * c;
+        let wd = (w2 - a * a).sqrt();
+        let (sn, cs) = (wd * t).sin_cos();
+        let x = (-a * t).exp();
+        let exact: Mz = [
+            [x * (cs + a / wd * sn), x * sn / wd, 0.0],
+            [-x * w2 * sn / wd, x * (cs - a / wd * sn), 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        close(&phis(&l, t)[0], &exact, 1e-11);
+
+        let coeffs = Coeffs::new(&RigParams::default());
+        for piece in [Piece::Inside, Piece::Above] {
+            let l = coeffs.joint_matrix(piece);
+            for tau in [2e-4, 2e-4 / GRID as f64] {
+                let p = phis(&l, tau);
+                let mut big = nalgebra::DMatrix::<f64>::zeros(4 * NZ, 4 * NZ);
+                for r in 0..NZ {
+                    for c in 0..NZ {
+                        big[(r, c)] = l[r][c] * tau;
+                    }
+                    for k in 0..3 {
+                        big[(k * NZ + r, (k + 1) * NZ + r)] = 1.0;
+                    }
+                }
+                let e = big.exp();
+                for (k, phi) in p.iter().enumerate() {
+                    let want: Mz =
+                        std::array::from_fn(|r| std::array::from_fn(|c| e[(r, k * NZ + c)]));
+                    close(phi, &want, 1e-9);
+                }
+            }
+        }
+    }
+
+    /// The crossing of a cubic Hermite interpolant: for e(θ) = θ³ (values 0 and
+    /// 1, slopes 0 and 3), the crossing of 1/8 is θ = 1/2; a start already beyond
+    /// the boundary answers 0.
+    #[test]
+    fn the_crossing_is_found_on_the_hermite_cubic() {
+        let th = crossing(0.0, 0.0, 1.0, 3.0, 0.125);
+        assert!((th - 0.5).abs() < 1e-12, "{th}");
+        // Falling through −0.5 on e(θ) = 1 − 2θ (a line is a cubic too).
+        let th = crossing(1.0, -2.0, -1.0, -2.0, -0.5);
+        assert!((th - 0.75).abs() < 1e-12, "{th}");
+        assert_eq!(crossing(0.2, 1.0, 1.0, 1.0, 0.1), 0.0);
+    }
+
+    /// With the joint's kinks absent the twin never splits a step, and the
+    /// deflection piece stays put; with them, a run crosses the play both ways.
+    #[test]
+    fn the_joint_moves_between_its_pieces_only_across_the_play() {
+        let mut p = RigParams::default();
+        let mut twin = Twin::new(&p, 1).unwrap();
+        let mut seen = [false; 3];
+        for k in 0..2000 {
+            let u = 0.3 * (k as f64 * 2.0 * std::f64::consts::PI * 5e-3).sin();
+            twin.step(u);
+            let e = twin.s[XR] - twin.s[XT];
+            // The piece the integrator is on is the one the deflection lies in,
+            // to within what one grid unit of motion can carry it past a kink.
+            let slack = (twin.s[VR] - twin.s[VT]).abs() * twin.h / GRID as f64 + 1e-12;
+            let g = twin.c.half_gap;
+            match twin.piece {
+                Piece::Inside => assert!(e.abs() <= g + slack, "{e} inside"),
+                Piece::Above => assert!(e >= g - slack, "{e} above"),
+                Piece::Below => assert!(e <= -g + slack, "{e} below"),
+            }
+            seen[twin.piece as usize] = true;
+        }
+        assert_eq!(seen, [true; 3], "a 5 Hz drive crosses the play both ways");
+        p.joint.clearance_m = 0.0;
+        let mut twin = Twin::new(&p, 1).unwrap();
+        for k in 0..500 {
+            twin.step(0.3 * (k as f64 * 0.03).sin());
+            assert_eq!(twin.piece, Piece::Above);
         }
     }
 }
