@@ -38,8 +38,11 @@ run_row design.json northridge108 "${NR108[@]}"
 run_row design.json northridge05 "${NR05[@]}"
 say "  design notes (sensing share and validation runs):"
 jq -r '.notes[]? | select(test("sensing|share|validation|¾|½"; "i"))' design.json | sed 's/^/    /'
+say "  validation runs (measured, platform estimated, the twin's truth):"
+jq -r '.. | objects | select(has("rms_index_platform_estimate")) | "    \(.controller): \(.rms_index * 10000 | round / 100) / \(.rms_index_platform_estimate * 10000 | round / 100) / \(.rms_index_true * 10000 | round / 100) %"' design.json
 say "  friction fit:"
-jq -r '.friction // .friction_fit // empty' design.json | sed 's/^/    /'
+fric() { jq -c '.friction.fit | {model: .model, mass_kg, residual_rms_n}' "$1" | sed 's/^/    /'; }
+fric design.json
 
 say "== payload doubled"
 "$SISMO" rig --print-default | sed 's/^payload_kg = .*/payload_kg = 300.0/' > heavy.toml
@@ -48,20 +51,20 @@ run_row heavy.json heavy-random30 --rig heavy.toml "${RANDOM30[@]}"
 run_row heavy.json heavy-elcentro --rig heavy.toml "${ELC[@]}"
 run_row heavy.json heavy-northridge05 --rig heavy.toml "${NR05[@]}"
 run_row heavy.json heavy-northridge108 --rig heavy.toml "${NR108[@]}"
-jq -r '.friction // .friction_fit // empty' heavy.json | sed 's/^/    /'
+fric heavy.json
 
 say "== balanced design"
 "$SISMO" design --track balanced --out bal.json >/dev/null
 run_row bal.json bal-random30 "${RANDOM30[@]}"
 run_row bal.json bal-elcentro "${ELC[@]}"
 run_row bal.json bal-northridge108 "${NR108[@]}"
-jq -r '.sensing // empty' run-bal-random30/summary.json | sed 's/^/    /'
+jq -c '.sensing | {share, floor, floor_true}' run-bal-random30/summary.json | sed 's/^/    /'
 
 iter_row() { # design label args...
   local d=$1 label=$2; shift 2
-  "$SISMO" iterate --design "$d" "$@" --out "it-$label" | grep -E "left in the best run" | sed 's/^/    /'
+  "$SISMO" iterate --design "$d" "$@" --out "it-$label" 2>&1 | grep -E "noise floor|iteration [0-9]+ at|left in the best run" | sed 's/^/    /'
   local s="it-$label/summary.json"
-  say "  $label: true $(pct .rms_index_true "$s") %, measured $(pct .rms_index "$s") %, noise floor $(jq -r '.noise_floor.index // .noise_floor' "$s")"
+  say "  $label: best true $(pct .rms_index_true_accel "$s") %, measured $(pct .rms_index "$s") %, sensed $(pct .rms_index_sensed "$s") %, noise floor $(pct .noise_floor "$s") %"
 }
 
 say "== drive iteration (README: Drive iteration)"
@@ -88,5 +91,5 @@ iter_row dp400.json plat400 --rig plat.toml --iterations 3 "${RANDOM30[@]}"
 
 say "== the default study, 16 variants"
 "$SISMO" study --design design.json --variants 16 --out study >/dev/null 2>&1
-jq -r '.summary // empty' study/study.json | head -40 | sed 's/^/    /'
+jq -c '.summary[] | {controller, reference, nominal, worst, worst_variant, unstable: [.unstable_or_failed[].variant]}' study/study.json | sed 's/^/    /'
 say "work folder: $W"
