@@ -14,7 +14,6 @@ use crate::design::Design;
 use crate::procedure::run_controller;
 use crate::summary::RunSummary;
 use crate::table::TwinTable;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sismo_core::noise::Gaussian;
 use sismo_core::plant::RigParams;
@@ -331,20 +330,57 @@ pub fn run_cases(
         .num_threads(threads)
         .build()
         .map_err(|e| LabError::Settings(format!("study: cannot start {threads} threads: {e}")))?;
-    Ok(pool.install(|| {
-        cases
-            .par_iter()
-            .map(|&c| {
-                let r = run_case(
-                    design,
-                    &rigs[c.variant],
-                    &references[c.reference],
-                    c,
-                    noise_seed,
-                );
-                progress();
-                r
-            })
-            .collect()
-    }))
+    // The threads take the cases from one queue, longest first (a case costs about
+    // its reference's length, and `precision`, which shapes its reference with
+    // FFTs first, about 1.4 times the others: measured 81 against 55–58 ms on El
+    // Centro, 25 against 20 ms on the random test). Greedy on that order, the last
+    // cases to finish are the shortest, where halving the matrix between the
+    // threads left one of them idle for up to a whole long case (the default
+    // study: 1.67–1.71× on two threads before, on 136 cases of 20–85 ms).
+    let cost = |c: &Case| {
+        let n = references[c.reference].len() as f64;
+        if c.controller == ControllerKind::Precision {
+            1.4 * n
+        } else {
+            n
+        }
+    };
+    let mut order: Vec<usize> = (0..cases.len()).collect();
+    order.sort_by(|&a, &b| cost(&cases[b]).total_cmp(&cost(&cases[a])));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<std::sync::Mutex<Option<CaseResult>>> =
+        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    pool.scope(|s| {
+        for _ in 0..pool.current_num_threads() {
+            s.spawn(|_| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(&i) = order.get(k) else { break };
+                    let c = cases[i];
+                    let r = run_case(
+                        design,
+                        &rigs[c.variant],
+                        &references[c.reference],
+                        c,
+                        noise_seed,
+                    );
+                    progress();
+                    *slots[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+                }
+            });
+        }
+    });
+    Ok(slots
+        .into_iter()
+        .zip(cases)
+        .map(|(m, &case)| {
+            m.into_inner()
+                .unwrap_or_else(|p| p.into_inner())
+                .unwrap_or(CaseResult {
+                    case,
+                    summary: None,
+                    failure: Some("not run (a worker thread stopped)".into()),
+                })
+        })
+        .collect())
 }
