@@ -425,9 +425,9 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 /// The twin's integration against the truth: its acceleration at the default
 /// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
 /// ten times finer step, and the error falls as the step does, at fourth order.
-/// Measured on the benchmark's run at 5 sub-steps: 6.6e-4 on the platform and
-/// 7.3e-4 measured, 5.5e-5 at 10 (classical RK4 at 10 sub-steps, the previous
-/// default: 2.2e-4 and 5.0e-4); on the long stroke 2.4e-4 and 2.8e-4. The
+/// Measured on the benchmark's run at 5 sub-steps: 3.9e-4 on the platform and
+/// 4.5e-4 measured, 2.4e-5 at 10 (classical RK4 at 10 sub-steps, the previous
+/// default: 2.2e-4 and 5.0e-4); on the long stroke 1.2e-4 and 1.4e-4. The
 /// converters are ideal here: a 12-bit DAC level that flips on a difference of
 /// one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
 /// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the

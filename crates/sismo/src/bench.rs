@@ -61,7 +61,7 @@ fn items() -> Vec<Item> {
         },
         Item {
             name: "twin_tvc_10s",
-            what: "10 s of simulated time: twin (ETDRK4, 5 sub-steps) + TVC at 1 kHz, no file output",
+            what: "10 s of simulated time: twin (exponential RK4, 5 sub-steps) + TVC at 1 kHz, no file output",
             per_call: 1,
             setup: setup_twin,
         },

@@ -180,7 +180,7 @@ pub struct SimulationParams {
     /// Controller sample rate, Hz.
     pub sample_rate_hz: f64,
     /// Integration sub-steps per control period (5 at 1 kHz gives h = 2e-4 s; the
-    /// twin's step is ETDRK4 with the joint mode carried exactly).
+    /// twin's step is exponential RK4 (ETD4RK) with the joint mode carried exactly).
     pub substeps: usize,
     /// Samples between reading the sensors and applying the command (0 or 1).
     pub computation_delay_samples: usize,

@@ -1,6 +1,6 @@
 //! The nonlinear twin: valve, four-land orifices, chambers, rod, joint, platform,
 //! specimen, sensors and converters, integrated by a fixed-step exponential
-//! Runge–Kutta method (ETDRK4, Cox and Matthews 2002).
+//! Runge–Kutta method of fourth order (Krogstam's ETD4RK, 2005).
 //!
 //! The integrator. The fastest dynamics are the rod ringing against the platform
 //! on the joint (1.0–1.6 kHz on the default rig, lightly damped, rung at every
@@ -454,16 +454,20 @@ fn phis(l: &Mz, tau: f64) -> [Mz; 4] {
     out
 }
 
-/// The matrices of one ETDRK4 step of length τ for a linear part L (Cox and
-/// Matthews 2002, in the φ-function form): the half and whole step's
-/// propagators, the half step's φ₁, and the weights of the four stage
-/// derivatives in the update.
+/// The matrices of one ETD4RK step of length τ for a linear part L (Krogstam
+/// 2005, in the φ-function form): the half and whole step's propagators, the φ
+/// functions the stages use, and the weights of the four stage derivatives in
+/// the update.
 #[derive(Debug, Clone, Copy)]
 struct Etd {
     /// e^{Lτ/2}.
     eh: Mz,
     /// φ₁(Lτ/2).
     p1h: Mz,
+    /// φ₂(Lτ/2), φ₁(Lτ) and φ₂(Lτ) (Krogstam's stages).
+    p2h: Mz,
+    p1f: Mz,
+    p2f: Mz,
     /// e^{Lτ}.
     ef: Mz,
     /// φ₁ − 3φ₂ + 4φ₃ at Lτ: the first stage's weight (1/6 for L = 0).
@@ -490,6 +494,9 @@ impl Etd {
         Etd {
             eh: half[0],
             p1h: half[1],
+            p2h: half[2],
+            p1f: p1,
+            p2f: p2,
             ef: e,
             w1: comb(1.0, -3.0, 4.0),
             w2: comb(0.0, 2.0, -4.0),
@@ -825,7 +832,18 @@ impl Twin {
     /// `piece`, over `units` of the sub-step's [`GRID`]; `d1` is the state's
     /// derivative there.
     ///
-    /// The scheme is ETDRK4 (Cox and Matthews 2002). The joint mode (1.0–1.6 kHz
+    /// The scheme is Krogstam's ETD4RK (2005), with the stages
+    ///
+    /// ```text
+    /// a = e^{Lh/2} z + h/2·φ₁(Lh/2)·N(z)
+    /// b = a + h·φ₂(Lh/2)·(N(a) − N(z))
+    /// c = e^{Lh} z + h·φ₁(Lh)·N(z) + 2h·φ₂(Lh)·(N(b) − N(z))
+    /// z⁺ = e^{Lh} z + h·[(φ₁ − 3φ₂ + 4φ₃)·N(z) + (2φ₂ − 4φ₃)·(N(a) + N(b)) + (4φ₃ − φ₂)·N(c)]
+    /// ```
+    ///
+    /// (φ_k at Lh where not written), N the derivative less L·z. Cox and
+    /// Matthews's ETDRK4, which differs in b and c, left 1.7 times the error on
+    /// the benchmark's run at 5 sub-steps. The joint mode (1.0–1.6 kHz
     /// on the default rig, the fastest dynamics of the twin, lightly damped and
     /// rung at every crossing of the free play) and the oil's coupling of the
     /// chambers to it are carried exactly by e^{Lt} and its φ functions; what
@@ -872,8 +890,9 @@ impl Twin {
         for i in 0..NSTATE {
             t[i] = q[i] + 0.5 * h * k2[i];
         }
-        let p = applyz(&m.p1h, &zget(&k2));
-        zset(&mut t, |i| zh[i] + 0.5 * h * p[i]);
+        let (z1, z2) = (zget(&k1), zget(&k2));
+        let p = applyz(&m.p2h, &std::array::from_fn(|i| z2[i] - z1[i]));
+        zset(&mut t, |i| a[ZI[i]] + h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + 0.5 * h * g2[i];
         }
@@ -885,10 +904,11 @@ impl Twin {
         for i in 0..NSTATE {
             t[i] = q[i] + h * k3[i];
         }
-        let ea = applyz(&m.eh, &zget(&a));
-        let (z1, z3) = (zget(&k1), zget(&k3));
-        let p = applyz(&m.p1h, &std::array::from_fn(|i| 2.0 * z3[i] - z1[i]));
-        zset(&mut t, |i| ea[i] + 0.5 * h * p[i]);
+        let z3 = zget(&k3);
+        let zf = applyz(&m.ef, &z);
+        let p1 = applyz(&m.p1f, &z1);
+        let p2 = applyz(&m.p2f, &std::array::from_fn(|i| z3[i] - z1[i]));
+        zset(&mut t, |i| zf[i] + h * p1[i] + 2.0 * h * p2[i]);
         for i in 0..4 {
             ft[i] = f[i] + h * g3[i];
         }
@@ -900,8 +920,6 @@ impl Twin {
         for i in 0..NSTATE {
             n[i] = q[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
-        let zf = applyz(&m.ef, &z);
-        let z2 = zget(&k2);
         let x1 = applyz(&m.w1, &z1);
         let x2 = applyz(&m.w2, &std::array::from_fn(|i| z2[i] + z3[i]));
         let x3 = applyz(&m.w3, &zget(&k4));
