@@ -15,6 +15,10 @@
 //! it. Against a run at a ten times finer step, the default 5 sub-steps per
 //! millisecond keep the acceleration within 1e-3 (relative RMS), where classical
 //! RK4 needed 10 (the test `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
+//! With a soft preload inside the play (1e7 N/m or less, against the default 4e8)
+//! the rod rattles across its free play, and runs at different steps part by
+//! 10–20 % however fine both are (measured up to 100 against 200 sub-steps): the
+//! motion is chaotic there, and no step converges to one trajectory.
 //!
 //! State (SI): rod position and velocity, platform position and velocity, chamber
 //! pressures A and B, spool position and velocity (normalised, 1 = full opening),
