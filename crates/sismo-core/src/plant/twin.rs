@@ -363,6 +363,13 @@ fn mulz(a: &Mz, b: &Mz) -> Mz {
     c
 }
 
+/// A·x for a vector of the rest N of the derivative, whose deflection row is
+/// zero (the deflection's rate is all in L): the first column is skipped.
+#[inline(always)]
+fn apply_rest(a: &Mz, x: &Vz) -> Vz {
+    std::array::from_fn(|i| a[i][1] * x[1] + a[i][2] * x[2])
+}
+
 #[inline(always)]
 fn applyz(a: &Mz, x: &Vz) -> Vz {
     let mut y = [0.0; NZ];
@@ -820,14 +827,12 @@ impl Twin {
         let mut k = *d;
         k[XR] = q[VR];
         k[VR] = self.c.share_rod * d[VR] + self.c.share_table * d[VT];
-        k[XT] = q[VT];
-        k[VT] = d[VR] - d[VT];
-        k[PA] = d[PA] - d[PB];
+        // The deflection's row of L is (0, 1, 0): its rest is zero.
+        k[XT] = 0.0;
+        let (e, r, p) = (q[XT], q[VT], q[PA]);
+        k[VT] = d[VR] - d[VT] - (l[1][0] * e + l[1][1] * r + l[1][2] * p);
+        k[PA] = d[PA] - d[PB] - (l[2][0] * e + l[2][1] * r + l[2][2] * p);
         k[PB] = d[PA] + d[PB];
-        let lz = applyz(l, &zget(q));
-        for (i, &j) in ZI.iter().enumerate() {
-            k[j] -= lz[i];
-        }
         k
     }
 
@@ -880,7 +885,7 @@ impl Twin {
         for i in 0..NSTATE {
             a[i] = q[i] + 0.5 * h * k1[i];
         }
-        let p = applyz(&m.p1h, &zget(&k1));
+        let p = apply_rest(&m.p1h, &zget(&k1));
         zset(&mut a, |i| zh[i] + 0.5 * h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + 0.5 * h * g1[i];
@@ -895,7 +900,7 @@ impl Twin {
             t[i] = q[i] + 0.5 * h * k2[i];
         }
         let (z1, z2) = (zget(&k1), zget(&k2));
-        let p = applyz(&m.p2h, &std::array::from_fn(|i| z2[i] - z1[i]));
+        let p = apply_rest(&m.p2h, &std::array::from_fn(|i| z2[i] - z1[i]));
         zset(&mut t, |i| a[ZI[i]] + h * p[i]);
         for i in 0..4 {
             ft[i] = f[i] + 0.5 * h * g2[i];
@@ -910,8 +915,8 @@ impl Twin {
         }
         let z3 = zget(&k3);
         let zf = applyz(&m.ef, &z);
-        let p1 = applyz(&m.p1f, &z1);
-        let p2 = applyz(&m.p2f, &std::array::from_fn(|i| z3[i] - z1[i]));
+        let p1 = apply_rest(&m.p1f, &z1);
+        let p2 = apply_rest(&m.p2f, &std::array::from_fn(|i| z3[i] - z1[i]));
         zset(&mut t, |i| zf[i] + h * p1[i] + 2.0 * h * p2[i]);
         for i in 0..4 {
             ft[i] = f[i] + h * g3[i];
@@ -924,9 +929,9 @@ impl Twin {
         for i in 0..NSTATE {
             n[i] = q[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
-        let x1 = applyz(&m.w1, &z1);
-        let x2 = applyz(&m.w2, &std::array::from_fn(|i| z2[i] + z3[i]));
-        let x3 = applyz(&m.w3, &zget(&k4));
+        let x1 = apply_rest(&m.w1, &z1);
+        let x2 = apply_rest(&m.w2, &std::array::from_fn(|i| z2[i] + z3[i]));
+        let x3 = apply_rest(&m.w3, &zget(&k4));
         zset(&mut n, |i| zf[i] + h * (x1[i] + x2[i] + x3[i]));
         let mut nf = [0.0; 4];
         for i in 0..4 {
