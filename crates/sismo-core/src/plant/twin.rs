@@ -265,6 +265,18 @@ impl Coeffs {
         }
     }
 
+    /// The spool's acceleration at position `xv` and velocity `vv` under command
+    /// `u`: the only term of the derivative the command enters.
+    #[inline(always)]
+    fn spool_accel(&self, xv: f64, vv: f64, u: f64) -> f64 {
+        let dvv = self.wv2 * (u - xv) - self.two_zv_wv * vv;
+        if (xv >= self.spool_stop && dvv > 0.0) || (xv <= -self.spool_stop && dvv < 0.0) {
+            0.0
+        } else {
+            dvv
+        }
+    }
+
     /// Time derivative of the state with spool command `u` (after the dead zone).
     #[inline]
     pub(crate) fn deriv(&self, s: &TwinState, u: f64) -> TwinState {
@@ -311,10 +323,7 @@ impl Coeffs {
         } else {
             (0.0, 0.0)
         };
-        let mut dvv = self.wv2 * (u - xv) - self.two_zv_wv * vv;
-        if (xv >= self.spool_stop && dvv > 0.0) || (xv <= -self.spool_stop && dvv < 0.0) {
-            dvv = 0.0;
-        }
+        let dvv = self.spool_accel(xv, vv, u);
         [
             vr,
             fr * self.inv_m_rod,
@@ -951,6 +960,12 @@ impl Twin {
     /// step is taken up to it, and the rest of the sub-step continues on the next
     /// piece.
     fn substep(&mut self, u: f64) {
+        // A new command changes only the spool's acceleration in the derivative
+        // kept from the last sub-step's end.
+        if self.k_end_valid && self.k_end_u != u {
+            self.k_end[VV] = self.c.spool_accel(self.s[XV], self.s[VV], u);
+            self.k_end_u = u;
+        }
         // Grid units of the sub-step already taken.
         let mut done = 0;
         for attempt in 0..MAX_CROSSINGS {
