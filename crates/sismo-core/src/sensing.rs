@@ -104,7 +104,22 @@ impl SensingPath {
             ] {
                 let ok = v.is_finite() && if min_excl { v > 0.0 } else { v >= 0.0 };
                 if !ok {
-                    return Err(crate::Error::invalid(n, format!("out of range: {v}")));
+                    let bound = if min_excl { "above 0" } else { "0 or more" };
+                    // From a rig file, the stiffness is the preload's inside the free
+                    // play: name the key a lab can change, and the way round it.
+                    let hint = if n == "sensing.joint.stiffness_n_per_m" {
+                        "; it is the joint's stiffness inside its free play (the rig file's \
+                         joint.preload_stiffness_n_per_m): without it an accelerometer on the \
+                         rod has no small-signal path to the platform. Give the play a preload \
+                         stiffness, or put the accelerometer on the platform \
+                         (sensors.accelerometer = \"table\")"
+                    } else {
+                        ""
+                    };
+                    return Err(crate::Error::invalid(
+                        n,
+                        format!("must be {bound}, got {v}{hint}"),
+                    ));
                 }
             }
         }
@@ -247,6 +262,22 @@ mod tests {
             joint: None,
         };
         assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn a_joint_without_preload_is_refused_naming_the_rig_key_and_the_way_round() {
+        let mut p = RigParams::default();
+        p.joint.preload_stiffness_n_per_m = 0.0;
+        let e = SensingPath::from_rig(&p)
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("joint.preload_stiffness_n_per_m"), "{e}");
+        assert!(e.contains("sensors.accelerometer"), "{e}");
+        assert!(e.contains("got 0"), "{e}");
+        // With the accelerometer on the platform there is no joint in the path.
+        p.sensors.accelerometer = AccelLocation::Table;
+        assert!(SensingPath::from_rig(&p).validate().is_ok());
     }
 
     #[test]

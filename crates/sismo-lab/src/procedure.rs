@@ -643,6 +643,12 @@ pub fn design(
     s: &DesignSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<DesignOutcome, LabError> {
+    // The design file must carry a valid sensing path: refuse one before the
+    // table moves rather than after every test has been played.
+    table
+        .sensing_path()
+        .validate()
+        .map_err(|e| LabError::Design(format!("{e}")))?;
     progress("tune TVC");
     let tuned = tune(table, s)?;
     progress("identify the TVC-controlled table");

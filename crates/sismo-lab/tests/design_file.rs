@@ -465,3 +465,23 @@ fn a_table_without_pressures_gets_no_friction_compensation() {
     assert!(!p.friction);
     assert_eq!(p.runs.len(), ControllerKind::PRECISION_CANDIDATES.len() + 2);
 }
+
+/// A rig whose joint has free play and no preload, read through a rod
+/// accelerometer, has no sensing path a design can carry: the design refuses it
+/// before the table plays anything, naming the rig file's key.
+#[test]
+fn a_design_refuses_a_rig_without_a_sensing_path_before_the_table_moves() {
+    let mut table = common::default_table();
+    table.params.joint.preload_stiffness_n_per_m = 0.0;
+    let mut steps = Vec::new();
+    let e = design(&mut table, &common::quick_settings(), &mut |s| {
+        steps.push(s.to_string())
+    })
+    .expect_err("refused");
+    assert!(matches!(e, LabError::Design(_)), "{e}");
+    assert!(
+        e.to_string().contains("joint.preload_stiffness_n_per_m"),
+        "{e}"
+    );
+    assert!(steps.is_empty(), "the table was played first: {steps:?}");
+}
