@@ -283,6 +283,18 @@ fn bad_rig_values_are_refused_naming_the_key() {
     let mut p = RigParams::default();
     p.friction.smoothing_velocity_m_per_s = 1e-7;
     assert!(p.validate().unwrap_err().to_string().contains("too stiff"));
+    // The joint mode's turn per step: 2.47 rad (1.5e9 N/m at 5 sub-steps) is
+    // accepted, where the fine-step test holds; 2.85 (2e9 N/m) is refused.
+    let mut p = RigParams::default();
+    p.joint.stiffness_n_per_m = 1.5e9;
+    assert!(p.validate().is_ok());
+    p.joint.stiffness_n_per_m = 2e9;
+    assert!(
+        p.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("joint.stiffness_n_per_m")
+    );
     let mut p = RigParams::default();
     p.limits.stroke_m = 0.2;
     assert!(
@@ -378,6 +390,9 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
 enum FineCase {
     Random,
     LongStroke,
+    /// The random run on a joint of 1.5e9 N/m, whose mode turns 2.47 rad per
+    /// default step: the stiffest the rig check accepts there.
+    StiffJoint,
 }
 
 /// 10 s of a case at `substeps` sub-steps per tick; returns the true platform
@@ -386,12 +401,17 @@ fn tvc_run_at(case: FineCase, substeps: usize, ideal_converters: bool) -> (Vec<f
     let mut p = RigParams::default();
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
     p.simulation.substeps = substeps;
+    if let FineCase::StiffJoint = case {
+        p.joint.stiffness_n_per_m = 1.5e9;
+    }
     if ideal_converters {
         p.sensors.adc_bits = 31;
         p.sensors.dac_bits = 31;
     }
     let r = match case {
-        FineCase::Random => random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap(),
+        FineCase::Random | FineCase::StiffJoint => {
+            random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap()
+        }
         FineCase::LongStroke => {
             let w = 2.0 * std::f64::consts::PI * 0.8;
             (0..10_000)
@@ -427,7 +447,8 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 /// ten times finer step, and the error falls as the step does, at fourth order.
 /// Measured on the benchmark's run at 5 sub-steps: 3.9e-4 on the platform and
 /// 4.5e-4 measured, 2.4e-5 at 10 (classical RK4 at 10 sub-steps, the previous
-/// default: 2.2e-4 and 5.0e-4); on the long stroke 1.2e-4 and 1.4e-4. The
+/// default: 2.2e-4 and 5.0e-4); on the long stroke 1.2e-4 and 1.4e-4; on the
+/// stiff joint 4.8e-4 and 6.6e-4 (at 2e9 N/m, past the rig check, 1.1e-3). The
 /// converters are ideal here: a 12-bit DAC level that flips on a difference of
 /// one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
 /// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
@@ -435,7 +456,7 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 #[test]
 fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
     let n = RigParams::default().simulation.substeps;
-    for case in [FineCase::Random, FineCase::LongStroke] {
+    for case in [FineCase::Random, FineCase::LongStroke, FineCase::StiffJoint] {
         let (fine, fine_meas) = tvc_run_at(case, 10 * n, true);
         let (t1, m1) = tvc_run_at(case, n, true);
         let (t2, _) = tvc_run_at(case, 2 * n, true);

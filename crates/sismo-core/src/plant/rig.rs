@@ -558,9 +558,11 @@ impl RigParams {
         let mu = self.mass.rod_kg * self.table_mass() / (self.mass.rod_kg + self.table_mass());
         let joint_w = (self.joint.stiffness_n_per_m / mu).sqrt();
         // The exponential step carries the joint mode exactly, but what drives it
-        // is taken as a cubic over the step: past four radians of the mode per
-        // step that stops being accurate.
-        if joint_w * h > 4.0 {
+        // is taken as a cubic over the step, and that stops being accurate as the
+        // mode turns further per step: the fine-step test holds at 2.47 rad per
+        // step (a 1.5e9 N/m joint at 5 sub-steps: 6.6e-4 measured) and not at 2.85
+        // (2e9 N/m: 1.1e-3), nor at 4 (5.2e-3). The default rig turns 2.02.
+        if joint_w * h > 2.5 {
             errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",
                 format!(

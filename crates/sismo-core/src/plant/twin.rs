@@ -829,7 +829,7 @@ impl Twin {
     }
 
     /// The derivative of the modal state, less the linear part L·z on the joint
-    /// block z = (e, ė, p_A, p_B) (which the step propagates exactly), from the
+    /// block z = (e, ė, p_A − p_B) (which the step propagates exactly), from the
     /// derivative `d` of the state and the modal state `q`.
     #[inline(always)]
     fn modal_rest(&self, d: &TwinState, q: &TwinState, l: &Mz) -> TwinState {
@@ -953,8 +953,10 @@ impl Twin {
 
     /// One sub-step. The step holds the joint on one piece of its piecewise-linear
     /// law: a step across a kink loses the method's order there (measured with
-    /// the kinks stepped over: 8.6e-5 from the fine step at 10 sub-steps, falling
-    /// only 4.9 times at 20; handled, 5.5e-5 falling 14.5 times). When a try ends
+    /// the kinks stepped over, the piece taken at each sub-step's start: 4.6e-4
+    /// on the platform and 8.8e-4 measured at 5 sub-steps, falling only 6.2 times
+    /// at 10, which the fine-step test refuses; handled: 3.9e-4 and 4.5e-4,
+    /// falling 16 times). When a try ends
     /// beyond the piece, the crossing is located on the deflection's cubic
     /// Hermite interpolant and rounded to the nearest 1/32 of the sub-step, the
     /// step is taken up to it, and the rest of the sub-step continues on the next
