@@ -14,6 +14,7 @@ use crate::design::Design;
 use crate::procedure::run_controller;
 use crate::summary::RunSummary;
 use crate::table::TwinTable;
+use rayon::iter::{ParallelBridge, ParallelIterator};
 use serde::{Deserialize, Serialize};
 use sismo_core::noise::Gaussian;
 use sismo_core::plant::RigParams;
@@ -330,13 +331,39 @@ pub fn run_cases(
         .num_threads(threads)
         .build()
         .map_err(|e| LabError::Settings(format!("study: cannot start {threads} threads: {e}")))?;
-    // The threads take the cases from one queue, longest first (a case costs about
-    // its reference's length, and `precision`, which shapes its reference with
-    // FFTs first, about 1.4 times the others: measured 81 against 55–58 ms on El
-    // Centro, 25 against 20 ms on the random test). Greedy on that order, the last
-    // cases to finish are the shortest, where halving the matrix between the
-    // threads left one of them idle for up to a whole long case (the default
-    // study: 1.67–1.71× on two threads before, on 136 cases of 20–85 ms).
+    // The threads pull the cases from one queue (`par_bridge` hands out the
+    // iterator's items in order, as threads ask), longest first: the last cases to
+    // finish are then the shortest, where halving the matrix between the threads
+    // left one of them idle for up to a whole long case.
+    let order = longest_first(cases, references);
+    let mut done: Vec<(usize, CaseResult)> = pool.install(|| {
+        order
+            .iter()
+            .par_bridge()
+            .map(|&i| {
+                let c = cases[i];
+                let r = run_case(
+                    design,
+                    &rigs[c.variant],
+                    &references[c.reference],
+                    c,
+                    noise_seed,
+                );
+                progress();
+                (i, r)
+            })
+            .collect()
+    });
+    done.sort_by_key(|&(i, _)| i);
+    Ok(done.into_iter().map(|(_, r)| r).collect())
+}
+
+/// The indices of `cases`, longest first. A case costs about its reference's
+/// length, and `precision`, which shapes its reference with FFTs first, about 1.4
+/// times another controller on the same reference (measured on the default study,
+/// one thread: 81 against 55–58 ms on El Centro, 25 against 20 ms on the random
+/// test). Ties keep the matrix order.
+fn longest_first(cases: &[Case], references: &[Vec<f64>]) -> Vec<usize> {
     let cost = |c: &Case| {
         let n = references[c.reference].len() as f64;
         if c.controller == ControllerKind::Precision {
@@ -347,40 +374,37 @@ pub fn run_cases(
     };
     let mut order: Vec<usize> = (0..cases.len()).collect();
     order.sort_by(|&a, &b| cost(&cases[b]).total_cmp(&cost(&cases[a])));
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let slots: Vec<std::sync::Mutex<Option<CaseResult>>> =
-        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    pool.scope(|s| {
-        for _ in 0..pool.current_num_threads() {
-            s.spawn(|_| {
-                loop {
-                    let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    let Some(&i) = order.get(k) else { break };
-                    let c = cases[i];
-                    let r = run_case(
-                        design,
-                        &rigs[c.variant],
-                        &references[c.reference],
-                        c,
-                        noise_seed,
-                    );
-                    progress();
-                    *slots[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
-                }
-            });
-        }
-    });
-    Ok(slots
-        .into_iter()
-        .zip(cases)
-        .map(|(m, &case)| {
-            m.into_inner()
-                .unwrap_or_else(|p| p.into_inner())
-                .unwrap_or(CaseResult {
-                    case,
-                    summary: None,
-                    failure: Some("not run (a worker thread stopped)".into()),
-                })
-        })
-        .collect())
+    order
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The queue's order: the longer reference first, `precision` before the others
+    /// on the same reference, and the matrix order among equals.
+    #[test]
+    fn the_queue_takes_the_longest_cases_first() {
+        let kinds = [ControllerKind::Tvc, ControllerKind::Precision];
+        let cases = matrix(2, 2, &kinds);
+        let references = vec![vec![0.0; 100], vec![0.0; 300]];
+        let order: Vec<(usize, usize, ControllerKind)> = longest_first(&cases, &references)
+            .into_iter()
+            .map(|i| (cases[i].variant, cases[i].reference, cases[i].controller))
+            .collect();
+        use ControllerKind::{Precision, Tvc};
+        assert_eq!(
+            order,
+            [
+                (0, 1, Precision),
+                (1, 1, Precision),
+                (0, 1, Tvc),
+                (1, 1, Tvc),
+                (0, 0, Precision),
+                (1, 0, Precision),
+                (0, 0, Tvc),
+                (1, 0, Tvc),
+            ]
+        );
+    }
 }
