@@ -329,6 +329,7 @@ impl Fir {
     /// let mut f = Fir::new(vec![0.5, 0.5]).unwrap();
     /// assert_eq!(f.step(2.0), 1.0);
     /// assert_eq!(f.step(0.0), 1.0);
+    /// assert!(!f.is_identity() && Fir::new(vec![1.0]).unwrap().is_identity());
     /// ```
     pub fn new(taps: Vec<f64>) -> Result<Self> {
         if taps.is_empty() {
@@ -341,6 +342,12 @@ impl Fir {
             hist: vec![0.0; n],
             pos: 0,
         })
+    }
+
+    /// True for the single unit tap, whose output is its input exactly (callers
+    /// on a hot path skip it).
+    pub fn is_identity(&self) -> bool {
+        self.taps.as_slice() == [1.0]
     }
 
     /// One sample; allocation-free, O(taps).

@@ -378,11 +378,12 @@ impl CausalInverse {
     pub fn new(inv: &StableInverse) -> Result<Self> {
         let coeffs = SosCoeffs::new(&inv.filter.to_sos()?)?;
         let state = SosFilter::new(&coeffs);
+        let fir = Fir::new(inv.fir.clone())?;
         Ok(CausalInverse {
             coeffs,
             state,
-            fir: Fir::new(inv.fir.clone())?,
-            unit_fir: inv.fir.as_slice() == [1.0],
+            unit_fir: fir.is_identity(),
+            fir,
         })
     }
 

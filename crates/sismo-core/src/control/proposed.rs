@@ -25,11 +25,12 @@ impl FeedforwardDob {
     /// Prepares the step from an observer design (its inverse is also the feedforward).
     pub fn new(design: &DobDesign) -> Result<Self> {
         let inv = SosCoeffs::new(&design.inverse.filter.to_sos()?)?;
+        let fir = Fir::new(design.inverse.fir.clone())?;
         Ok(FeedforwardDob {
             pair: SosFilterPair::new(&inv),
-            fir_r: Fir::new(design.inverse.fir.clone())?,
-            fir_y: Fir::new(design.inverse.fir.clone())?,
-            has_fir: design.inverse.fir.as_slice() != [1.0],
+            has_fir: !fir.is_identity(),
+            fir_r: fir.clone(),
+            fir_y: fir,
             core: ObserverCore::new(design)?,
         })
     }
