@@ -605,7 +605,8 @@ pub fn iterate(
     // When the platform is aimed at, only where the sensor tells the platform's
     // motion: above, matching the sensor's target moves the platform away from
     // the reference (on the default twin identified to 400 Hz, learning to 400 Hz
-    // left 7.9 % true against 5.4 % with the band kept below the joint).
+    // left 7.9 % true on the RK4 twin of the time, against 5.4 % with the band
+    // kept below the joint).
     let observable = design.sensing.path.observable_below_hz(fs);
     let capped = design.sensing.track != Track::Sensor && band.1 > observable;
     let band = if capped {
