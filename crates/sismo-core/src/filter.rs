@@ -274,28 +274,6 @@ mod tests {
     }
 
     #[test]
-    fn pair_lanes_equal_single_filters_bit_for_bit() {
-        let c = SosCoeffs::new(&Sos {
-            sections: vec![
-                [0.3, -0.1, 0.05, 1.0, -1.6, 0.7],
-                [1.0, 0.5, 0.25, 1.0, -0.9, 0.2],
-            ],
-            fs: 1.0,
-        })
-        .unwrap();
-        let (mut a, mut b, mut p) = (
-            SosFilter::new(&c),
-            SosFilter::new(&c),
-            SosFilterPair::new(&c),
-        );
-        for k in 0..200 {
-            let (x, y) = ((0.37 * k as f64).sin(), (0.11 * k as f64).cos());
-            let out = p.step([x, y]);
-            assert_eq!(out, [a.step(&c, x), b.step(&c, y)]);
-        }
-    }
-
-    #[test]
     fn rejects_bad_coefficients() {
         let bad = Sos {
             sections: vec![[1.0, f64::NAN, 0.0, 1.0, 0.0, 0.0]],
@@ -421,65 +399,5 @@ impl DelayLine {
     pub fn reset(&mut self) {
         self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
-    }
-}
-
-/// Two channels through one SOS cascade (the same coefficients), computed side by
-/// side so that the two lanes share each instruction (SSE2 packs two f64): the
-/// feedforward inverse on the reference and the observer's inverse on the
-/// measurement are such a pair. Each lane gives exactly what a [`SosFilter`] gives.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SosFilterPair {
-    /// Per section: each coefficient twice (one per lane, so a packed load needs no
-    /// shuffle), then the two lanes' states.
-    sections: Vec<PairSection>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct PairSection {
-    c: [[f64; 2]; 5],
-    s: [[f64; 2]; 2],
-}
-
-impl SosFilterPair {
-    /// Zero state for `coeffs`, whose coefficients the pair keeps.
-    pub fn new(coeffs: &SosCoeffs) -> Self {
-        SosFilterPair {
-            sections: coeffs
-                .sections
-                .iter()
-                .map(|c| PairSection {
-                    c: c.map(|v| [v, v]),
-                    s: [[0.0; 2]; 2],
-                })
-                .collect(),
-        }
-    }
-
-    /// One sample of each lane. Allocation-free.
-    #[inline]
-    pub fn step(&mut self, x: [f64; 2]) -> [f64; 2] {
-        let mut v = x;
-        for p in &mut self.sections {
-            let (c, s) = (&p.c, &mut p.s);
-            let y = [c[0][0] * v[0] + s[0][0], c[0][1] * v[1] + s[0][1]];
-            s[0] = [
-                c[1][0] * v[0] - c[3][0] * y[0] + s[1][0],
-                c[1][1] * v[1] - c[3][1] * y[1] + s[1][1],
-            ];
-            s[1] = [
-                c[2][0] * v[0] - c[4][0] * y[0],
-                c[2][1] * v[1] - c[4][1] * y[1],
-            ];
-            v = y;
-        }
-        v
-    }
-
-    /// Clears both lanes.
-    pub fn reset(&mut self) {
-        for p in &mut self.sections {
-            p.s = [[0.0; 2]; 2];
-        }
     }
 }

@@ -2,9 +2,7 @@
 //! and the delay-consistent disturbance observer on linear plants.
 
 use sismo_core::C64;
-use sismo_core::control::{
-    DisturbanceObserver, DobConfig, DobDesign, FeedforwardDob, FeedforwardInverse, QFilter,
-};
+use sismo_core::control::{DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, QFilter};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::inverse::{InverseMethod, StableInverse, design};
 use sismo_core::metrics::{rms_index, rms_index_delay_removed};
@@ -476,47 +474,6 @@ fn online_step_allocates_nothing() {
     assert_eq!(assert_no_alloc::violation_count(), 0);
     assert!(acc.is_finite());
     assert_eq!(dob.bad_inputs(), 1);
-}
-
-#[test]
-fn fused_proposed_step_equals_feedforward_then_observer_and_allocates_nothing() {
-    let p = eq25();
-    let inv = design(&p, InverseMethod::Zmetc).unwrap();
-    let d = DobDesign::new(
-        &p,
-        &inv,
-        DobConfig {
-            q: QFilter::BandPass {
-                fb_hz: 30.0,
-                xi: 0.7,
-                hp_hz: 0.5,
-            },
-            io_delay: 1,
-            q_delay: None,
-        },
-    )
-    .unwrap();
-    let mut ff = FeedforwardInverse::new(inv, &p).unwrap();
-    let mut dob = DisturbanceObserver::new(&d).unwrap();
-    let mut fused = FeedforwardDob::new(&d).unwrap();
-    let (mut pa, mut pb) = (Plant::new(&p), Plant::new(&p));
-    let (mut ya, mut yb) = (0.0, 0.0);
-    let mut worst: f64 = 0.0;
-    assert_no_alloc::reset_violation_count();
-    assert_no_alloc::assert_no_alloc(|| {
-        for k in 0..5000 {
-            let r = (0.05 * k as f64).sin() + 0.3 * (0.31 * k as f64).cos();
-            let ua = dob.step(ff.step(r), ya);
-            let ub = fused.step(r, yb);
-            worst = worst.max((ua - ub).abs());
-            ya = pa.step(ua) + 0.01;
-            yb = pb.step(ub) + 0.01;
-        }
-    });
-    assert_eq!(assert_no_alloc::violation_count(), 0);
-    assert_eq!(worst, 0.0, "the fused step must be the same arithmetic");
-    assert_eq!(fused.step(f64::NAN, 0.0), 0.0);
-    assert_eq!(fused.bad_inputs(), 1);
 }
 
 #[test]

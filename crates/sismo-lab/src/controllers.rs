@@ -1,15 +1,19 @@
 //! The controllers a design offers, by name, built for a reference.
 //!
-//! | name | what runs each tick |
+//! | name | what shapes the TVC's reference |
 //! |---|---|
 //! | `tvc` | three-variable control on the reference |
 //! | `ffinv` | ZMETC inverse (paper eq. 13–14) → TVC |
 //! | `ffinv-zpetc` | ZPETC inverse → TVC |
 //! | `ffinv-npzi` | NPZ-ignore inverse → TVC |
 //! | `ffinv-preview` | exact inverse with 20 samples of preview → TVC |
-//! | `proposed` | ZMETC feedforward + disturbance observer (fused step) → TVC |
+//! | `proposed` | ZMETC feedforward + disturbance observer → TVC |
 //! | `proposed-zpetc` | ZPETC feedforward + disturbance observer → TVC |
 //! | `precision` | the feedforward that measured best at design time (friction compensated or not) → generator inverse → TVC |
+//!
+//! A feedforward depends on the reference alone, so it is computed for the whole
+//! run when the controller is built (`sismo_rt::controller::Drive`); a tick reads
+//! it, then runs the observer (the `proposed` rows) and the TVC law.
 //!
 //! Every feedforward beyond the paper's (`ffinv-zpetc`, `ffinv-npzi`,
 //! `ffinv-preview`, `precision`) is followed by the regularised inverse of the TVC's
@@ -30,9 +34,10 @@
 
 use crate::LabError;
 use crate::design::{Design, PrecisionChoice, Track};
-use sismo_core::control::{FeedforwardDob, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
+use sismo_core::control::{DisturbanceObserver, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
 use sismo_core::inverse::CausalInverse;
-use sismo_rt::controller::{Controller, Direct, Feedforward, OuterLoop, Proposed, TvcController};
+use sismo_rt::controller::{Controller, Direct, Drive, Observer, OuterLoop, TvcController};
+use std::borrow::Cow;
 
 /// A controller of a design.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -185,29 +190,55 @@ pub fn build_driven<'a>(
         return build_precision_driven(design, choice, reference, drive);
     }
     let tvc = Tvc::new(design.tvc_config()).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
+    let fed = fed_sequence(reference, drive)?;
     let Some(inv_name) = kind.inverse_in(design) else {
-        return boxed(tvc, Direct, reference, drive);
+        return boxed(tvc, Drive::direct(fed), Direct, reference);
     };
     let inv_name = inv_name.as_str();
     let inv = design.inverse(inv_name)?;
     let preview = inv.preview;
+    let inverse =
+        CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
     if kind.has_observer() {
-        let Some(dob) = design.observer(inv_name)? else {
+        let Some(design_dob) = design.observer(inv_name)? else {
             return Err(LabError::Refused(format!(
                 "the design has no robustly stable observer around its {inv_name} inverse, so \
                  '{kind}' is not available (see the design's notes); use the feedforward alone"
             )));
         };
-        let step =
-            FeedforwardDob::new(&dob).map_err(|e| LabError::Design(format!("observer: {e}")))?;
-        return boxed(tvc, Proposed { step, preview }, reference, drive);
+        let dob = DisturbanceObserver::new(&design_dob)
+            .map_err(|e| LabError::Design(format!("observer: {e}")))?;
+        let drive = Drive::through(inverse, preview, &fed);
+        return boxed(tvc, drive, Observer { dob }, reference);
     }
-    let mut inverse =
-        CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{inv_name}: {e}")))?;
-    if kind.inverts_generator() {
-        inverse = then_generator_inverse(design, inverse)?;
+    let inverse = if kind.inverts_generator() {
+        then_generator_inverse(design, inverse)?
+    } else {
+        inverse
+    };
+    boxed(
+        tvc,
+        Drive::through(inverse, preview, &fed),
+        Direct,
+        reference,
+    )
+}
+
+/// What the controller's feedforward is fed: `drive` when there is one (it must
+/// have the reference's length), else the reference itself.
+fn fed_sequence<'a>(
+    reference: &'a [f64],
+    drive: Option<Vec<f64>>,
+) -> Result<Cow<'a, [f64]>, LabError> {
+    match drive {
+        None => Ok(Cow::Borrowed(reference)),
+        Some(d) if d.len() == reference.len() => Ok(Cow::Owned(d)),
+        Some(d) => Err(LabError::Settings(format!(
+            "the corrected reference has {} samples, the reference {}",
+            d.len(),
+            reference.len()
+        ))),
     }
-    boxed(tvc, Feedforward { inverse, preview }, reference, drive)
 }
 
 /// `inverse` followed by the regularised inverse of the TVC's generator, run as
@@ -225,19 +256,16 @@ fn then_generator_inverse(
         .map_err(|e| LabError::Design(format!("generator inverse: {e}")))
 }
 
-/// The controller, fed `drive` when there is one.
+/// The controller of a drive and an outer loop.
 fn boxed<'a, O: OuterLoop + 'a>(
     tvc: Tvc,
+    drive: Drive<'a>,
     outer: O,
     reference: &'a [f64],
-    drive: Option<Vec<f64>>,
 ) -> Result<Box<dyn Controller + 'a>, LabError> {
-    Ok(match drive {
-        None => Box::new(TvcController::with_outer(tvc, outer, reference)),
-        Some(d) => Box::new(
-            TvcController::with_outer_fed(tvc, outer, reference, d).map_err(LabError::Settings)?,
-        ),
-    })
+    Ok(Box::new(
+        TvcController::with(tvc, drive, outer, reference).map_err(LabError::Settings)?,
+    ))
 }
 
 /// Builds `precision` as `choice` says (the design's own choice, or a candidate
@@ -313,15 +341,18 @@ fn build_precision_driven<'a>(
     };
     let preview = inv.preview;
     let inverse = CausalInverse::new(&inv).map_err(|e| LabError::Design(format!("{name}: {e}")))?;
-    let outer = Feedforward {
-        inverse: then_generator_inverse(design, inverse)?,
-        preview,
-    };
+    let inverse = then_generator_inverse(design, inverse)?;
     let fed = match drive {
         Some(d) => d,
         None => precision_drive(design, choice, reference)?,
     };
-    boxed(tvc, outer, reference, Some(fed))
+    let fed = fed_sequence(reference, Some(fed))?;
+    boxed(
+        tvc,
+        Drive::through(inverse, preview, &fed),
+        Direct,
+        reference,
+    )
 }
 
 /// The drive `kind` starts from on `reference`: precision's own fed sequence, or

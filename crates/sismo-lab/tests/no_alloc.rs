@@ -82,7 +82,8 @@ fn every_controller_step_and_the_real_loop_allocate_nothing() {
         let mut acc = 0.0;
         reset_violation_count();
         assert_no_alloc(|| {
-            for k in 0..ctrl.ticks() {
+            // Past the run's end too, where a feedforward steps its inverse online.
+            for k in 0..ctrl.ticks() + 200 {
                 ctrl.set_reference_scale((k as f64 / 500.0).min(1.0));
                 let t = ctrl.step(k, &m);
                 acc += t.command;

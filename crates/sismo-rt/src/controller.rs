@@ -14,14 +14,26 @@
 //! `lead() + reference.len()` ticks. This is causal in the measurements — only the
 //! reference, which is a file, is read ahead.
 //!
-//! **Reference scale.** `set_reference_scale` multiplies the reference the controller
-//! reads from the next tick on: the supervisor's soft start ramps it from 0 to 1,
-//! and its controlled abort ramps it back to 0 while the loop stays closed. Every
-//! implementor honours it (it is a required method, not a default).
+//! **Feedforward known in advance.** The reference is a file, so whatever the
+//! controller does to it alone — a feedforward inverse, precision's friction
+//! correction — is computed once, when the controller is built, into a [`Drive`]:
+//! the acceleration reference the TVC would be fed with no observer, one value per
+//! tick. The tick then only reads it, and runs what depends on the measurement (an
+//! observer) and the TVC law. Past the run's end (a ramp-down after the last tick)
+//! the inverse goes on from its state there, fed zeros, as it would online.
+//!
+//! **Reference scale.** `set_reference_scale` multiplies the drive from the next
+//! tick on (the feedforward's output, not its input): the supervisor's soft start
+//! ramps it from 0 to 1, and its controlled abort ramps it back to 0 while the loop
+//! stays closed. At a constant scale the two are the same; on a ramp, scaling the
+//! output spares the inverse the ramp's corners, which it would amplify as it
+//! amplifies any high frequency. Every implementor honours it (it is a required
+//! method, not a default).
 
-use sismo_core::control::{FeedforwardDob, Tvc, TvcOutput};
+use sismo_core::control::{DisturbanceObserver, Tvc, TvcOutput};
 use sismo_core::inverse::CausalInverse;
 use sismo_core::plant::Measurement;
+use std::borrow::Cow;
 
 /// What a controller returns each tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -57,82 +69,127 @@ pub trait Controller {
     fn set_reference_scale(&mut self, scale: f64);
 }
 
-/// The outer loop in front of the TVC: turns the reference sample read ahead (already
-/// scaled) and this tick's measurement into the TVC's acceleration reference.
-/// Allocation-free; a non-finite input must give a finite or zero output.
-pub trait OuterLoop {
-    /// Samples of the reference it reads ahead (its preview).
-    fn preview(&self) -> usize;
-    /// One tick.
-    fn shape(&mut self, r: f64, m: &Measurement) -> f64;
+/// The acceleration reference a controller's feedforward gives on each tick of a
+/// run, computed when the controller is built (module docs): the fed sequence
+/// itself for TVC alone, or the sequence through a causal inverse read
+/// `lead` samples ahead.
+#[derive(Debug, Clone)]
+pub struct Drive<'a> {
+    samples: Cow<'a, [f64]>,
+    lead: usize,
+    /// The inverse with its state after the last sample, run on zeros past them;
+    /// `None`: the drive is zero past its end.
+    tail: Option<CausalInverse>,
 }
 
-/// No outer loop: the reference goes straight to the TVC.
+impl<'a> Drive<'a> {
+    /// The sequence itself, one sample per tick from tick 0, zero after it.
+    pub fn direct(fed: impl Into<Cow<'a, [f64]>>) -> Self {
+        Drive {
+            samples: fed.into(),
+            lead: 0,
+            tail: None,
+        }
+    }
+
+    /// `fed` through `inverse`, whose preview is `lead` samples: at tick `k` the
+    /// inverse reads `fed[k]` (zero past the end), and the drive covers the
+    /// `lead + fed.len()` ticks of the run.
+    ///
+    /// ```
+    /// use sismo_core::inverse::{CausalInverse, InverseMethod, StableInverse};
+    /// use sismo_core::tf::{Domain, Zpk};
+    /// use sismo_rt::controller::Drive;
+    /// // A gain of 2 with one sample of preview.
+    /// let inv = StableInverse { method: InverseMethod::Zmetc, preview: 1, fir: vec![1.0], nmp_zeros: vec![],
+    ///     filter: Zpk::new(vec![], vec![], 2.0, Domain::Discrete { fs: 1000.0 }).unwrap() };
+    /// let mut d = Drive::through(CausalInverse::new(&inv).unwrap(), 1, &[1.0, 0.5]);
+    /// assert_eq!((d.lead(), d.len()), (1, 3));
+    /// assert_eq!([d.at(0), d.at(1), d.at(2), d.at(3)], [2.0, 1.0, 0.0, 0.0]);
+    /// ```
+    pub fn through(mut inverse: CausalInverse, lead: usize, fed: &[f64]) -> Self {
+        let samples: Vec<f64> = (0..lead + fed.len())
+            .map(|k| inverse.step(fed.get(k).copied().unwrap_or(0.0)))
+            .collect();
+        Drive {
+            samples: Cow::Owned(samples),
+            lead,
+            tail: Some(inverse),
+        }
+    }
+
+    /// Ticks of pre-actuation (the inverse's preview).
+    pub fn lead(&self) -> usize {
+        self.lead
+    }
+
+    /// Samples computed in advance.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// True when no sample was computed in advance.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// The drive at tick `k`. Past the samples computed in advance, each call
+    /// steps the inverse once more on a zero (ticks are asked in order there).
+    #[inline]
+    pub fn at(&mut self, k: usize) -> f64 {
+        match self.samples.get(k) {
+            Some(&v) => v,
+            None => self.tail.as_mut().map_or(0.0, |t| t.step(0.0)),
+        }
+    }
+}
+
+/// What a controller adds, online, in front of the TVC: turns this tick's drive
+/// (already scaled) and measurement into the TVC's acceleration reference.
+/// Allocation-free; a non-finite input must give a finite or zero output.
+pub trait OuterLoop {
+    /// One tick.
+    fn shape(&mut self, drive: f64, m: &Measurement) -> f64;
+}
+
+/// Nothing online: the drive goes straight to the TVC (TVC alone, or a
+/// feedforward inverse computed in advance).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Direct;
 
 impl OuterLoop for Direct {
-    fn preview(&self) -> usize {
-        0
-    }
     #[inline]
-    fn shape(&mut self, r: f64, _m: &Measurement) -> f64 {
-        r
+    fn shape(&mut self, drive: f64, _m: &Measurement) -> f64 {
+        drive
     }
 }
 
-/// A feedforward inverse: `a_ref = C·r`, C a stable inverse run causally on the
-/// reference read `preview` samples ahead.
+/// The paper's disturbance observer behind its feedforward inverse (Fig. 3 with
+/// C = F): `u = C·r − Q·(C·y − z^{-q}·u)`, `C·r` being the drive computed in
+/// advance and y this tick's measured acceleration.
 #[derive(Debug, Clone)]
-pub struct Feedforward {
-    /// The causal part of the inverse.
-    pub inverse: CausalInverse,
-    /// Its preview, samples.
-    pub preview: usize,
+pub struct Observer {
+    /// The observer on the measurement.
+    pub dob: DisturbanceObserver,
 }
 
-impl OuterLoop for Feedforward {
-    fn preview(&self) -> usize {
-        self.preview
-    }
+impl OuterLoop for Observer {
     #[inline]
-    fn shape(&mut self, r: f64, _m: &Measurement) -> f64 {
-        self.inverse.step(r)
+    fn shape(&mut self, drive: f64, m: &Measurement) -> f64 {
+        self.dob.step(drive, m.accel)
     }
 }
 
-/// The paper's proposed scheme: the fused feedforward inverse + disturbance observer
-/// step (`u = C·r − Q·(C·y − z^{-q}·u)`, Fig. 3 with C = F), y this tick's measured
-/// acceleration.
-#[derive(Debug, Clone)]
-pub struct Proposed {
-    /// The fused step.
-    pub step: FeedforwardDob,
-    /// The inverse's preview, samples.
-    pub preview: usize,
-}
-
-impl OuterLoop for Proposed {
-    fn preview(&self) -> usize {
-        self.preview
-    }
-    #[inline]
-    fn shape(&mut self, r: f64, m: &Measurement) -> f64 {
-        self.step.step(r, m.accel)
-    }
-}
-
-/// Three-variable control behind an outer loop, on a reference known in advance:
-/// `TvcController<Direct>` is TVC alone, `<Feedforward>` the feedforward inverse,
-/// `<Proposed>` the paper's proposed scheme.
+/// Three-variable control behind a drive and an outer loop, on a reference known
+/// in advance: TVC alone (`Drive::direct`, [`Direct`]), a feedforward inverse
+/// (`Drive::through`, [`Direct`]), the paper's proposed scheme (`Drive::through`,
+/// [`Observer`]).
 #[derive(Debug, Clone)]
 pub struct TvcController<'a, O: OuterLoop = Direct> {
     tvc: Tvc,
+    drive: Drive<'a>,
     outer: O,
     reference: &'a [f64],
-    /// What the outer loop is fed instead of the reference, when a correction known
-    /// in advance (friction's, say) was subtracted from it: same length.
-    fed: Option<Vec<f64>>,
     scale: f64,
 }
 
@@ -148,61 +205,62 @@ impl<'a> TvcController<'a, Direct> {
     /// assert_eq!((c.lead(), c.ticks()), (0, 100));
     /// ```
     pub fn new(tvc: Tvc, reference: &'a [f64]) -> Self {
-        TvcController::with_outer(tvc, Direct, reference)
+        TvcController {
+            tvc,
+            drive: Drive::direct(reference),
+            outer: Direct,
+            reference,
+            scale: 1.0,
+        }
     }
 }
 
 impl<'a, O: OuterLoop> TvcController<'a, O> {
-    /// `outer` in front of the TVC, on `reference`.
-    pub fn with_outer(tvc: Tvc, outer: O, reference: &'a [f64]) -> Self {
-        TvcController {
-            tvc,
-            outer,
-            reference,
-            fed: None,
-            scale: 1.0,
-        }
-    }
-
-    /// `outer` in front of the TVC, fed `fed` (the reference with a correction known
-    /// in advance taken off) while the motion is still judged against `reference`.
-    /// `fed` must have the reference's length.
-    pub fn with_outer_fed(
+    /// `drive` and `outer` in front of the TVC, the motion judged against
+    /// `reference`. The drive must cover the run: its lead plus the reference's
+    /// length.
+    pub fn with(
         tvc: Tvc,
+        drive: Drive<'a>,
         outer: O,
         reference: &'a [f64],
-        fed: Vec<f64>,
     ) -> Result<Self, String> {
-        if fed.len() != reference.len() {
+        if drive.len() != drive.lead() + reference.len() {
             return Err(format!(
-                "the corrected reference has {} samples, the reference {}",
-                fed.len(),
+                "the drive has {} samples, the run {} ({} of lead and the reference's {})",
+                drive.len(),
+                drive.lead() + reference.len(),
+                drive.lead(),
                 reference.len()
             ));
         }
-        let mut c = TvcController::with_outer(tvc, outer, reference);
-        c.fed = Some(fed);
-        Ok(c)
+        Ok(TvcController {
+            tvc,
+            drive,
+            outer,
+            reference,
+            scale: 1.0,
+        })
     }
 }
 
 impl<O: OuterLoop> Controller for TvcController<'_, O> {
     fn lead(&self) -> usize {
-        self.outer.preview()
+        self.drive.lead()
     }
     fn ticks(&self) -> usize {
-        self.outer.preview() + self.reference.len()
+        self.drive.lead() + self.reference.len()
     }
     #[inline]
     fn step(&mut self, k: usize, m: &Measurement) -> Tick {
-        // Reference sample k is read ahead; the motion belongs to sample k − lead.
-        let fed = self.fed.as_deref().unwrap_or(self.reference);
-        let r = self.scale * fed.get(k).copied().unwrap_or(0.0);
+        // The drive of tick k was computed from reference sample k read ahead; the
+        // motion belongs to sample k − lead.
         let target = k
-            .checked_sub(self.outer.preview())
+            .checked_sub(self.drive.lead())
             .and_then(|j| self.reference.get(j))
             .copied()
             .unwrap_or(0.0);
+        let r = self.scale * self.drive.at(k);
         let u = self.outer.shape(r, m);
         let o: TvcOutput = self.tvc.step(u, m.disp, m.accel);
         Tick {
@@ -217,5 +275,94 @@ impl<O: OuterLoop> Controller for TvcController<'_, O> {
     }
     fn set_reference_scale(&mut self, scale: f64) {
         self.scale = scale;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sismo_core::C64;
+    use sismo_core::control::{Gsig, TvcConfig, TvcGains};
+    use sismo_core::inverse::{InverseMethod, StableInverse};
+    use sismo_core::signal::band_limited_noise;
+    use sismo_core::tf::{Domain, Zpk};
+
+    /// A stable, lightly damped second-order inverse with a FIR part and two
+    /// samples of preview: enough memory that its tail outlasts a run's end.
+    fn inverse() -> CausalInverse {
+        let fs = 1000.0;
+        let pole = C64::from_polar(0.97, 0.2);
+        let inv = StableInverse {
+            method: InverseMethod::Zmetc,
+            filter: Zpk::new(
+                vec![C64::new(0.5, 0.0), C64::new(-0.3, 0.0)],
+                vec![pole, pole.conj()],
+                1.7,
+                Domain::Discrete { fs },
+            )
+            .unwrap(),
+            fir: vec![0.6, 0.3, 0.1],
+            preview: 2,
+            nmp_zeros: vec![],
+        };
+        CausalInverse::new(&inv).unwrap()
+    }
+
+    fn tvc() -> Tvc {
+        Tvc::new(TvcConfig {
+            gains: TvcGains::displacement_loop(50.0),
+            gsig: Gsig::DAMPED,
+            velocity_crossover_hz: 5.0,
+            fs: 1000.0,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn the_drive_is_the_inverse_run_online_to_the_bit_and_rings_on_past_the_end() {
+        let fed = band_limited_noise(500, 1000.0, 2.0, 60.0, 4).unwrap();
+        let mut drive = Drive::through(inverse(), 2, &fed);
+        assert_eq!((drive.lead(), drive.len()), (2, 502));
+        let mut online = inverse();
+        for k in 0..800 {
+            let want = online.step(fed.get(k).copied().unwrap_or(0.0));
+            assert_eq!(drive.at(k).to_bits(), want.to_bits(), "tick {k}");
+        }
+        // The tail was still ringing at the end: a zero past it would have been a
+        // step in the acceleration reference.
+        let mut again = Drive::through(inverse(), 2, &fed);
+        assert!(again.at(502).abs() > 1e-6, "{}", again.at(502));
+    }
+
+    #[test]
+    fn the_scale_multiplies_the_drive_and_the_motion_is_judged_on_the_reference() {
+        let reference = band_limited_noise(400, 1000.0, 2.0, 60.0, 5).unwrap();
+        let mut expected = Drive::through(inverse(), 2, &reference);
+        let drive = Drive::through(inverse(), 2, &reference);
+        let mut c = TvcController::with(tvc(), drive, Direct, &reference).unwrap();
+        assert_eq!((c.lead(), c.ticks()), (2, 402));
+        let m = Measurement::default();
+        for k in 0..c.ticks() + 50 {
+            let s = (k as f64 / 100.0).min(1.0);
+            c.set_reference_scale(s);
+            let t = c.step(k, &m);
+            assert_eq!(t.shaped.to_bits(), (s * expected.at(k)).to_bits(), "{k}");
+            let target = if (2..402).contains(&k) {
+                reference[k - 2]
+            } else {
+                0.0
+            };
+            assert_eq!(t.reference, target, "{k}");
+        }
+    }
+
+    #[test]
+    fn a_drive_that_does_not_cover_the_run_is_refused() {
+        let reference = vec![0.0; 100];
+        let short = Drive::through(inverse(), 2, &reference[..90]);
+        let e = TvcController::with(tvc(), short, Direct, &reference).unwrap_err();
+        assert!(e.contains("92 samples, the run 102"), "{e}");
+        let direct = Drive::direct(&reference[..]);
+        assert!(TvcController::with(tvc(), direct, Direct, &reference).is_ok());
     }
 }

@@ -67,13 +67,13 @@ fn items() -> Vec<Item> {
         },
         Item {
             name: "ctrl_step_proposed",
-            what: "one tick of the proposed controller built from the default design, through the Controller interface: fused ZMETC feedforward + DOB + TVC law",
+            what: "one tick of the proposed controller built from the default design, through the Controller interface: the ZMETC feedforward computed when it was built, read; the DOB on the measurement (inverse + Q); the TVC law",
             per_call: CTRL_STEPS,
             setup: setup_ctrl_proposed,
         },
         Item {
             name: "ctrl_step_precision",
-            what: "one tick of precision built from the default design, through the Controller interface: its feedforward (friction-conditioned inverse) + generator inverse + TVC law, fed its precomputed sequence",
+            what: "one tick of precision built from the default design, through the Controller interface: its feedforward (friction-conditioned inverse + generator inverse) computed when it was built, read; the TVC law",
             per_call: CTRL_STEPS,
             setup: setup_ctrl_precision,
         },

@@ -416,8 +416,7 @@ impl DobDesign {
 }
 
 /// The part of the observer after F: Q, the delay on u, the estimate and the
-/// bad-input count. Shared by [`DisturbanceObserver`] and
-/// [`super::FeedforwardDob`].
+/// bad-input count.
 #[derive(Debug, Clone)]
 pub(crate) struct ObserverCore {
     q: SosCoeffs,

@@ -1,7 +1,6 @@
 //! Controllers: three-variable control, the feedforward inverse, the disturbance
-//! observer, the fused proposed step, the regularised inverse of the TVC's reference
-//! generator, and the limits preview through the TVC's
-//! reference generator.
+//! observer, the regularised inverse of the TVC's reference generator, and the
+//! limits preview through the TVC's reference generator.
 //!
 //! Designs are prepared outside the loop; the per-tick objects hold state only and
 //! their `step` allocates nothing and never panics.
@@ -10,7 +9,6 @@ mod dob;
 mod feedforward;
 mod generator;
 mod limits;
-mod proposed;
 mod tvc;
 pub mod tvc_tune;
 
@@ -18,5 +16,4 @@ pub use dob::{DisturbanceObserver, DobConfig, DobDesign, LoopResponses, QFilter,
 pub use feedforward::{FeedforwardInverse, Shaped};
 pub use generator::{GeneratorInverse, GeneratorInverseSpec};
 pub use limits::{Limit, LimitsPreview, preview_limits};
-pub use proposed::FeedforwardDob;
 pub use tvc::{Gsig, Tvc, TvcConfig, TvcGains, TvcOutput};
