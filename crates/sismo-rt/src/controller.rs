@@ -133,13 +133,19 @@ impl<'a> Drive<'a> {
         self.samples.is_empty()
     }
 
+    #[cold]
+    #[inline(never)]
+    fn past_end(&mut self) -> f64 {
+        self.tail.as_mut().map_or(0.0, |t| t.step(0.0))
+    }
+
     /// The drive at tick `k`. Past the samples computed in advance, each call
     /// steps the inverse once more on a zero (ticks are asked in order there).
     #[inline]
     pub fn at(&mut self, k: usize) -> f64 {
         match self.samples.get(k) {
             Some(&v) => v,
-            None => self.tail.as_mut().map_or(0.0, |t| t.step(0.0)),
+            None => self.past_end(),
         }
     }
 }
