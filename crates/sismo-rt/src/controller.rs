@@ -240,6 +240,13 @@ impl<'a, O: OuterLoop> TvcController<'a, O> {
                 reference.len()
             ));
         }
+        if let Some(k) = drive.samples.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "the feedforward is not finite at tick {k} ({}): the sequence it was fed holds \
+                 a value its inverse cannot carry; check the reference's scale",
+                drive.samples[k]
+            ));
+        }
         Ok(TvcController {
             tvc,
             drive,
@@ -370,5 +377,15 @@ mod tests {
         assert!(e.contains("92 samples, the run 102"), "{e}");
         let direct = Drive::direct(&reference[..]);
         assert!(TvcController::with(tvc(), direct, Direct, &reference).is_ok());
+    }
+
+    #[test]
+    fn a_feedforward_that_overflows_is_refused_before_the_run() {
+        let mut reference = vec![0.0; 100];
+        reference[40] = 1e308;
+        let drive = Drive::through(inverse(), 2, &reference);
+        let e = TvcController::with(tvc(), drive, Direct, &reference).unwrap_err();
+        // 1e308 itself still passes the first tick (0.6 · 1.7 · 1e308); the next overflows.
+        assert!(e.contains("not finite at tick 41 (inf)"), "{e}");
     }
 }

@@ -39,7 +39,7 @@ pub struct Args {
 
 struct Item {
     name: &'static str,
-    what: &'static str,
+    what: String,
     /// Units of work one call of the closure performs (the figure is per unit).
     per_call: u64,
     setup: fn() -> Box<dyn FnMut()>,
@@ -49,55 +49,58 @@ fn items() -> Vec<Item> {
     vec![
         Item {
             name: "h1_120s_2ch",
-            what: "H1 + coherence, 120 s x 2 channels at 1 kHz, nperseg 2048, Hann, 50 %",
+            what: "H1 + coherence, 120 s x 2 channels at 1 kHz, nperseg 2048, Hann, 50 %".into(),
             per_call: 1,
             setup: setup_h1,
         },
         Item {
             name: "fit_levy_sk_6_6_200",
-            what: "Levy + 5 SK iterations, (6,6), 200 frequency points",
+            what: "Levy + 5 SK iterations, (6,6), 200 frequency points".into(),
             per_call: 1,
             setup: setup_fit,
         },
         Item {
             name: "twin_tvc_10s",
-            what: "10 s of simulated time: twin (exponential RK4, 5 sub-steps) + TVC at 1 kHz, no file output",
+            what: format!(
+                "10 s of simulated time: the default twin (exponential RK4, {} sub-steps) + TVC at 1 kHz, no file output",
+                RigParams::default().simulation.substeps
+            ),
             per_call: 1,
             setup: setup_twin,
         },
         Item {
             name: "ctrl_step_proposed",
-            what: "one tick of the proposed controller built from the default design, through the Controller interface: the ZMETC feedforward computed when it was built, read; the DOB on the measurement (inverse + Q); the TVC law",
+            what: "one tick of the proposed controller built from the default design, through the Controller interface: the ZMETC feedforward computed when it was built, read; the DOB on the measurement (inverse + Q); the TVC law".into(),
             per_call: CTRL_STEPS,
             setup: setup_ctrl_proposed,
         },
         Item {
             name: "ctrl_step_precision",
-            what: "one tick of precision built from the default design, through the Controller interface: its feedforward (friction-conditioned inverse + generator inverse) computed when it was built, read; the TVC law",
+            what: "one tick of precision built from the default design, through the Controller interface: its feedforward (friction-conditioned inverse + generator inverse) computed when it was built, read; the TVC law".into(),
             per_call: CTRL_STEPS,
             setup: setup_ctrl_precision,
         },
         Item {
             name: "iterate_correction_60s",
-            what: "one iteration's learning step on a 60 s record at 1 kHz: the pair's cross-spectra added to the pooled FRF, the correction W·E/T̂ (FFT of the error, 2^17 points, measured and model FRF blended) and the update",
+            what: "one iteration's learning step on a 60 s record at 1 kHz: the pair's cross-spectra added to the pooled FRF, the correction W·E/T̂ (FFT of the error, 2^17 points, measured and model FRF blended) and the update".into(),
             per_call: 1,
             setup: setup_iterate_correction,
         },
         Item {
             name: "study_8x_twin",
-            what: "a robustness study of 8 rig variants (the default study's ranges, seed 1) x one 10 s random run of TVC, offline twins on every core through sismo study's engine",
+            what: "a robustness study of 8 rig variants (the default study's ranges, seed 1) x one 10 s random run of TVC, offline twins on every core through sismo study's engine".into(),
             per_call: 1,
             setup: setup_study,
         },
         Item {
             name: "ctrl_step_tvc",
-            what: "one tick of TVC built from the default design, through the Controller interface",
+            what: "one tick of TVC built from the default design, through the Controller interface".into(),
             per_call: CTRL_STEPS,
             setup: setup_ctrl_tvc,
         },
         Item {
             name: "udp_datagram_keyed",
-            what: "one tick's datagrams on a keyed link: a Command and an 8-value Sensors answer encoded and decoded with their HMAC-SHA256 tags",
+            what: "one tick's datagrams on a keyed link: a Command and an 8-value Sensors answer encoded and decoded with their HMAC-SHA256 tags".into(),
             per_call: DATAGRAMS,
             setup: setup_datagrams_keyed,
         },
