@@ -205,14 +205,28 @@ pub struct TvcOutput {
 }
 
 /// TVC per-tick state. `step` allocates nothing and never panics.
+///
+/// Laid out by hand and aligned to a cache line: the state a tick reads and writes
+/// comes first, in pairs at 16-byte offsets, so that no pair straddles two lines and
+/// a pair written by one tick is read back whole by the next (the compiler packs
+/// pairs into one SSE2 register; a wide load of what two narrow stores wrote, or of
+/// a pair split across lines, defeats the processor's store forwarding, which
+/// measured as 13 ns a tick instead of 9 depending on where the allocator had put
+/// the controller).
 #[derive(Debug, Clone)]
+#[repr(C, align(64))]
 pub struct Tvc {
-    cfg: TvcConfig,
+    z: [f64; 2],
+    // The generator's next state less the next sample's term, M z + N a_prev, made
+    // at the end of each tick so that a tick reads its state as one pair.
+    zp: [f64; 2],
+    // The last tick's measurements, (x, a).
+    meas_prev: [f64; 2],
+    xi: f64,
+    started: bool,
     // Generator: z+ = M z + N (a + a_prev).
     m: [[f64; 2]; 2],
     n: [f64; 2],
-    z: [f64; 2],
-    a_prev: f64,
     // Velocity synthesis: ξ+ = (c1 ξ + c2 (a + a_prev) − c3 (x + x_prev)).
     wc: f64,
     c1: f64,
@@ -220,10 +234,7 @@ pub struct Tvc {
     c3: f64,
     // d u / d a_ref: Kfd·(Krd·n0 + Krv·n1 + Kra·(Kg − vg·n1 − dg·n0)).
     c_a: f64,
-    xi: f64,
-    x_prev: f64,
-    am_prev: f64,
-    started: bool,
+    cfg: TvcConfig,
 }
 
 impl Tvc {
@@ -276,14 +287,13 @@ impl Tvc {
             m,
             n,
             z: [0.0; 2],
-            a_prev: 0.0,
+            zp: [0.0; 2],
             wc,
             c1: (1.0 - h * wc / 2.0) / d,
             c2: h / 2.0 / d,
             c3: h / 2.0 * wc * wc / d,
             xi: 0.0,
-            x_prev: 0.0,
-            am_prev: 0.0,
+            meas_prev: [0.0; 2],
             started: false,
         })
     }
@@ -301,6 +311,15 @@ impl Tvc {
             * (gains.krd * self.n[0]
                 + gains.krv * self.n[1]
                 + gains.kra * (g.kg - g.vg * self.n[1] - g.dg * self.n[0]));
+    }
+
+    /// `M z + N a`: the generator's state after `z`, less the next sample's term.
+    #[inline(always)]
+    fn advance(&self, z: [f64; 2], a: f64) -> [f64; 2] {
+        [
+            self.m[0][0] * z[0] + self.m[0][1] * z[1] + self.n[0] * a,
+            self.m[1][0] * z[0] + self.m[1][1] * z[1] + self.n[1] * a,
+        ]
     }
 
     /// One tick from the acceleration reference and the two measurements.
@@ -322,22 +341,21 @@ impl Tvc {
             // is brought back by the generator's own smooth dynamics instead of a
             // displacement-error step on the first tick.
             self.started = true;
-            self.x_prev = x_meas;
+            self.meas_prev = [x_meas, a_meas];
             self.xi = -self.wc * x_meas;
-            self.am_prev = a_meas;
             self.z = [x_meas, 0.0];
+            self.zp = self.advance(self.z, 0.0);
         }
         let g = self.cfg.gsig;
         let k = self.cfg.gains;
         // Everything that does not depend on a_ref first (a_ref is the last input to
-        // arrive when an observer computes it in the same tick): the generator's new
-        // state without this sample's term, the synthesised velocity, the feedback.
-        let zp0 = self.m[0][0] * self.z[0] + self.m[0][1] * self.z[1] + self.n[0] * self.a_prev;
-        let zp1 = self.m[1][0] * self.z[0] + self.m[1][1] * self.z[1] + self.n[1] * self.a_prev;
-        self.xi = self.c1 * self.xi + self.c2 * (a_meas + self.am_prev)
-            - self.c3 * (x_meas + self.x_prev);
-        self.x_prev = x_meas;
-        self.am_prev = a_meas;
+        // arrive when an observer computes it in the same tick): the synthesised
+        // velocity and the feedback; the generator's new state without this sample's
+        // term was made at the end of the last tick.
+        let [zp0, zp1] = self.zp;
+        let [x_prev, am_prev] = self.meas_prev;
+        self.xi = self.c1 * self.xi + self.c2 * (a_meas + am_prev) - self.c3 * (x_meas + x_prev);
+        self.meas_prev = [x_meas, a_meas];
         let v_hat = self.xi + self.wc * x_meas;
         let rest = k.kfd * ((k.krd - k.kra * g.dg) * zp0 + (k.krv - k.kra * g.vg) * zp1)
             - (k.kfd * x_meas + k.kfv * v_hat + k.kfa * a_meas);
@@ -346,7 +364,7 @@ impl Tvc {
         let z0 = zp0 + self.n[0] * a_ref;
         let z1 = zp1 + self.n[1] * a_ref;
         self.z = [z0, z1];
-        self.a_prev = a_ref;
+        self.zp = self.advance(self.z, a_ref);
         let a_gen = g.kg * a_ref - g.vg * z1 - g.dg * z0;
         let command = u.clamp(-1.0, 1.0);
         TvcOutput {
@@ -362,10 +380,9 @@ impl Tvc {
     /// Clears every state.
     pub fn reset(&mut self) {
         self.z = [0.0; 2];
-        self.a_prev = 0.0;
+        self.zp = [0.0; 2];
         self.xi = 0.0;
-        self.x_prev = 0.0;
-        self.am_prev = 0.0;
+        self.meas_prev = [0.0; 2];
         self.started = false;
     }
 }
