@@ -74,6 +74,12 @@ impl SosCoeffs {
         self.sections.len()
     }
 
+    /// The normalised sections, `[b0, b1, b2, a1, a2]` each (a0 = 1), in the order
+    /// the cascade runs them.
+    pub fn sections(&self) -> &[[f64; 5]] {
+        &self.sections
+    }
+
     /// True for an empty cascade (a unit gain).
     pub fn is_empty(&self) -> bool {
         self.sections.is_empty()

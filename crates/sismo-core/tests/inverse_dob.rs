@@ -2,7 +2,10 @@
 //! and the delay-consistent disturbance observer on linear plants.
 
 use sismo_core::C64;
-use sismo_core::control::{DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, QFilter};
+use sismo_core::control::{
+    DisturbanceObserver, DobConfig, DobDesign, FeedforwardInverse, InlineObserver, ObserverStep,
+    QFilter,
+};
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::inverse::{InverseMethod, StableInverse, design};
 use sismo_core::metrics::{rms_index, rms_index_delay_removed};
@@ -489,4 +492,95 @@ fn exact_inverse_with_preview_tracks_eq25_offline() {
     // Dropping the pre-actuation costs accuracy at the start.
     let y2 = through_eq25(&inv.apply_offline(&r).unwrap());
     assert!(rms_index(&r, &y2).unwrap() > e);
+}
+
+/// Steps `k` and the general observer on the same closed loop (the plant eq. 25 fed
+/// what each observer commands), with bad numbers now and then; they must agree to
+/// the bit, bad-input count included.
+fn same_as_general<K: ObserverStep>(mut k: K, d: &DobDesign, bad: impl Fn(&K) -> u64) {
+    let mut dob = DisturbanceObserver::new(d).unwrap();
+    let (mut pa, mut pb) = (Plant::new(&eq25()), Plant::new(&eq25()));
+    let (mut ya, mut yb) = (0.0, 0.0);
+    for j in 0..4000 {
+        let mut r = (0.05 * j as f64).sin() + 0.3 * (0.31 * j as f64).cos();
+        let mut y_bad = None;
+        if j % 997 == 500 {
+            y_bad = Some(f64::NAN);
+        }
+        if j % 1301 == 700 {
+            r = f64::INFINITY;
+        }
+        let ua = ObserverStep::step(&mut dob, r, y_bad.unwrap_or(ya));
+        let ub = k.step(r, y_bad.unwrap_or(yb));
+        assert_eq!(ua.to_bits(), ub.to_bits(), "tick {j}: {ua} against {ub}");
+        ya = pa.step(ua) + 0.01;
+        yb = pb.step(ub) + 0.01;
+    }
+    assert_eq!(bad(&k), dob.bad_inputs());
+    assert!(dob.bad_inputs() >= 6);
+}
+
+#[test]
+fn the_inline_observer_is_the_general_one_to_the_bit_for_its_shape_only() {
+    let p = eq25();
+    let qs = [
+        QFilter::LowPass {
+            fb_hz: 30.0,
+            xi: 0.7,
+        },
+        QFilter::BandPass {
+            fb_hz: 30.0,
+            xi: 0.7,
+            hp_hz: 0.5,
+        },
+    ];
+    let mut matched = 0;
+    for method in [
+        InverseMethod::Zmetc,
+        InverseMethod::NpzIgnore,
+        InverseMethod::Zpetc,
+    ] {
+        let inv = design(&p, method).unwrap();
+        for q in qs {
+            let config = DobConfig {
+                q,
+                io_delay: 1,
+                q_delay: None,
+            };
+            let d = DobDesign::new(&p, &inv, config).unwrap();
+            let nf = SosCoeffs::new(&d.inverse.filter.to_sos().unwrap())
+                .unwrap()
+                .len();
+            let nq = SosCoeffs::new(&d.q.to_sos().unwrap()).unwrap().len();
+            let unit_fir = d.inverse.fir == [1.0];
+            let mut found = 0;
+            macro_rules! each_shape {
+                ($(($a:literal, $b:literal)),*) => {$(
+                    match InlineObserver::<$a, $b>::new(&d).unwrap() {
+                        Some(k) => {
+                            assert_eq!((nf, nq), ($a, $b), "{method:?} {q:?}");
+                            found += 1;
+                            same_as_general(k, &d, InlineObserver::bad_inputs);
+                        }
+                        None => assert!(!unit_fir || (nf, nq) != ($a, $b)),
+                    }
+                )*};
+            }
+            each_shape!(
+                (1, 1),
+                (2, 1),
+                (3, 1),
+                (4, 1),
+                (5, 1),
+                (1, 2),
+                (2, 2),
+                (3, 2),
+                (4, 2),
+                (5, 2)
+            );
+            assert_eq!(found, usize::from(unit_fir && nf <= 5), "{method:?} {q:?}");
+            matched += found;
+        }
+    }
+    assert!(matched >= 2, "the test must exercise the inline path");
 }

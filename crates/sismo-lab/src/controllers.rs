@@ -34,7 +34,10 @@
 
 use crate::LabError;
 use crate::design::{Design, PrecisionChoice, Track};
-use sismo_core::control::{DisturbanceObserver, GeneratorInverse, GeneratorInverseSpec, Gsig, Tvc};
+use sismo_core::control::{
+    DisturbanceObserver, DobDesign, GeneratorInverse, GeneratorInverseSpec, Gsig, InlineObserver,
+    Tvc,
+};
 use sismo_core::inverse::CausalInverse;
 use sismo_rt::controller::{Controller, Direct, Drive, Observer, OuterLoop, TvcController};
 use std::borrow::Cow;
@@ -206,10 +209,8 @@ pub fn build_driven<'a>(
                  '{kind}' is not available (see the design's notes); use the feedforward alone"
             )));
         };
-        let dob = DisturbanceObserver::new(&design_dob)
-            .map_err(|e| LabError::Design(format!("observer: {e}")))?;
         let drive = Drive::through(inverse, preview, &fed);
-        return boxed(tvc, drive, Observer { dob }, reference);
+        return observer_controller(tvc, drive, &design_dob, reference);
     }
     let inverse = if kind.inverts_generator() {
         then_generator_inverse(design, inverse)?
@@ -222,6 +223,47 @@ pub fn build_driven<'a>(
         Direct,
         reference,
     )
+}
+
+/// The TVC behind `drive` and the observer of `dob`: inline for the shapes designs
+/// give (F of up to 5 sections without a FIR part, Q of up to 3, a delay of up to
+/// `MAX_INLINE_DELAY`), the general observer otherwise; the same arithmetic either
+/// way.
+fn observer_controller<'a>(
+    tvc: Tvc,
+    drive: Drive<'a>,
+    dob: &DobDesign,
+    reference: &'a [f64],
+) -> Result<Box<dyn Controller + 'a>, LabError> {
+    let err = |e: sismo_core::Error| LabError::Design(format!("observer: {e}"));
+    macro_rules! inline_shapes {
+        ($(($nf:literal, $nq:literal)),*) => {
+            $(
+                if let Some(k) = InlineObserver::<$nf, $nq>::new(dob).map_err(err)? {
+                    return boxed(tvc, drive, Observer { dob: k }, reference);
+                }
+            )*
+        };
+    }
+    inline_shapes!(
+        (1, 1),
+        (2, 1),
+        (3, 1),
+        (4, 1),
+        (5, 1),
+        (1, 2),
+        (2, 2),
+        (3, 2),
+        (4, 2),
+        (5, 2),
+        (1, 3),
+        (2, 3),
+        (3, 3),
+        (4, 3),
+        (5, 3)
+    );
+    let general = DisturbanceObserver::new(dob).map_err(err)?;
+    boxed(tvc, drive, Observer { dob: general }, reference)
 }
 
 /// What the controller's feedforward is fed: `drive` when there is one (it must

@@ -30,7 +30,7 @@
 //! amplifies any high frequency. Every implementor honours it (it is a required
 //! method, not a default).
 
-use sismo_core::control::{DisturbanceObserver, Tvc, TvcOutput};
+use sismo_core::control::{DisturbanceObserver, ObserverStep, Tvc, TvcOutput};
 use sismo_core::inverse::CausalInverse;
 use sismo_core::plant::Measurement;
 use std::borrow::Cow;
@@ -172,14 +172,16 @@ impl OuterLoop for Direct {
 
 /// The paper's disturbance observer behind its feedforward inverse (Fig. 3 with
 /// C = F): `u = C·r − Q·(C·y − z^{-q}·u)`, `C·r` being the drive computed in
-/// advance and y this tick's measured acceleration.
+/// advance and y this tick's measured acceleration. `K` is the general
+/// [`DisturbanceObserver`] or, for the common shapes, the same arithmetic inline
+/// (`sismo_core::control::InlineObserver`).
 #[derive(Debug, Clone)]
-pub struct Observer {
+pub struct Observer<K: ObserverStep = DisturbanceObserver> {
     /// The observer on the measurement.
-    pub dob: DisturbanceObserver,
+    pub dob: K,
 }
 
-impl OuterLoop for Observer {
+impl<K: ObserverStep> OuterLoop for Observer<K> {
     #[inline]
     fn shape(&mut self, drive: f64, m: &Measurement) -> f64 {
         self.dob.step(drive, m.accel)

@@ -9,6 +9,7 @@ mod dob;
 mod feedforward;
 mod generator;
 mod limits;
+mod observer_kernel;
 mod tvc;
 pub mod tvc_tune;
 
@@ -16,4 +17,5 @@ pub use dob::{DisturbanceObserver, DobConfig, DobDesign, LoopResponses, QFilter,
 pub use feedforward::{FeedforwardInverse, Shaped};
 pub use generator::{GeneratorInverse, GeneratorInverseSpec};
 pub use limits::{Limit, LimitsPreview, preview_limits};
+pub use observer_kernel::{InlineObserver, MAX_INLINE_DELAY, ObserverStep};
 pub use tvc::{Gsig, Tvc, TvcConfig, TvcGains, TvcOutput};

@@ -207,8 +207,9 @@ pub struct TvcOutput {
 /// TVC per-tick state. `step` allocates nothing and never panics.
 ///
 /// Laid out by hand and aligned to a cache line: the state a tick reads and writes
-/// comes first, in pairs at 16-byte offsets, so that no pair straddles two lines and
-/// a pair written by one tick is read back whole by the next (the compiler packs
+/// comes first, the pairs at 16-byte offsets, so that no pair straddles two lines, a
+/// pair written whole by one tick is read back whole by the next, and two numbers
+/// written apart are not neighbours (the compiler packs
 /// pairs into one SSE2 register; a wide load of what two narrow stores wrote, or of
 /// a pair split across lines, defeats the processor's store forwarding, which
 /// measured as 13 ns a tick instead of 9 depending on where the allocator had put
@@ -220,9 +221,13 @@ pub struct Tvc {
     // The generator's next state less the next sample's term, M z + N a_prev, made
     // at the end of each tick so that a tick reads its state as one pair.
     zp: [f64; 2],
-    // The last tick's measurements, (x, a).
-    meas_prev: [f64; 2],
+    // The last tick's measurements: the displacement kept negated, so that the
+    // velocity synthesis adds one and subtracts the other (`x − (−x_prev)` is
+    // `x + x_prev` to the bit) and the compiler does not pack the two into one
+    // wide load of what two narrow stores wrote.
+    neg_x_prev: f64,
     xi: f64,
+    am_prev: f64,
     started: bool,
     // Generator: z+ = M z + N (a + a_prev).
     m: [[f64; 2]; 2],
@@ -293,7 +298,8 @@ impl Tvc {
             c2: h / 2.0 / d,
             c3: h / 2.0 * wc * wc / d,
             xi: 0.0,
-            meas_prev: [0.0; 2],
+            neg_x_prev: 0.0,
+            am_prev: 0.0,
             started: false,
         })
     }
@@ -341,7 +347,8 @@ impl Tvc {
             // is brought back by the generator's own smooth dynamics instead of a
             // displacement-error step on the first tick.
             self.started = true;
-            self.meas_prev = [x_meas, a_meas];
+            self.neg_x_prev = -x_meas;
+            self.am_prev = a_meas;
             self.xi = -self.wc * x_meas;
             self.z = [x_meas, 0.0];
             self.zp = self.advance(self.z, 0.0);
@@ -353,9 +360,10 @@ impl Tvc {
         // velocity and the feedback; the generator's new state without this sample's
         // term was made at the end of the last tick.
         let [zp0, zp1] = self.zp;
-        let [x_prev, am_prev] = self.meas_prev;
-        self.xi = self.c1 * self.xi + self.c2 * (a_meas + am_prev) - self.c3 * (x_meas + x_prev);
-        self.meas_prev = [x_meas, a_meas];
+        self.xi = self.c1 * self.xi + self.c2 * (a_meas + self.am_prev)
+            - self.c3 * (x_meas - self.neg_x_prev);
+        self.neg_x_prev = -x_meas;
+        self.am_prev = a_meas;
         let v_hat = self.xi + self.wc * x_meas;
         let rest = k.kfd * ((k.krd - k.kra * g.dg) * zp0 + (k.krv - k.kra * g.vg) * zp1)
             - (k.kfd * x_meas + k.kfv * v_hat + k.kfa * a_meas);
@@ -382,7 +390,8 @@ impl Tvc {
         self.z = [0.0; 2];
         self.zp = [0.0; 2];
         self.xi = 0.0;
-        self.meas_prev = [0.0; 2];
+        self.neg_x_prev = 0.0;
+        self.am_prev = 0.0;
         self.started = false;
     }
 }
