@@ -566,19 +566,12 @@ fn the_inline_observer_is_the_general_one_to_the_bit_for_its_shape_only() {
                     }
                 )*};
             }
-            each_shape!(
-                (1, 1),
-                (2, 1),
-                (3, 1),
-                (4, 1),
-                (5, 1),
-                (1, 2),
-                (2, 2),
-                (3, 2),
-                (4, 2),
-                (5, 2)
+            sismo_core::for_each_inline_shape!(each_shape);
+            assert_eq!(
+                found,
+                usize::from(unit_fir && nf <= 5 && nq <= 3),
+                "{method:?} {q:?}"
             );
-            assert_eq!(found, usize::from(unit_fir && nf <= 5), "{method:?} {q:?}");
             matched += found;
         }
     }

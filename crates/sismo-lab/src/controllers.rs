@@ -226,7 +226,7 @@ pub fn build_driven<'a>(
 }
 
 /// The TVC behind `drive` and the observer of `dob`: inline for the shapes designs
-/// give (F of up to 5 sections without a FIR part, Q of up to 3, a delay of up to
+/// give (`sismo_core::for_each_inline_shape`, without a FIR part, a delay of up to
 /// `MAX_INLINE_DELAY`), the general observer otherwise; the same arithmetic either
 /// way.
 fn observer_controller<'a>(
@@ -245,23 +245,7 @@ fn observer_controller<'a>(
             )*
         };
     }
-    inline_shapes!(
-        (1, 1),
-        (2, 1),
-        (3, 1),
-        (4, 1),
-        (5, 1),
-        (1, 2),
-        (2, 2),
-        (3, 2),
-        (4, 2),
-        (5, 2),
-        (1, 3),
-        (2, 3),
-        (3, 3),
-        (4, 3),
-        (5, 3)
-    );
+    sismo_core::for_each_inline_shape!(inline_shapes);
     let general = DisturbanceObserver::new(dob).map_err(err)?;
     boxed(tvc, drive, Observer { dob: general }, reference)
 }

@@ -14,6 +14,32 @@ use crate::filter::SosCoeffs;
 /// The longest delay on u held inline.
 pub const MAX_INLINE_DELAY: usize = 32;
 
+/// Calls `$m!((NF, NQ), ...)` with every shape of [`InlineObserver`] the
+/// controllers are built with (F of 1–5 sections, Q of 1–3): the one list the
+/// builder and the tests share.
+#[macro_export]
+macro_rules! for_each_inline_shape {
+    ($m:ident) => {
+        $m!(
+            (1, 1),
+            (2, 1),
+            (3, 1),
+            (4, 1),
+            (5, 1),
+            (1, 2),
+            (2, 2),
+            (3, 2),
+            (4, 2),
+            (5, 2),
+            (1, 3),
+            (2, 3),
+            (3, 3),
+            (4, 3),
+            (5, 3)
+        )
+    };
+}
+
 /// One tick of the observer: `u = u_ff − Q·(F·y − u[k−q])`.
 pub trait ObserverStep {
     /// One tick from the feedforward's value and this tick's measured
