@@ -86,6 +86,16 @@ impl SosCoeffs {
     }
 }
 
+/// One sample through one normalised section `[b0, b1, b2, a1, a2]` with its state
+/// (transposed direct form II): the arithmetic every cascade here runs.
+#[inline(always)]
+pub(crate) fn sos_section(c: &[f64; 5], s: &mut [f64; 2], v: f64) -> f64 {
+    let y = c[0] * v + s[0];
+    s[0] = c[1] * v - c[3] * y + s[1];
+    s[1] = c[2] * v - c[4] * y;
+    y
+}
+
 /// The state of one channel of an SOS cascade.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SosFilter {
@@ -115,10 +125,7 @@ impl SosFilter {
     pub fn step(&mut self, coeffs: &SosCoeffs, x: f64) -> f64 {
         let mut v = x;
         for (c, s) in coeffs.sections.iter().zip(self.state.iter_mut()) {
-            let y = c[0] * v + s[0];
-            s[0] = c[1] * v - c[3] * y + s[1];
-            s[1] = c[2] * v - c[4] * y;
-            v = y;
+            v = sos_section(c, s, v);
         }
         v
     }

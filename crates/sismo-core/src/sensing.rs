@@ -93,29 +93,31 @@ impl SensingPath {
             ));
         }
         if let Some(j) = self.joint {
-            for (n, v, min_excl) in [
-                ("sensing.joint.stiffness_n_per_m", j.stiffness_n_per_m, true),
-                ("sensing.joint.platform_kg", j.platform_kg, true),
+            // From a rig file the stiffness is the preload's inside the free play:
+            // its message names the key a lab can change, and the way round it.
+            let stiffness_hint = "; it is the joint's stiffness inside its free play (the rig \
+                 file's joint.preload_stiffness_n_per_m): without it an accelerometer on the \
+                 rod has no small-signal path to the platform. Give the play a preload \
+                 stiffness, or put the accelerometer on the platform \
+                 (sensors.accelerometer = \"table\")";
+            for (n, v, min_excl, hint) in [
+                (
+                    "sensing.joint.stiffness_n_per_m",
+                    j.stiffness_n_per_m,
+                    true,
+                    stiffness_hint,
+                ),
+                ("sensing.joint.platform_kg", j.platform_kg, true, ""),
                 (
                     "sensing.joint.damping_n_s_per_m",
                     j.damping_n_s_per_m,
                     false,
+                    "",
                 ),
             ] {
                 let ok = v.is_finite() && if min_excl { v > 0.0 } else { v >= 0.0 };
                 if !ok {
                     let bound = if min_excl { "above 0" } else { "0 or more" };
-                    // From a rig file, the stiffness is the preload's inside the free
-                    // play: name the key a lab can change, and the way round it.
-                    let hint = if n == "sensing.joint.stiffness_n_per_m" {
-                        "; it is the joint's stiffness inside its free play (the rig file's \
-                         joint.preload_stiffness_n_per_m): without it an accelerometer on the \
-                         rod has no small-signal path to the platform. Give the play a preload \
-                         stiffness, or put the accelerometer on the platform \
-                         (sensors.accelerometer = \"table\")"
-                    } else {
-                        ""
-                    };
                     return Err(crate::Error::invalid(
                         n,
                         format!("must be {bound}, got {v}{hint}"),

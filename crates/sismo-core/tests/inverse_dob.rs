@@ -576,4 +576,15 @@ fn the_inline_observer_is_the_general_one_to_the_bit_for_its_shape_only() {
         }
     }
     assert!(matched >= 2, "the test must exercise the inline path");
+    // A design the general observer refuses, the inline one refuses too.
+    let inv = design(&p, InverseMethod::Zmetc).unwrap();
+    let config = DobConfig {
+        q: qs[1],
+        io_delay: 1,
+        q_delay: None,
+    };
+    let mut d = DobDesign::new(&p, &inv, config).unwrap();
+    d.q_delay = 0;
+    assert!(DisturbanceObserver::new(&d).is_err());
+    assert!(InlineObserver::<3, 2>::new(&d).is_err());
 }

@@ -264,45 +264,34 @@ fn twin_is_deterministic_for_a_seed() {
 
 #[test]
 fn bad_rig_values_are_refused_naming_the_key() {
-    let mut p = RigParams::default();
-    p.mass.platform_kg = -1.0;
-    assert!(
-        p.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("mass.platform_kg")
+    // The rig `change` makes of the default one is refused with a message holding
+    // `what`; returns the rig.
+    fn refused(change: impl FnOnce(&mut RigParams), what: &str) -> RigParams {
+        let mut p = RigParams::default();
+        change(&mut p);
+        let e = p.validate().expect_err(what).to_string();
+        assert!(e.contains(what), "{e}");
+        p
+    }
+    refused(|p| p.mass.platform_kg = -1.0, "mass.platform_kg");
+    refused(
+        |p| p.cylinder.dead_volume_m3 = 0.0,
+        "cylinder.dead_volume_m3",
     );
-    let mut p = RigParams::default();
-    p.cylinder.dead_volume_m3 = 0.0;
-    assert!(
-        p.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("cylinder.dead_volume_m3")
+    refused(
+        |p| p.friction.smoothing_velocity_m_per_s = 1e-7,
+        "too stiff",
     );
-    let mut p = RigParams::default();
-    p.friction.smoothing_velocity_m_per_s = 1e-7;
-    assert!(p.validate().unwrap_err().to_string().contains("too stiff"));
     // The joint mode's turn per step: 2.47 rad (1.5e9 N/m at 5 sub-steps) is
     // accepted, where the fine-step test holds; 2.85 (2e9 N/m) is refused.
     let mut p = RigParams::default();
     p.joint.stiffness_n_per_m = 1.5e9;
     assert!(p.validate().is_ok());
-    p.joint.stiffness_n_per_m = 2e9;
-    assert!(
-        p.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("joint.stiffness_n_per_m")
+    refused(
+        |p| p.joint.stiffness_n_per_m = 2e9,
+        "joint.stiffness_n_per_m",
     );
-    let mut p = RigParams::default();
-    p.limits.stroke_m = 0.2;
-    assert!(
-        p.validate()
-            .unwrap_err()
-            .to_string()
-            .contains("limits.stroke_m")
-    );
+    let p = refused(|p| p.limits.stroke_m = 0.2, "limits.stroke_m");
     assert!(Twin::new(&p, 0).is_err());
 }
 

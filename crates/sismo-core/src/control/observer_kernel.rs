@@ -9,7 +9,7 @@
 
 use super::{DisturbanceObserver, DobDesign};
 use crate::Result;
-use crate::filter::SosCoeffs;
+use crate::filter::{SosCoeffs, sos_section};
 
 /// The longest delay on u held inline.
 pub const MAX_INLINE_DELAY: usize = 32;
@@ -71,21 +71,14 @@ pub struct InlineObserver<const NF: usize, const NQ: usize> {
     bad_inputs: u64,
 }
 
-/// One sample through one section (transposed direct form II, the arithmetic of
-/// `SosFilter::step`).
-#[inline(always)]
-fn section(c: &[f64; 5], s: &mut [f64; 2], v: f64) -> f64 {
-    let y = c[0] * v + s[0];
-    s[0] = c[1] * v - c[3] * y + s[1];
-    s[1] = c[2] * v - c[4] * y;
-    y
-}
-
 impl<const NF: usize, const NQ: usize> InlineObserver<NF, NQ> {
     /// The observer of `design` if it has this shape, else `None`.
     pub fn new(design: &DobDesign) -> Result<Option<Self>> {
-        // The same checks as the general observer's (it errors where it would).
-        DisturbanceObserver::new(design)?;
+        // The general observer's checks: finite sections (in `SosCoeffs::new`) and
+        // a delay of at least one sample.
+        if design.q_delay == 0 {
+            return Err(crate::Error::invalid("q", "must be at least 1 sample"));
+        }
         let f = SosCoeffs::new(&design.inverse.filter.to_sos()?)?;
         let q = SosCoeffs::new(&design.q.to_sos()?)?;
         let unit_fir = design.inverse.fir.as_slice() == [1.0];
@@ -145,12 +138,12 @@ impl<const NF: usize, const NQ: usize> ObserverStep for InlineObserver<NF, NQ> {
         }
         let mut v = y;
         for i in 0..NF {
-            v = section(&self.f[i], &mut self.f_state[i], v);
+            v = sos_section(&self.f[i], &mut self.f_state[i], v);
         }
         let u_old = self.delay.get(self.pos).copied().unwrap_or(0.0);
         let mut w = v - u_old;
         for i in 0..NQ {
-            w = section(&self.q[i], &mut self.q_state[i], w);
+            w = sos_section(&self.q[i], &mut self.q_state[i], w);
         }
         self.d_hat = w;
         let u = u_ff - w;

@@ -206,14 +206,14 @@ pub struct TvcOutput {
 
 /// TVC per-tick state. `step` allocates nothing and never panics.
 ///
-/// Laid out by hand and aligned to a cache line: the state a tick reads and writes
-/// comes first, the pairs at 16-byte offsets, so that no pair straddles two lines, a
-/// pair written whole by one tick is read back whole by the next, and two numbers
-/// written apart are not neighbours (the compiler packs
-/// pairs into one SSE2 register; a wide load of what two narrow stores wrote, or of
-/// a pair split across lines, defeats the processor's store forwarding, which
-/// measured as 13 ns a tick instead of 9 depending on where the allocator had put
-/// the controller).
+/// Laid out by hand and aligned to a cache line, the state a tick reads and writes
+/// first, the pairs at 16-byte offsets: no pair straddles two lines, and a pair
+/// written whole by one tick is read back whole by the next. The compiler packs
+/// numbers into SSE2 pairs where it likes; a wide load of what two narrow stores
+/// wrote, or of a pair split across lines, defeats the processor's store
+/// forwarding (measured: 13 ns a tick instead of 9, depending on where the
+/// allocator had put the controller). The last displacement is kept negated for
+/// the same reason (see the field).
 #[derive(Debug, Clone)]
 #[repr(C, align(64))]
 pub struct Tvc {

@@ -1118,6 +1118,21 @@ mod tests {
         }
     }
 
+    /// `modal_rest` and `apply_rest` skip the deflection's row and column of the
+    /// block because its row of L is (0, 1, 0): pin that, on every piece, on rigs
+    /// with and without free play.
+    #[test]
+    fn the_blocks_deflection_row_is_its_rate_alone() {
+        let mut p = RigParams::default();
+        for clearance in [p.joint.clearance_m, 0.0] {
+            p.joint.clearance_m = clearance;
+            let c = Coeffs::new(&p);
+            for piece in [Piece::Inside, Piece::Above, Piece::Below] {
+                assert_eq!(c.joint_matrix(piece)[0], [0.0, 1.0, 0.0], "{piece:?}");
+            }
+        }
+    }
+
     /// e^{Lτ} of a damped oscillator against its closed form, and φ₀…φ₃ of the
     /// default rig's own blocks (singular: the load pressure and the deflection
     /// have an invariant combination) against the exponential of the augmented
