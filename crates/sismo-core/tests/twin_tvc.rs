@@ -282,13 +282,13 @@ fn bad_rig_values_are_refused_naming_the_key() {
         |p| p.friction.smoothing_velocity_m_per_s = 1e-7,
         "too stiff",
     );
-    // The joint mode's turn per step: 2.47 rad (1.5e9 N/m at 5 sub-steps) is
-    // accepted, where the fine-step test holds; 2.85 (2e9 N/m) is refused.
+    // The joint mode's turn per step: 3.57 rad (2e9 N/m at 4 sub-steps) is
+    // accepted, where the fine-step test holds; 4.37 (3e9 N/m) is refused.
     let mut p = RigParams::default();
-    p.joint.stiffness_n_per_m = 1.5e9;
+    p.joint.stiffness_n_per_m = 2e9;
     assert!(p.validate().is_ok());
     refused(
-        |p| p.joint.stiffness_n_per_m = 2e9,
+        |p| p.joint.stiffness_n_per_m = 3e9,
         "joint.stiffness_n_per_m",
     );
     let p = refused(|p| p.limits.stroke_m = 0.2, "limits.stroke_m");
@@ -379,26 +379,47 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
 enum FineCase {
     Random,
     LongStroke,
-    /// The random run on a joint of 1.5e9 N/m, whose mode turns 2.47 rad per
-    /// default step: the stiffest the rig check accepts there.
+    /// The random run on a joint of 2e9 N/m, whose mode turns 3.57 rad per
+    /// default step: about the stiffest the rig check accepts there.
     StiffJoint,
+    /// The random run on the harshest corner of the default study's box (`sismo
+    /// study`): no payload, twice the friction, oil at 0.7 of its bulk modulus, a
+    /// valve 1.3 times as fast.
+    StudyCorner,
+    /// The random run with the accelerometer on the platform instead of the rod.
+    TableAccelerometer,
 }
 
 /// 10 s of a case at `substeps` sub-steps per tick; returns the true platform
-/// acceleration and the measured (rod, anti-aliased) one.
+/// acceleration and the measured (anti-aliased) one.
 fn tvc_run_at(case: FineCase, substeps: usize, ideal_converters: bool) -> (Vec<f64>, Vec<f64>) {
     let mut p = RigParams::default();
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
     p.simulation.substeps = substeps;
-    if let FineCase::StiffJoint = case {
-        p.joint.stiffness_n_per_m = 1.5e9;
+    match case {
+        FineCase::StiffJoint => p.joint.stiffness_n_per_m = 2e9,
+        FineCase::StudyCorner => {
+            p.mass.payload_kg = 0.0;
+            p.friction.coulomb_n *= 2.0;
+            p.friction.static_n *= 2.0;
+            p.friction.viscous_n_s_per_m *= 2.0;
+            p.hydraulics.bulk_modulus_pa *= 0.7;
+            p.valve.natural_freq_hz *= 1.3;
+        }
+        FineCase::TableAccelerometer => {
+            p.sensors.accelerometer = sismo_core::plant::AccelLocation::Table;
+        }
+        FineCase::Random | FineCase::LongStroke => {}
     }
     if ideal_converters {
         p.sensors.adc_bits = 31;
         p.sensors.dac_bits = 31;
     }
     let r = match case {
-        FineCase::Random | FineCase::StiffJoint => {
+        FineCase::Random
+        | FineCase::StiffJoint
+        | FineCase::StudyCorner
+        | FineCase::TableAccelerometer => {
             random(1000.0, 10.0, 2.0, 45.0, Level::Peak(0.5 * G), 0.25, 1).unwrap()
         }
         FineCase::LongStroke => {
@@ -434,18 +455,27 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 /// The twin's integration against the truth: its acceleration at the default
 /// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
 /// ten times finer step, and the error falls as the step does, at fourth order.
-/// Measured on the benchmark's run at 5 sub-steps: 3.9e-4 on the platform and
-/// 4.5e-4 measured, 2.4e-5 at 10 (classical RK4 at 10 sub-steps, the previous
-/// default: 2.2e-4 and 5.0e-4); on the long stroke 1.2e-4 and 1.4e-4; on the
-/// stiff joint 4.8e-4 and 6.6e-4 (at 2e9 N/m, past the rig check, 1.1e-3). The
-/// converters are ideal here: a 12-bit DAC level that flips on a difference of
-/// one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
-/// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
+/// Measured at 4 sub-steps (platform, then measured): on the benchmark's run
+/// 2.2e-4 and 3.2e-4 (1.5e-5 at 8); on the long stroke 5.5e-5 and 4.4e-5; on
+/// the stiff joint 2.4e-4 and 3.7e-4; on the study's corner 7.5e-4 and 4.0e-4;
+/// with the accelerometer on the platform 1.8e-4 and 2.3e-4. (The previous
+/// scheme, with the anti-alias filter on RK4 stages, left 3.9e-4 and 4.5e-4 on
+/// the benchmark's run at 5 sub-steps and 9.5e-4 and 1.1e-3 at 4; at 3 sub-steps
+/// this one leaves 4.0e-4 and 6.1e-4 there but 2.4e-3 on the study's corner.)
+/// The converters are ideal here: a 12-bit DAC level that flips on a difference
+/// of one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %,
+/// 0.96 %, 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
 /// integrator.
 #[test]
 fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
     let n = RigParams::default().simulation.substeps;
-    for case in [FineCase::Random, FineCase::LongStroke, FineCase::StiffJoint] {
+    for case in [
+        FineCase::Random,
+        FineCase::LongStroke,
+        FineCase::StiffJoint,
+        FineCase::StudyCorner,
+        FineCase::TableAccelerometer,
+    ] {
         let (fine, fine_meas) = tvc_run_at(case, 10 * n, true);
         let (t1, m1) = tvc_run_at(case, n, true);
         let (t2, _) = tvc_run_at(case, 2 * n, true);
@@ -453,7 +483,7 @@ fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
         let e2 = rel_rms(&t2, &fine);
         let m = rel_rms(&m1, &fine_meas);
         println!(
-            "platform acceleration: {n} sub-steps {e1:.2e}, {} sub-steps {e2:.2e}; measured (rod, anti-aliased) at {n}: {m:.2e}",
+            "platform acceleration: {n} sub-steps {e1:.2e}, {} sub-steps {e2:.2e}; measured (anti-aliased) at {n}: {m:.2e}",
             2 * n
         );
         assert!(e1 <= 1e-3, "{n} sub-steps: {e1:.3e} from the fine step");
@@ -461,7 +491,7 @@ fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
             e2 < e1 / 8.0,
             "the error does not fall at fourth order with the step: {e1:.2e} → {e2:.2e}"
         );
-        // The measured channel too: the anti-alias filter is integrated with the plant.
+        // The measured channel too: the anti-alias filters are integrated with the plant.
         assert!(m <= 1e-3, "measured: {m:.3e}");
     }
 }

@@ -179,8 +179,9 @@ pub struct LimitParams {
 pub struct SimulationParams {
     /// Controller sample rate, Hz.
     pub sample_rate_hz: f64,
-    /// Integration sub-steps per control period (5 at 1 kHz gives h = 2e-4 s; the
-    /// twin's step is exponential RK4 (ETD4RK) with the joint mode carried exactly).
+    /// Integration sub-steps per control period (4 at 1 kHz gives h = 2.5e-4 s; the
+    /// twin's step is exponential RK4 (ETD4RK) with the joint mode and the
+    /// accelerometer's anti-alias filter carried exactly).
     pub substeps: usize,
     /// Samples between reading the sensors and applying the command (0 or 1).
     pub computation_delay_samples: usize,
@@ -290,7 +291,7 @@ impl Default for RigParams {
             },
             simulation: SimulationParams {
                 sample_rate_hz: 1000.0,
-                substeps: 5,
+                substeps: 4,
                 computation_delay_samples: 1,
             },
         }
@@ -559,10 +560,13 @@ impl RigParams {
         let joint_w = (self.joint.stiffness_n_per_m / mu).sqrt();
         // The exponential step carries the joint mode exactly, but what drives it
         // is taken as a cubic over the step, and that stops being accurate as the
-        // mode turns further per step: the fine-step test holds at 2.47 rad per
-        // step (a 1.5e9 N/m joint at 5 sub-steps: 6.6e-4 measured) and not at 2.85
-        // (2e9 N/m: 1.1e-3), nor at 4 (5.2e-3). The default rig turns 2.02.
-        if joint_w * h > 2.5 {
+        // mode turns further per step: at 4 sub-steps the fine-step test holds
+        // with its error falling at fourth order up to 3.57 rad per step (a 2e9
+        // N/m joint: 2.4e-4 on the platform, 3.7e-4 measured, 10.5 times less at
+        // twice the sub-steps); at 4.37 rad (3e9 N/m) the error still falls only
+        // 4.5 times on the long stroke, and at 5.05 (4e9) it is 1.1e-3. The
+        // default rig turns 2.52.
+        if joint_w * h > 3.6 {
             errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",
                 format!(

@@ -6,13 +6,15 @@
 //! on the joint (1.0–1.6 kHz on the default rig, lightly damped, rung at every
 //! crossing of the joint's free play). In centre-of-mass and deflection
 //! coordinates that mode, with the oil's coupling of the load pressure to it, is
-//! a 3×3 linear block L on (e, ė, p_A − p_B) for each piece of the joint's law;
-//! the step carries it exactly through e^{Lt} and its φ functions, and treats what
-//! drives it (valve flows, friction, the centre of mass's motion) as a cubic in
-//! time. Every other state sees classical RK4 on the same four stages. A step
-//! never crosses a kink of the joint's law: the crossing is located on a cubic
-//! Hermite interpolant and the sub-step is split there, on a grid of 1/32 of
-//! it. Against a run at a ten times finer step, the default 5 sub-steps per
+//! a 3×3 linear block on (e, ė, p_A − p_B) for each piece of the joint's law;
+//! the accelerometer's anti-alias filter, which the ringing drives, adds two
+//! rows (its output and rate), and the step carries the 5×5 block L exactly
+//! through e^{Lt} and its φ functions, treating what drives it (valve flows,
+//! friction, the centre of mass's motion) as a cubic in time. Every other
+//! state sees classical RK4 on the same four stages. A step never crosses a
+//! kink of the joint's law: the crossing is located on a cubic Hermite
+//! interpolant and the sub-step is split there, on a grid of 1/32 of it.
+//! Against a run at a ten times finer step, the default 4 sub-steps per
 //! millisecond keep the acceleration within 1e-3 (relative RMS), where classical
 //! RK4 needed 10 (the test `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
 //! With a soft preload inside the play (1e7 N/m or less, against the default 4e8)
@@ -235,7 +237,7 @@ impl Coeffs {
     ///
     /// (the rod's velocity is the centre of mass's plus m_table/M·ė). The rest
     /// of the derivative, nonlinear, is integrated as a cubic in time.
-    fn joint_matrix(&self, piece: Piece) -> Mz {
+    fn joint_matrix(&self, piece: Piece) -> Mj {
         let k = match piece {
             Piece::Inside => self.kpre,
             Piece::Above | Piece::Below => self.kj,
@@ -354,8 +356,14 @@ impl Coeffs {
 }
 
 /// The joint mode's block: deflection, its rate and the load pressure p_A − p_B.
-const NZ: usize = 3;
-/// A matrix on that block, row-major.
+const NJ: usize = 3;
+/// A matrix on the joint's block, row-major.
+type Mj = [[f64; NJ]; NJ];
+/// The block the step carries exactly: the joint's, then the accelerometer's
+/// anti-alias filter (its output and rate), which the joint's ringing drives.
+const NZ: usize = 5;
+/// A matrix on that block, row-major. Block lower triangular: the joint's rows
+/// have zeros in the filter's columns (the filter does not act on the joint).
 type Mz = [[f64; NZ]; NZ];
 /// A vector on that block.
 type Vz = [f64; NZ];
@@ -372,20 +380,34 @@ fn mulz(a: &Mz, b: &Mz) -> Mz {
     c
 }
 
-/// A·x for a vector of the rest N of the derivative, whose deflection row is
-/// zero (the deflection's rate is all in L): the first column is skipped.
+/// The joint's rows of A·x for a vector x of the rest N of the derivative. N's
+/// deflection row is zero (the deflection's rate is all in L) and so is the
+/// filter output's (its rate is all in L too); the joint's rows of A are zero
+/// in the filter's columns. Only columns 1 and 2 remain.
 #[inline(always)]
-fn apply_rest(a: &Mz, x: &Vz) -> Vz {
+fn apply_rest_joint(a: &Mz, x: &Vz) -> [f64; NJ] {
     std::array::from_fn(|i| a[i][1] * x[1] + a[i][2] * x[2])
 }
 
+/// The filter's rows of A·x for a vector x of the rest N (columns 1, 2 and 4).
 #[inline(always)]
-fn applyz(a: &Mz, x: &Vz) -> Vz {
-    let mut y = [0.0; NZ];
-    for i in 0..NZ {
-        y[i] = a[i][0] * x[0] + a[i][1] * x[1] + a[i][2] * x[2];
-    }
-    y
+fn apply_rest_filter(a: &Mz, x: &Vz) -> [f64; 2] {
+    std::array::from_fn(|i| a[NJ + i][1] * x[1] + a[NJ + i][2] * x[2] + a[NJ + i][4] * x[4])
+}
+
+/// The joint's rows of A·z (the filter's columns are zero there).
+#[inline(always)]
+fn applyz_joint(a: &Mz, z: &Vz) -> [f64; NJ] {
+    std::array::from_fn(|i| a[i][0] * z[0] + a[i][1] * z[1] + a[i][2] * z[2])
+}
+
+/// The filter's rows of A·z.
+#[inline(always)]
+fn applyz_filter(a: &Mz, z: &Vz) -> [f64; 2] {
+    std::array::from_fn(|i| {
+        let r = &a[NJ + i];
+        r[0] * z[0] + r[1] * z[1] + r[2] * z[2] + r[3] * z[3] + r[4] * z[4]
+    })
 }
 
 /// φ₀…φ₃ of L·τ: φ₀(A) = e^A and φ_k(A) = Σ_j A^j/(j+k)!, so that
@@ -525,13 +547,8 @@ impl Etd {
     }
 }
 
-/// Where the joint block z = (e, ė, p_A − p_B) sits in the modal state.
-const ZI: [usize; NZ] = [XT, VT, PA];
-
-#[inline(always)]
-fn zget(v: &TwinState) -> Vz {
-    [v[XT], v[VT], v[PA]]
-}
+/// Where the joint block (e, ė, p_A − p_B) sits in the modal state.
+const ZI: [usize; NJ] = [XT, VT, PA];
 
 #[inline(always)]
 fn zset(v: &mut TwinState, f: impl Fn(usize) -> f64) {
@@ -613,9 +630,13 @@ fn crossing(e0: f64, r0: f64, e1: f64, r1: f64, b: f64) -> f64 {
 }
 
 /// The analog anti-alias filters in front of the ADCs (2nd-order Butterworth at
-/// `fc` on the acceleration and on the displacement), integrated with the plant by
-/// the same RK4 stages: a filter discretised at the sub-step rate instead made the
-/// whole loop converge only at second order in the step.
+/// `fc` on the acceleration and on the displacement), integrated with the plant on
+/// the same stages: a filter discretised at the sub-step rate instead made the
+/// whole loop converge only at second order in the step. The acceleration's
+/// filter is part of the block the step carries exactly (the joint's ringing,
+/// which the rod's accelerometer sees, drives it; on RK4 stages it was the
+/// largest error of the measured and, through the loop, of the true
+/// acceleration); the displacement's sees RK4.
 #[derive(Debug, Clone, Copy)]
 struct AntiAlias {
     /// ωc².
@@ -637,17 +658,40 @@ impl AntiAlias {
         }
     }
 
-    /// The filters' derivative at filter state `f` with inputs `a` (acceleration)
-    /// and `x` (displacement).
+    /// The displacement filter's derivative at its state (`f[2]`, `f[3]`) with
+    /// input `x`.
     #[inline]
-    fn deriv(&self, f: &[f64; 4], a: f64, x: f64) -> [f64; 4] {
-        [
-            f[1],
-            self.w2 * (a - f[0]) - self.two_zw * f[1],
-            f[3],
-            self.w2 * (x - f[2]) - self.two_zw * f[3],
-        ]
+    fn deriv_disp(&self, f: &[f64; 4], x: f64) -> [f64; 2] {
+        [f[3], self.w2 * (x - f[2]) - self.two_zw * f[3]]
     }
+}
+
+/// The linear part L of the exactly carried block z = (e, ė, p_L, f, ḟ) on one
+/// piece of the joint's law: the joint's rows ([`Coeffs::joint_matrix`]), then
+/// the acceleration filter's. The accelerometer's acceleration is the centre of
+/// mass's plus `couple`·ë (m_table/M on the rod, −m_rod/M on the platform), and
+/// ë's linear part is the joint's second row, so
+///
+/// ```text
+/// d/dt f = ḟ
+/// d/dt ḟ = ωc²·couple·(L₁·z_joint) − ωc²·f − 2ζωc·ḟ + …
+/// ```
+///
+/// the rest being ωc² times the centre of mass's acceleration and couple times
+/// the rest of ë.
+fn block_matrix(c: &Coeffs, aa: &AntiAlias, couple: f64, piece: Piece) -> Mz {
+    let j = c.joint_matrix(piece);
+    let mut l = [[0.0; NZ]; NZ];
+    for r in 0..NJ {
+        l[r][..NJ].copy_from_slice(&j[r]);
+    }
+    l[3][4] = 1.0;
+    for k in 0..NJ {
+        l[4][k] = aa.w2 * couple * j[1][k];
+    }
+    l[4][3] = -aa.w2;
+    l[4][4] = -aa.two_zw;
+    l
 }
 
 /// What the controller reads at a tick, plus the truth the twin knows.
@@ -705,6 +749,9 @@ pub struct Twin {
     etd: Vec<Etd>,
     /// The linear parts themselves, inside the play and beyond it.
     lin: [Mz; 2],
+    /// The share of the deflection's acceleration ë in the accelerometer's
+    /// (see [`block_matrix`]).
+    couple: f64,
     nonfinite: bool,
 }
 
@@ -735,12 +782,17 @@ impl Twin {
         s[PA] = p0;
         s[PB] = p0;
         let sen = &params.sensors;
+        let aa = AntiAlias::new(sen.anti_alias_hz);
+        let couple = match sen.accelerometer {
+            AccelLocation::Rod => c.share_table,
+            AccelLocation::Table => -c.share_rod,
+        };
         let t = Twin {
             h: 1.0 / rate,
             substeps,
             held: 0.0,
             delay: params.simulation.computation_delay_samples,
-            aa: AntiAlias::new(sen.anti_alias_hz),
+            aa,
             disp_hist: [0.0; 11],
             disp_pos: 0,
             noise: Gaussian::new(seed),
@@ -754,11 +806,12 @@ impl Twin {
             etd: [Piece::Inside, Piece::Above]
                 .iter()
                 .flat_map(|&p| {
-                    let l = c.joint_matrix(p);
+                    let l = block_matrix(&c, &aa, couple, p);
                     (1..=GRID).map(move |j| Etd::new(&l, j as f64 / (GRID as f64 * rate)))
                 })
                 .collect(),
-            lin: [Piece::Inside, Piece::Above].map(|p| c.joint_matrix(p)),
+            lin: [Piece::Inside, Piece::Above].map(|p| block_matrix(&c, &aa, couple, p)),
+            couple,
             nonfinite: false,
             c,
             params: params.clone(),
@@ -828,21 +881,25 @@ impl Twin {
         s
     }
 
-    /// The derivative of the modal state, less the linear part L·z on the joint
-    /// block z = (e, ė, p_A − p_B) (which the step propagates exactly), from the
-    /// derivative `d` of the state and the modal state `q`.
+    /// The derivative of the modal state, less the linear part L·z on the joint's
+    /// block (e, ė, p_A − p_B), which the step propagates exactly, from the
+    /// derivative `d` of the state and the modal state `q`; and the rest of the
+    /// block as a whole (see [`block_matrix`]): zero in the deflection's and the
+    /// filter output's rows, whose rates are all in L.
     #[inline(always)]
-    fn modal_rest(&self, d: &TwinState, q: &TwinState, l: &Mz) -> TwinState {
+    fn modal_rest(&self, d: &TwinState, q: &TwinState, l: &Mz) -> (TwinState, Vz) {
         let mut k = *d;
         k[XR] = q[VR];
         k[VR] = self.c.share_rod * d[VR] + self.c.share_table * d[VT];
         // The deflection's row of L is (0, 1, 0): its rest is zero.
         k[XT] = 0.0;
         let (e, r, p) = (q[XT], q[VT], q[PA]);
-        k[VT] = d[VR] - d[VT] - (l[1][0] * e + l[1][1] * r + l[1][2] * p);
+        let l1z = l[1][0] * e + l[1][1] * r + l[1][2] * p;
+        k[VT] = d[VR] - d[VT] - l1z;
         k[PA] = d[PA] - d[PB] - (l[2][0] * e + l[2][1] * r + l[2][2] * p);
         k[PB] = d[PA] + d[PB];
-        k
+        let filter = self.aa.w2 * (self.sensed_accel(d) - self.couple * l1z);
+        (k, [0.0, k[VT], k[PA], 0.0, filter])
     }
 
     /// One step of length `dt` of the plant and, on the same stages, of the
@@ -861,14 +918,17 @@ impl Twin {
     ///
     /// (φ_k at Lh where not written), N the derivative less L·z. Cox and
     /// Matthews's ETDRK4, which differs in b and c, left 1.7 times the error on
-    /// the benchmark's run at 5 sub-steps. The joint mode (1.0–1.6 kHz
-    /// on the default rig, the fastest dynamics of the twin, lightly damped and
-    /// rung at every crossing of the free play) and the oil's coupling of the
-    /// chambers to it are carried exactly by e^{Lt} and its φ functions; what
-    /// drives them is integrated as a cubic in time. The other states have L = 0,
-    /// where the scheme is classical RK4 on the same stages; so are the
-    /// anti-alias filters. Returns the plant state (clamped to its physical
-    /// limits) and the filters' state at the end.
+    /// the benchmark's run at 5 sub-steps (measured with the filter on RK4).
+    /// The joint mode (1.0–1.6 kHz on the default rig, the fastest dynamics of
+    /// the twin, lightly damped and rung at every crossing of the free play),
+    /// the oil's coupling of the chambers to it and the accelerometer's anti-alias filter that its
+    /// ringing drives are carried exactly by e^{Lt} and its φ functions; what
+    /// drives them (valve flows, friction, the centre of mass's motion) is
+    /// integrated as a cubic in time. The other states have L = 0, where the
+    /// scheme is classical RK4 on the same stages; so is the displacement's
+    /// filter. No stage's derivative depends on the acceleration filter's state,
+    /// so its rows are taken at the update alone. Returns the plant state
+    /// (clamped to its physical limits) and the filters' state at the end.
     #[inline(never)]
     fn step_from(
         &self,
@@ -884,67 +944,72 @@ impl Twin {
         let s = self.s;
         let q = self.modal(&s);
         let f = self.aa.f;
-        let z = zget(&q);
-        let zh = applyz(&m.eh, &z);
-        let k1 = self.modal_rest(d1, &q, l);
-        let g1 = self.aa.deriv(&f, self.sensed_accel(d1), s[XR]);
+        let z: Vz = [q[XT], q[VT], q[PA], f[0], f[1]];
+        let zh = applyz_joint(&m.eh, &z);
+        let (k1, n1) = self.modal_rest(d1, &q, l);
+        let g1 = self.aa.deriv_disp(&f, s[XR]);
         // Stage a: half a step on the first derivative.
         let mut a = [0.0; NSTATE];
-        let mut ft = [0.0; 4];
+        let mut ft = f;
         for i in 0..NSTATE {
             a[i] = q[i] + 0.5 * h * k1[i];
         }
-        let p = apply_rest(&m.p1h, &zget(&k1));
+        let p = apply_rest_joint(&m.p1h, &n1);
         zset(&mut a, |i| zh[i] + 0.5 * h * p[i]);
-        for i in 0..4 {
-            ft[i] = f[i] + 0.5 * h * g1[i];
+        for i in 0..2 {
+            ft[2 + i] = f[2 + i] + 0.5 * h * g1[i];
         }
         let st = self.physical(&a);
         let d2 = self.c.deriv_in(&st, u, piece);
-        let k2 = self.modal_rest(&d2, &a, l);
-        let g2 = self.aa.deriv(&ft, self.sensed_accel(&d2), st[XR]);
+        let (k2, n2) = self.modal_rest(&d2, &a, l);
+        let g2 = self.aa.deriv_disp(&ft, st[XR]);
         // Stage b: half a step on stage a's derivative.
         let mut t = [0.0; NSTATE];
         for i in 0..NSTATE {
             t[i] = q[i] + 0.5 * h * k2[i];
         }
-        let (z1, z2) = (zget(&k1), zget(&k2));
-        let p = apply_rest(&m.p2h, &std::array::from_fn(|i| z2[i] - z1[i]));
+        let p = apply_rest_joint(&m.p2h, &std::array::from_fn(|i| n2[i] - n1[i]));
         zset(&mut t, |i| a[ZI[i]] + h * p[i]);
-        for i in 0..4 {
-            ft[i] = f[i] + 0.5 * h * g2[i];
+        for i in 0..2 {
+            ft[2 + i] = f[2 + i] + 0.5 * h * g2[i];
         }
         let st = self.physical(&t);
         let d3 = self.c.deriv_in(&st, u, piece);
-        let k3 = self.modal_rest(&d3, &t, l);
-        let g3 = self.aa.deriv(&ft, self.sensed_accel(&d3), st[XR]);
+        let (k3, n3) = self.modal_rest(&d3, &t, l);
+        let g3 = self.aa.deriv_disp(&ft, st[XR]);
         // Stage c: a whole step, from stage a on the joint block.
         for i in 0..NSTATE {
             t[i] = q[i] + h * k3[i];
         }
-        let z3 = zget(&k3);
-        let zf = applyz(&m.ef, &z);
-        let p1 = apply_rest(&m.p1f, &z1);
-        let p2 = apply_rest(&m.p2f, &std::array::from_fn(|i| z3[i] - z1[i]));
+        let zf = applyz_joint(&m.ef, &z);
+        let p1 = apply_rest_joint(&m.p1f, &n1);
+        let p2 = apply_rest_joint(&m.p2f, &std::array::from_fn(|i| n3[i] - n1[i]));
         zset(&mut t, |i| zf[i] + h * p1[i] + 2.0 * h * p2[i]);
-        for i in 0..4 {
-            ft[i] = f[i] + h * g3[i];
+        for i in 0..2 {
+            ft[2 + i] = f[2 + i] + h * g3[i];
         }
         let st = self.physical(&t);
         let d4 = self.c.deriv_in(&st, u, piece);
-        let k4 = self.modal_rest(&d4, &t, l);
-        let g4 = self.aa.deriv(&ft, self.sensed_accel(&d4), st[XR]);
+        let (k4, n4) = self.modal_rest(&d4, &t, l);
+        let g4 = self.aa.deriv_disp(&ft, st[XR]);
         let mut n = [0.0; NSTATE];
         for i in 0..NSTATE {
             n[i] = q[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
         }
-        let x1 = apply_rest(&m.w1, &z1);
-        let x2 = apply_rest(&m.w2, &std::array::from_fn(|i| z2[i] + z3[i]));
-        let x3 = apply_rest(&m.w3, &zget(&k4));
+        let n23: Vz = std::array::from_fn(|i| n2[i] + n3[i]);
+        let x1 = apply_rest_joint(&m.w1, &n1);
+        let x2 = apply_rest_joint(&m.w2, &n23);
+        let x3 = apply_rest_joint(&m.w3, &n4);
         zset(&mut n, |i| zf[i] + h * (x1[i] + x2[i] + x3[i]));
+        // The acceleration filter's rows.
+        let ff = applyz_filter(&m.ef, &z);
+        let y1 = apply_rest_filter(&m.w1, &n1);
+        let y2 = apply_rest_filter(&m.w2, &n23);
+        let y3 = apply_rest_filter(&m.w3, &n4);
         let mut nf = [0.0; 4];
-        for i in 0..4 {
-            nf[i] = f[i] + h / 6.0 * (g1[i] + 2.0 * (g2[i] + g3[i]) + g4[i]);
+        for i in 0..2 {
+            nf[i] = ff[i] + h * (y1[i] + y2[i] + y3[i]);
+            nf[2 + i] = f[2 + i] + h / 6.0 * (g1[i] + 2.0 * (g2[i] + g3[i]) + g4[i]);
         }
         let mut n = self.physical(&n);
         self.c.clamp(&mut n);
@@ -953,10 +1018,10 @@ impl Twin {
 
     /// One sub-step. The step holds the joint on one piece of its piecewise-linear
     /// law: a step across a kink loses the method's order there (measured with
-    /// the kinks stepped over, the piece taken at each sub-step's start: 4.6e-4
-    /// on the platform and 8.8e-4 measured at 5 sub-steps, falling only 6.2 times
-    /// at 10, which the fine-step test refuses; handled: 3.9e-4 and 4.5e-4,
-    /// falling 16 times). When a try ends
+    /// the kinks stepped over, the piece taken at each sub-step's start: 5.3e-3
+    /// on the platform and 1.1e-2 measured at 4 sub-steps, falling only 2.8 times
+    /// at 8, which the fine-step test refuses; handled: 2.2e-4 and 3.2e-4,
+    /// falling 15 times). When a try ends
     /// beyond the piece, the crossing is located on the deflection's cubic
     /// Hermite interpolant and rounded to the nearest 1/32 of the sub-step, the
     /// step is taken up to it, and the rest of the sub-step continues on the next
@@ -1118,17 +1183,33 @@ mod tests {
         }
     }
 
-    /// `modal_rest` and `apply_rest` skip the deflection's row and column of the
-    /// block because its row of L is (0, 1, 0): pin that, on every piece, on rigs
-    /// with and without free play.
+    /// `modal_rest` and the products with the rest skip the deflection's row and
+    /// column of the block because its row of L is (0, 1, 0), and the filter
+    /// output's, whose row is (0, 0, 0, 0, 1); the joint's rows skip the filter's
+    /// columns, zero in L and so in every matrix made from it. Pin all three, on
+    /// every piece, on rigs with and without free play, on both mountings.
     #[test]
-    fn the_blocks_deflection_row_is_its_rate_alone() {
+    fn the_blocks_structure_is_what_the_products_skip() {
         let mut p = RigParams::default();
         for clearance in [p.joint.clearance_m, 0.0] {
-            p.joint.clearance_m = clearance;
-            let c = Coeffs::new(&p);
-            for piece in [Piece::Inside, Piece::Above, Piece::Below] {
-                assert_eq!(c.joint_matrix(piece)[0], [0.0, 1.0, 0.0], "{piece:?}");
+            for loc in [AccelLocation::Rod, AccelLocation::Table] {
+                p.joint.clearance_m = clearance;
+                p.sensors.accelerometer = loc;
+                let c = Coeffs::new(&p);
+                for piece in [Piece::Inside, Piece::Above, Piece::Below] {
+                    assert_eq!(c.joint_matrix(piece)[0], [0.0, 1.0, 0.0], "{piece:?}");
+                }
+                let twin = Twin::new(&p, 1).unwrap();
+                for l in &twin.lin {
+                    assert_eq!(l[3], [0.0, 0.0, 0.0, 0.0, 1.0]);
+                }
+                for m in &twin.etd {
+                    for a in [m.eh, m.p1h, m.p2h, m.p1f, m.p2f, m.ef, m.w1, m.w2, m.w3] {
+                        for row in &a[..NJ] {
+                            assert_eq!(row[NJ..], [0.0, 0.0]);
+                        }
+                    }
+                }
             }
         }
     }
@@ -1138,42 +1219,48 @@ mod tests {
     /// have an invariant combination) against the exponential of the augmented
     /// matrix [[A, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]], whose top
     /// block row is (e^A, φ₁, φ₂, φ₃) (nalgebra's Padé exponential), at a whole
-    /// 5-sub-step step and at one grid unit of it.
+    /// default step and at one grid unit of it, on both mountings.
     #[test]
     fn the_phi_functions_match_closed_forms() {
-        let (w2, c) = (1.0e8, 2000.0);
-        let l: Mz = [[0.0, 1.0, 0.0], [-w2, -c, 0.0], [0.0, 0.0, 0.0]];
+        let (w2, c) = (1.0e8f64, 2000.0f64);
+        let mut l = [[0.0; NZ]; NZ];
+        l[0][1] = 1.0;
+        l[1] = [-w2, -c, 0.0, 0.0, 0.0];
         let t = 2e-4;
         let a = 0.5 * c;
         let wd = (w2 - a * a).sqrt();
         let (sn, cs) = (wd * t).sin_cos();
         let x = (-a * t).exp();
-        let exact: Mz = [
-            [x * (cs + a / wd * sn), x * sn / wd, 0.0],
-            [-x * w2 * sn / wd, x * (cs - a / wd * sn), 0.0],
-            [0.0, 0.0, 1.0],
-        ];
+        let mut exact = [[0.0; NZ]; NZ];
+        exact[0][..2].copy_from_slice(&[x * (cs + a / wd * sn), x * sn / wd]);
+        exact[1][..2].copy_from_slice(&[-x * w2 * sn / wd, x * (cs - a / wd * sn)]);
+        for (i, row) in exact.iter_mut().enumerate().skip(2) {
+            row[i] = 1.0;
+        }
         close(&phis(&l, t)[0], &exact, 1e-11);
 
-        let coeffs = Coeffs::new(&RigParams::default());
-        for piece in [Piece::Inside, Piece::Above] {
-            let l = coeffs.joint_matrix(piece);
-            for tau in [2e-4, 2e-4 / GRID as f64] {
-                let p = phis(&l, tau);
-                let mut big = nalgebra::DMatrix::<f64>::zeros(4 * NZ, 4 * NZ);
-                for r in 0..NZ {
-                    for c in 0..NZ {
-                        big[(r, c)] = l[r][c] * tau;
+        for loc in [AccelLocation::Rod, AccelLocation::Table] {
+            let mut rig = RigParams::default();
+            rig.sensors.accelerometer = loc;
+            let twin = Twin::new(&rig, 1).unwrap();
+            for l in &twin.lin {
+                for tau in [twin.h, twin.h / GRID as f64] {
+                    let p = phis(l, tau);
+                    let mut big = nalgebra::DMatrix::<f64>::zeros(4 * NZ, 4 * NZ);
+                    for r in 0..NZ {
+                        for c in 0..NZ {
+                            big[(r, c)] = l[r][c] * tau;
+                        }
+                        for k in 0..3 {
+                            big[(k * NZ + r, (k + 1) * NZ + r)] = 1.0;
+                        }
                     }
-                    for k in 0..3 {
-                        big[(k * NZ + r, (k + 1) * NZ + r)] = 1.0;
+                    let e = big.exp();
+                    for (k, phi) in p.iter().enumerate() {
+                        let want: Mz =
+                            std::array::from_fn(|r| std::array::from_fn(|c| e[(r, k * NZ + c)]));
+                        close(phi, &want, 1e-9);
                     }
-                }
-                let e = big.exp();
-                for (k, phi) in p.iter().enumerate() {
-                    let want: Mz =
-                        std::array::from_fn(|r| std::array::from_fn(|c| e[(r, k * NZ + c)]));
-                    close(phi, &want, 1e-9);
                 }
             }
         }
@@ -1220,6 +1307,47 @@ mod tests {
         for k in 0..500 {
             twin.step(0.3 * (k as f64 * 0.03).sin());
             assert_eq!(twin.piece, Piece::Above);
+        }
+    }
+
+    /// The measured acceleration is the sensed one through the analog filter: at
+    /// a fine step (1000 sub-steps per tick) the twin's filter output after every
+    /// sub-step equals a 2nd-order Butterworth at `anti_alias_hz` discretised
+    /// here on its own (bilinear, at the sub-step rate) and fed the sensed
+    /// acceleration at each sub-step's end; on both mountings of the
+    /// accelerometer, through the play's kinks and the valve's nonlinearity.
+    #[test]
+    fn the_acceleration_filter_is_the_butterworth_of_the_sensed_acceleration() {
+        for loc in [AccelLocation::Rod, AccelLocation::Table] {
+            let mut p = RigParams::default();
+            p.sensors.accelerometer = loc;
+            p.simulation.substeps = 1000;
+            let mut twin = Twin::new(&p, 1).unwrap();
+            let wc = 2.0 * std::f64::consts::PI * p.sensors.anti_alias_hz;
+            let k = 2.0 / twin.h;
+            let a0 = k * k + std::f64::consts::SQRT_2 * wc * k + wc * wc;
+            let a1 = (2.0 * wc * wc - 2.0 * k * k) / a0;
+            let a2 = (k * k - std::f64::consts::SQRT_2 * wc * k + wc * wc) / a0;
+            let b = wc * wc / a0;
+            let (mut x1, mut x2, mut y1, mut y2) = (0.0, 0.0, 0.0, 0.0);
+            let (mut err, mut norm) = (0.0, 0.0);
+            for tick in 0..400 {
+                let t = tick as f64 * 1e-3;
+                let u = 0.3 * (2.0 * std::f64::consts::PI * 40.5 * t).sin()
+                    + 0.1 * (2.0 * std::f64::consts::PI * 173.0 * t).sin()
+                    - 3.0 * twin.s[XT];
+                for _ in 0..twin.substeps {
+                    twin.substep(u);
+                    let x = twin.sensed_accel(&twin.k_end);
+                    let y = b * (x + 2.0 * x1 + x2) - a1 * y1 - a2 * y2;
+                    (x2, x1, y2, y1) = (x1, x, y1, y);
+                    err += (twin.aa.f[0] - y).powi(2);
+                    norm += y * y;
+                }
+            }
+            let rel = (err / norm).sqrt();
+            println!("{loc:?}: the twin's filter against the bilinear one: {rel:.2e}");
+            assert!(rel < 1e-5, "{loc:?}: {rel:.3e}");
         }
     }
 }
