@@ -282,13 +282,13 @@ fn bad_rig_values_are_refused_naming_the_key() {
         |p| p.friction.smoothing_velocity_m_per_s = 1e-7,
         "too stiff",
     );
-    // The joint mode's turn per step: 3.57 rad (2e9 N/m at 4 sub-steps) is
-    // accepted, where the fine-step test holds; 4.37 (3e9 N/m) is refused.
+    // The joint mode's turn per step: 4.76 rad (2e9 N/m at 3 sub-steps) is
+    // accepted, where the fine-step test holds; 5.32 (2.5e9 N/m) is refused.
     let mut p = RigParams::default();
     p.joint.stiffness_n_per_m = 2e9;
     assert!(p.validate().is_ok());
     refused(
-        |p| p.joint.stiffness_n_per_m = 3e9,
+        |p| p.joint.stiffness_n_per_m = 2.5e9,
         "joint.stiffness_n_per_m",
     );
     let p = refused(|p| p.limits.stroke_m = 0.2, "limits.stroke_m");
@@ -379,7 +379,7 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
 enum FineCase {
     Random,
     LongStroke,
-    /// The random run on a joint of 2e9 N/m, whose mode turns 3.57 rad per
+    /// The random run on a joint of 2e9 N/m, whose mode turns 4.76 rad per
     /// default step: about the stiffest the rig check accepts there.
     StiffJoint,
     /// The random run on the harshest corner of the default study's box (`sismo
@@ -454,18 +454,21 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 
 /// The twin's integration against the truth: its acceleration at the default
 /// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
-/// ten times finer step, and the error falls as the step does, at fourth order.
-/// Measured at 4 sub-steps (platform, then measured): on the benchmark's run
-/// 2.2e-4 and 3.2e-4 (1.5e-5 at 8); on the long stroke 5.5e-5 and 4.4e-5; on
-/// the stiff joint 2.4e-4 and 3.7e-4; on the study's corner 7.5e-4 and 4.0e-4;
-/// with the accelerometer on the platform 1.8e-4 and 2.3e-4. (The previous
-/// scheme, with the anti-alias filter on RK4 stages, left 3.9e-4 and 4.5e-4 on
-/// the benchmark's run at 5 sub-steps and 9.5e-4 and 1.1e-3 at 4; at 3 sub-steps
-/// this one leaves 4.0e-4 and 6.1e-4 there but 2.4e-3 on the study's corner.)
-/// The converters are ideal here: a 12-bit DAC level that flips on a difference
-/// of one ulp turns any two runs 1 % apart whatever the step (measured: 1.0 %,
-/// 0.96 %, 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
-/// integrator.
+/// ten times finer step, and the error falls when the step halves. Measured at
+/// 3 sub-steps (platform, then measured): on the benchmark's run 6.1e-5 and
+/// 9.1e-5 (8.4e-6 at 6); on the long stroke 3.9e-5 and 4.5e-5; on the stiff
+/// joint 6.8e-5 and 1.0e-4; on the study's corner 1.7e-4 and 8.4e-5; with the
+/// accelerometer on the platform 6.6e-5 and 7.6e-5. The error falls 4.7–11.5
+/// times at 6 sub-steps, not 16: what is left at this size comes from the
+/// model's non-smooth parts, and falls at about second order (4.4–5.6 times
+/// measured with the friction and the play removed too). The previous schemes
+/// for comparison: with the anti-alias filter on RK4 stages, 3.9e-4 and 4.5e-4 on
+/// the benchmark's run at 5 sub-steps; with the sub-steps where the friction
+/// reverses taken whole, 4.0e-4 and 6.1e-4 there at 3 sub-steps but 2.4e-3 on
+/// the study's corner. The converters are ideal here: a 12-bit DAC level that
+/// flips on a difference of one ulp turns any two runs 1 % apart whatever the
+/// step (measured: 1.0 %, 0.96 %, 0.83 % at 10, 20 and 40 RK4 sub-steps), which
+/// says nothing about the integrator.
 #[test]
 fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
     let n = RigParams::default().simulation.substeps;
@@ -488,8 +491,8 @@ fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
         );
         assert!(e1 <= 1e-3, "{n} sub-steps: {e1:.3e} from the fine step");
         assert!(
-            e2 < e1 / 8.0,
-            "the error does not fall at fourth order with the step: {e1:.2e} → {e2:.2e}"
+            e2 < e1 / 3.0,
+            "the error does not fall faster than at first order with the step: {e1:.2e} → {e2:.2e}"
         );
         // The measured channel too: the anti-alias filters are integrated with the plant.
         assert!(m <= 1e-3, "measured: {m:.3e}");

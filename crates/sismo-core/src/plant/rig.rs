@@ -179,9 +179,10 @@ pub struct LimitParams {
 pub struct SimulationParams {
     /// Controller sample rate, Hz.
     pub sample_rate_hz: f64,
-    /// Integration sub-steps per control period (4 at 1 kHz gives h = 2.5e-4 s; the
+    /// Integration sub-steps per control period (3 at 1 kHz gives h = 3.3e-4 s; the
     /// twin's step is exponential RK4 (ETD4RK) with the joint mode and the
-    /// accelerometer's anti-alias filter carried exactly).
+    /// accelerometer's anti-alias filter carried exactly, taken in halves where
+    /// the platform's friction reverses).
     pub substeps: usize,
     /// Samples between reading the sensors and applying the command (0 or 1).
     pub computation_delay_samples: usize,
@@ -291,7 +292,7 @@ impl Default for RigParams {
             },
             simulation: SimulationParams {
                 sample_rate_hz: 1000.0,
-                substeps: 4,
+                substeps: 3,
                 computation_delay_samples: 1,
             },
         }
@@ -560,13 +561,12 @@ impl RigParams {
         let joint_w = (self.joint.stiffness_n_per_m / mu).sqrt();
         // The exponential step carries the joint mode exactly, but what drives it
         // is taken as a cubic over the step, and that stops being accurate as the
-        // mode turns further per step: at 4 sub-steps the fine-step test holds
-        // with its error falling at fourth order up to 3.57 rad per step (a 2e9
-        // N/m joint: 2.4e-4 on the platform, 3.7e-4 measured, 10.5 times less at
-        // twice the sub-steps); at 4.37 rad (3e9 N/m) the error still falls only
-        // 4.5 times on the long stroke, and at 5.05 (4e9) it is 1.1e-3. The
-        // default rig turns 2.52.
-        if joint_w * h > 3.6 {
+        // mode turns further per step: at 3 sub-steps the fine-step test holds at
+        // 4.76 rad per step (a 2e9 N/m joint: 6.8e-5 on the platform, 1.0e-4
+        // measured, 7.4 times less at twice the sub-steps) and at 5.32 (2.5e9);
+        // at 5.83 (3e9) the error no longer falls with the step (1.5e-4, then
+        // 1.1e-4 at 6), and at 6.73 (4e9) it is 1.2e-3. The default rig turns 3.36.
+        if joint_w * h > 5.0 {
             errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",
                 format!(

@@ -13,10 +13,13 @@
 //! friction, the centre of mass's motion) as a cubic in time. Every other
 //! state sees classical RK4 on the same four stages. A step never crosses a
 //! kink of the joint's law: the crossing is located on a cubic Hermite
-//! interpolant and the sub-step is split there, on a grid of 1/32 of it.
-//! Against a run at a ten times finer step, the default 4 sub-steps per
-//! millisecond keep the acceleration within 1e-3 (relative RMS), where classical
-//! RK4 needed 10 (the test `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
+//! interpolant and the sub-step is split there, on a grid of 1/32 of it; where
+//! the platform's velocity passes near zero, the sub-step is taken in halves
+//! (the smoothed friction reverses within a fraction of it). Against a run at
+//! a ten times finer step, the default 3 sub-steps per millisecond keep the
+//! acceleration within 1e-3 (relative RMS; 6e-5 to 1.7e-4 measured), where
+//! classical RK4 needed 10 (the test
+//! `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
 //! With a soft preload inside the play (1e7 N/m or less, against the default 4e8)
 //! the rod rattles across its free play, and runs at different steps part by
 //! 10–20 % however fine both are (measured up to 100 against 200 sub-steps): the
@@ -758,6 +761,10 @@ pub struct Twin {
 /// Kink crossings handled within one sub-step before its last try is taken as it is.
 const MAX_CROSSINGS: usize = 4;
 
+/// Within this many smoothing velocities of zero the platform's friction is
+/// taken to be reversing, and a sub-step there is taken in two halves.
+const REVERSAL_BAND: f64 = 3.0;
+
 /// A sub-step split at a kink is split on this grid (a crossing is placed to the
 /// nearest 1/32 of the sub-step), so that every part's exponential matrices are
 /// computed once, with the twin.
@@ -1018,10 +1025,10 @@ impl Twin {
 
     /// One sub-step. The step holds the joint on one piece of its piecewise-linear
     /// law: a step across a kink loses the method's order there (measured with
-    /// the kinks stepped over, the piece taken at each sub-step's start: 5.3e-3
-    /// on the platform and 1.1e-2 measured at 4 sub-steps, falling only 2.8 times
-    /// at 8, which the fine-step test refuses; handled: 2.2e-4 and 3.2e-4,
-    /// falling 15 times). When a try ends
+    /// the kinks stepped over, the piece taken at each sub-step's start: 1.2e-2
+    /// on the platform and 2.4e-2 measured at 3 sub-steps, falling only 3.8 times
+    /// at 6, which the fine-step test refuses; handled: 6.1e-5 and 9.1e-5,
+    /// falling 7.3 times). When a try ends
     /// beyond the piece, the crossing is located on the deflection's cubic
     /// Hermite interpolant and rounded to the nearest 1/32 of the sub-step, the
     /// step is taken up to it, and the rest of the sub-step continues on the next
@@ -1033,11 +1040,48 @@ impl Twin {
             self.k_end[VV] = self.c.spool_accel(self.s[XV], self.s[VV], u);
             self.k_end_u = u;
         }
-        // Grid units of the sub-step already taken.
+        if self.near_reversal(u) {
+            self.advance(u, GRID / 2);
+            self.advance(u, GRID / 2);
+        } else {
+            self.advance(u, GRID);
+        }
+    }
+
+    /// True when the platform's velocity comes within [`REVERSAL_BAND`]
+    /// smoothing velocities of zero over the next sub-step (judged by its value
+    /// and rate at the start) on a rig with friction. The smoothed friction
+    /// changes sign there over a few smoothing velocities, in a fraction of a
+    /// sub-step and as a damper of up to `F_s/(v_ε·m_table)` (1.9e3 1/s on the
+    /// default rig), faster than what the cubic over a whole sub-step follows:
+    /// on the benchmark's run at 3 sub-steps, taken whole, those sub-steps left
+    /// 4.0e-4 of the acceleration from a ten times finer step and 2.4e-3 on the
+    /// default study's harshest corner; taken in halves (5 % and 9 % of the
+    /// sub-steps there), 6.1e-5 and 1.7e-4.
+    #[inline]
+    fn near_reversal(&self, u: f64) -> bool {
+        if self.c.fc == 0.0 && self.c.fs_minus_fc == 0.0 {
+            return false;
+        }
+        let a = if self.k_end_valid && self.k_end_u == u {
+            self.k_end[VT]
+        } else {
+            self.c.deriv_in(&self.s, u, self.piece)[VT]
+        };
+        let v0 = self.s[VT];
+        let v1 = v0 + a * self.h;
+        v0 * v1 <= 0.0 || v0.abs().min(v1.abs()) * self.c.inv_veps < REVERSAL_BAND
+    }
+
+    /// A sub-step's part of `span` grid units from the current state, split
+    /// where it crosses a kink of the joint's law.
+    #[inline(always)]
+    fn advance(&mut self, u: f64, span: usize) {
+        // Grid units of the span already taken.
         let mut done = 0;
         for attempt in 0..MAX_CROSSINGS {
             let piece = self.piece;
-            let left = GRID - done;
+            let left = span - done;
             // The first stage is the derivative at the end of the last sub-step when
             // the command and the piece are the same, else computed afresh. (By
             // reference: a copy read back with wide loads what was just written with
