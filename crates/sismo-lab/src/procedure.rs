@@ -931,11 +931,17 @@ pub fn choose_precision(
             &mut tried,
         )?;
     }
+    // A candidate is judged on what the track makes follow the reference: the
+    // sensor's measured index, the platform's estimated through the inverse path,
+    // or the larger of the two half way (auto judges on the measured index at the
+    // whole path, then chooses the share below). The twin's truth is never looked at.
+    let track = design.sensing.track;
     let best_of = |runs: &[ValidationRun]| {
         runs.iter()
             .enumerate()
-            .filter(|(_, v)| v.rms_index.is_finite())
-            .min_by(|a, b| a.1.rms_index.total_cmp(&b.1.rms_index))
+            .map(|(i, v)| (i, track_score(track, v)))
+            .filter(|(_, v)| v.is_finite())
+            .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(i, _)| i)
     };
     // The friction correction's timing: the platform meets friction a little after
@@ -1015,8 +1021,8 @@ pub fn choose_precision(
             let b = runs[i].clone();
             let choice = tried[i].clone();
             design.notes.push(format!(
-                "precision runs the {} feedforward{} with the generator inverted: {} measured \
-                 {:.2} % on the validation test ({validation}), the lowest of {}; the observer is not \
+                "precision runs the {} feedforward{} with the generator inverted: {} scored \
+                 {:.2} % ({}) on the validation test ({validation}), the lowest of {}; the observer is not \
                  used (its nominal plant keeps the generator in the loop)",
                 choice.inverse,
                 if choice.friction {
@@ -1028,9 +1034,10 @@ pub fn choose_precision(
                     String::new()
                 },
                 b.controller,
-                100.0 * b.rms_index,
+                100.0 * track_score(track, &b),
+                score_name(track),
                 runs.iter()
-                    .map(|v| format!("{} {:.2} %", v.controller, 100.0 * v.rms_index))
+                    .map(|v| format!("{} {:.2} %", v.controller, 100.0 * track_score(track, v)))
                     .collect::<Vec<_>>()
                     .join(", ")
             ));
@@ -1045,6 +1052,29 @@ pub fn choose_precision(
         ),
     }
     Ok(())
+}
+
+/// What a validation run scores for a track (lower is better; not finite when it
+/// cannot be judged): the measured index for the sensor (and for auto, which
+/// judges the candidates at the whole path), the platform's index estimated
+/// through the inverse sensing path for the platform, the larger of the two half
+/// way.
+fn track_score(track: Track, v: &ValidationRun) -> f64 {
+    let platform = v.rms_index_platform_estimate.unwrap_or(f64::INFINITY);
+    match track {
+        Track::Sensor | Track::Auto => v.rms_index,
+        Track::Platform => platform,
+        Track::Balanced => v.rms_index.max(platform),
+    }
+}
+
+/// What [`track_score`] scores, for the design's notes.
+fn score_name(track: Track) -> &'static str {
+    match track {
+        Track::Sensor | Track::Auto => "measured",
+        Track::Platform => "platform estimated through the inverse sensing path",
+        Track::Balanced => "the larger of measured and platform estimated",
+    }
 }
 
 /// How a friction-compensated candidate is named in the validation runs.
