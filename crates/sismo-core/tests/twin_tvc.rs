@@ -282,13 +282,13 @@ fn bad_rig_values_are_refused_naming_the_key() {
         |p| p.friction.smoothing_velocity_m_per_s = 1e-7,
         "too stiff",
     );
-    // The joint mode's turn per step: 4.76 rad (2e9 N/m at 3 sub-steps) is
-    // accepted, where the fine-step test holds; 5.32 (2.5e9 N/m) is refused.
+    // The joint mode's turn per step: 4.72 rad (3.5e9 N/m at 4 sub-steps) is
+    // accepted; 5.05 (4e9 N/m) is refused.
     let mut p = RigParams::default();
-    p.joint.stiffness_n_per_m = 2e9;
+    p.joint.stiffness_n_per_m = 3.5e9;
     assert!(p.validate().is_ok());
     refused(
-        |p| p.joint.stiffness_n_per_m = 2.5e9,
+        |p| p.joint.stiffness_n_per_m = 4e9,
         "joint.stiffness_n_per_m",
     );
     let p = refused(|p| p.limits.stroke_m = 0.2, "limits.stroke_m");
@@ -379,8 +379,9 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
 enum FineCase {
     Random,
     LongStroke,
-    /// The random run on a joint of 2e9 N/m, whose mode turns 4.76 rad per
-    /// default step: about the stiffest the rig check accepts there.
+    /// The random run on a joint of 2.5e9 N/m, whose mode turns 4.2 rad per
+    /// default step (the rig check accepts up to 5; from 3e9 N/m on, runs at any
+    /// step disagree with the fine one by more than they do with each other).
     StiffJoint,
     /// The random run on the harshest corner of the default study's box (`sismo
     /// study`): no payload, twice the friction, oil at 0.7 of its bulk modulus, a
@@ -397,7 +398,7 @@ fn tvc_run_at(case: FineCase, substeps: usize, ideal_converters: bool) -> (Vec<f
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
     p.simulation.substeps = substeps;
     match case {
-        FineCase::StiffJoint => p.joint.stiffness_n_per_m = 2e9,
+        FineCase::StiffJoint => p.joint.stiffness_n_per_m = 2.5e9,
         FineCase::StudyCorner => {
             p.mass.payload_kg = 0.0;
             p.friction.coulomb_n *= 2.0;
@@ -455,20 +456,21 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 /// The twin's integration against the truth: its acceleration at the default
 /// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
 /// ten times finer step, and the error falls when the step halves. Measured at
-/// 3 sub-steps (platform, then measured): on the benchmark's run 6.1e-5 and
-/// 9.1e-5 (8.4e-6 at 6); on the long stroke 3.9e-5 and 4.5e-5; on the stiff
-/// joint 6.8e-5 and 1.0e-4; on the study's corner 1.7e-4 and 8.4e-5; with the
-/// accelerometer on the platform 6.6e-5 and 7.6e-5. The error falls 4.7–11.5
-/// times at 6 sub-steps, not 16: what is left at this size comes from the
-/// model's non-smooth parts, and falls at about second order (4.4–5.6 times
-/// measured with the friction and the play removed too). The previous schemes
-/// for comparison: with the anti-alias filter on RK4 stages, 3.9e-4 and 4.5e-4 on
-/// the benchmark's run at 5 sub-steps; with the sub-steps where the friction
-/// reverses taken whole, 4.0e-4 and 6.1e-4 there at 3 sub-steps but 2.4e-3 on
-/// the study's corner. The converters are ideal here: a 12-bit DAC level that
-/// flips on a difference of one ulp turns any two runs 1 % apart whatever the
-/// step (measured: 1.0 %, 0.96 %, 0.83 % at 10, 20 and 40 RK4 sub-steps), which
-/// says nothing about the integrator.
+/// 4 sub-steps (platform, then measured): on the benchmark's run 2.5e-5 and
+/// 3.7e-5 (4.5e-6 at 8); on the long stroke 2.0e-5 and 2.3e-5; on the stiff
+/// joint 3.8e-5 and 5.2e-5; on the study's corner 5.8e-5 and 3.7e-5; with the
+/// accelerometer on the platform 2.2e-5 and 2.6e-5. The error falls 5.6–9.2
+/// times at 8 sub-steps, not 16: what is left at this size comes from the
+/// model's non-smooth parts and falls at about second order (4.4–5.6 times at 3
+/// sub-steps measured with the friction and the play removed too). The previous
+/// schemes for comparison, on the benchmark's run: with the anti-alias filter on
+/// RK4 stages, 3.9e-4 and 4.5e-4 at 5 sub-steps; with the filter exact and the
+/// sub-steps where the friction reverses taken whole, 2.2e-4 and 3.2e-4 at 4 (and
+/// at 3, 4.0e-4 and 6.1e-4, but 2.4e-3 on the study's corner). The converters
+/// are ideal here: a 12-bit DAC level that flips on a difference of one ulp
+/// turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
+/// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
+/// integrator.
 #[test]
 fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
     let n = RigParams::default().simulation.substeps;

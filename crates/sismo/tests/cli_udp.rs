@@ -493,6 +493,9 @@ fn a_keyed_link_runs_and_bad_keys_are_refused() {
 /// `--help` teaches: each command's long description, not only its one-line summary.
 #[test]
 fn help_shows_each_command_s_long_description() {
+    // Starting the binary once per command competes for the two cores with the
+    // real-time loops of the other tests: one at a time here too.
+    let _machine = one_at_a_time();
     let tmp = tempfile::tempdir().unwrap();
     for (cmd, needle) in [
         ("key", "HMAC-SHA256 tag (16 bytes)"),

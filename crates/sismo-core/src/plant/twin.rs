@@ -16,8 +16,8 @@
 //! interpolant and the sub-step is split there, on a grid of 1/32 of it; where
 //! the platform's velocity passes near zero, the sub-step is taken in halves
 //! (the smoothed friction reverses within a fraction of it). Against a run at
-//! a ten times finer step, the default 3 sub-steps per millisecond keep the
-//! acceleration within 1e-3 (relative RMS; 6e-5 to 1.7e-4 measured), where
+//! a ten times finer step, the default 4 sub-steps per millisecond keep the
+//! acceleration within 1e-3 (relative RMS; 2e-5 to 6e-5 measured), where
 //! classical RK4 needed 10 (the test
 //! `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
 //! With a soft preload inside the play (1e7 N/m or less, against the default 4e8)
@@ -1057,7 +1057,8 @@ impl Twin {
     /// on the benchmark's run at 3 sub-steps, taken whole, those sub-steps left
     /// 4.0e-4 of the acceleration from a ten times finer step and 2.4e-3 on the
     /// default study's harshest corner; taken in halves (5 % and 9 % of the
-    /// sub-steps there), 6.1e-5 and 1.7e-4.
+    /// sub-steps there), 6.1e-5 and 1.7e-4. At the default 4: 2.2e-4 and 7.5e-4
+    /// whole, 2.5e-5 and 5.8e-5 in halves.
     #[inline]
     fn near_reversal(&self, u: f64) -> bool {
         if self.c.fc == 0.0 && self.c.fs_minus_fc == 0.0 {
