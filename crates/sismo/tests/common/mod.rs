@@ -57,8 +57,10 @@ pub fn twin_serving(dir: &Path, sessions: u32, extra: &[&str]) -> (Child, String
         "twin",
         "--listen",
         "127.0.0.1:0",
+        // The controller designs on its own twin first (3 s, more on a loaded
+        // machine) while the twin waits for its Hello: 5 s was too close.
         "--idle-timeout",
-        "5",
+        "30",
         "--sessions",
         &sessions,
     ];
