@@ -498,5 +498,12 @@ fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
         );
         // The measured channel too: the anti-alias filters are integrated with the plant.
         assert!(m <= 1e-3, "measured: {m:.3e}");
+        // What the default scheme holds beyond the bound, so that losing a part of
+        // it shows: with the friction's reversals taken whole the study's corner
+        // leaves 7.5e-4 at 4 sub-steps, in halves 5.8e-5 (the largest of the cases).
+        assert!(
+            e1 <= 2e-4 && m <= 2e-4,
+            "{n} sub-steps: {e1:.3e} / {m:.3e}, over what the scheme holds"
+        );
     }
 }

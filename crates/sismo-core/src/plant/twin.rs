@@ -1395,4 +1395,35 @@ mod tests {
             assert!(rel < 1e-5, "{loc:?}: {rel:.3e}");
         }
     }
+
+    /// A sub-step is halved where the platform's velocity comes near zero and
+    /// only there, and never on a rig without friction.
+    #[test]
+    fn the_sub_step_is_halved_only_near_a_friction_reversal() {
+        let mut p = RigParams::default();
+        let mut twin = Twin::new(&p, 1).unwrap();
+        // At rest the velocity is zero: a reversal.
+        assert!(twin.near_reversal(0.0));
+        // Moving fast and not decelerating through zero within the sub-step: whole.
+        let band = REVERSAL_BAND / twin.c.inv_veps;
+        let mut moving = 0;
+        for k in 0..400 {
+            let u = 0.5 * (k as f64 * 2.0 * std::f64::consts::PI * 2e-3).sin();
+            twin.step(u);
+            let (v0, a) = (twin.s[VT], twin.k_end[VT]);
+            let v1 = v0 + a * twin.h;
+            let far = v0 * v1 > 0.0 && v0.abs().min(v1.abs()) >= band;
+            assert_eq!(
+                twin.near_reversal(twin.k_end_u),
+                !far,
+                "tick {k}: v {v0:.3e}"
+            );
+            moving += usize::from(far);
+        }
+        assert!(moving > 100, "{moving} ticks away from a reversal");
+        p.friction.coulomb_n = 0.0;
+        p.friction.static_n = 0.0;
+        let twin = Twin::new(&p, 1).unwrap();
+        assert!(!twin.near_reversal(0.0));
+    }
 }
