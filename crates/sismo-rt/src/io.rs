@@ -34,12 +34,14 @@ pub enum IoFault {
     /// The rig side is gone.
     #[error("the rig disconnected")]
     Disconnected,
-    /// Duplicate, late, malformed or foreign datagrams beyond the link budget.
+    /// Duplicate, malformed, foreign or unauthenticated datagrams beyond the link
+    /// budget.
     #[error(
         "link quality: {count} {class} datagrams in {sent} ticks (the link budget allows 0.5 % of bad datagrams)"
     )]
     LinkQuality {
-        /// The class that dominated: "late or duplicate", "malformed" or "foreign".
+        /// The class that dominated: "duplicate", "malformed", "foreign" or
+        /// "unauthenticated".
         class: &'static str,
         /// Datagrams of that class.
         count: u64,

@@ -416,3 +416,132 @@ fn the_controller_counts_unauthenticated_answers() {
     assert_eq!(io.stats.received, 1);
     handle.join().unwrap();
 }
+
+/// How a hand-made rig answers one command.
+#[derive(Clone, Copy, PartialEq)]
+enum Answer {
+    /// At once.
+    OnTime,
+    /// Only when the next command has come (after the controller's wait timed out).
+    Late,
+    /// At once, and the same answer again.
+    Twice,
+}
+
+/// A hand-made rig on a fresh loopback port that answers command `n` as `how(n)`
+/// until the controller's Bye; the answers carry the command's seq as acceleration.
+fn scripted_rig(how: fn(u64) -> Answer) -> (SocketAddr, std::thread::JoinHandle<()>) {
+    let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = rig.local_addr().unwrap();
+    let handle = std::thread::spawn(move || {
+        let mut rx = [0u8; 2048];
+        let mut tx = [0u8; MAX_LEN];
+        let (len, src) = rig.recv_from(&mut rx).unwrap();
+        let hello = Datagram::decode(&rx[..len], None).unwrap();
+        let n =
+            Datagram::new(Kind::Welcome, hello.session, 0, 0, 0, &[1000.0]).encode(&mut tx, None);
+        rig.send_to(&tx[..n], src).unwrap();
+        let mut held: Option<u64> = None;
+        loop {
+            let (len, _) = rig.recv_from(&mut rx).unwrap();
+            let c = Datagram::decode(&rx[..len], None).unwrap();
+            if c.kind == Kind::Bye {
+                return;
+            }
+            let answer = |seq: u64, tx: &mut [u8; MAX_LEN]| {
+                let n = Datagram::new(Kind::Sensors, c.session, seq, 0, seq, &[seq as f64, 0.0])
+                    .encode(tx, None);
+                rig.send_to(&tx[..n], src).unwrap();
+            };
+            if let Some(seq) = held.take() {
+                answer(seq, &mut tx);
+            }
+            match how(c.seq) {
+                Answer::OnTime => answer(c.seq, &mut tx),
+                Answer::Late => held = Some(c.seq),
+                Answer::Twice => {
+                    answer(c.seq, &mut tx);
+                    answer(c.seq, &mut tx);
+                }
+            }
+        }
+    });
+    (addr, handle)
+}
+
+/// An answer that comes after its tick timed out is late: the tick was lost (and
+/// bridged), and the late answer is counted as such, not as a bad datagram. A second
+/// answer to a command already answered is a duplicate.
+#[test]
+fn late_answers_and_duplicates_are_told_apart() {
+    let (addr, handle) = scripted_rig(|n| match n {
+        1 => Answer::Late,
+        3 => Answer::Twice,
+        _ => Answer::OnTime,
+    });
+    let mut io = UdpIo::connect(addr, 21, Some(1000.0), LinkBudget::default(), None).unwrap();
+    let accel: Vec<f64> = (0..5).map(|_| io.exchange(0.0).unwrap().accel).collect();
+    io.bye();
+    handle.join().unwrap();
+    // Command 1 lost (held at rest), then each tick its own answer: the late answer
+    // to 1 and the duplicate of 3 are never taken for a later tick.
+    assert_eq!(accel, [0.0, 2.0, 3.0, 4.0, 5.0]);
+    let s = io.stats;
+    assert_eq!(
+        (s.sent, s.received, s.lost, s.late, s.duplicate),
+        (5, 4, 1, 1, 1),
+        "{s:?}"
+    );
+}
+
+/// Over 400 ticks, a rig late on every 25th command (4 %: 16 losses, within the
+/// loss budget of 20 in 1024) runs on, its late answers counted; a rig that
+/// duplicates every 25th answer is beyond the 0.5 % budget of bad datagrams and
+/// ends the run naming the duplicates.
+#[test]
+fn late_answers_spend_the_loss_budget_and_duplicates_the_quality_budget() {
+    use sismo_rt::io::IoFault;
+    let (addr, handle) = scripted_rig(|n| {
+        if n % 25 == 0 {
+            Answer::Late
+        } else {
+            Answer::OnTime
+        }
+    });
+    let mut io = UdpIo::connect(addr, 22, Some(1000.0), LinkBudget::default(), None).unwrap();
+    for _ in 0..400 {
+        io.exchange(0.0).unwrap();
+    }
+    io.bye();
+    handle.join().unwrap();
+    // The 400th command's answer was still held when the run ended.
+    assert_eq!((io.stats.lost, io.stats.late), (16, 15), "{:?}", io.stats);
+
+    let (addr, handle) = scripted_rig(|n| {
+        if n % 25 == 0 {
+            Answer::Twice
+        } else {
+            Answer::OnTime
+        }
+    });
+    let mut io = UdpIo::connect(addr, 23, Some(1000.0), LinkBudget::default(), None).unwrap();
+    let e = (0..400).find_map(|_| io.exchange(0.0).err());
+    io.bye();
+    handle.join().unwrap();
+    let e = e.expect("duplicates beyond the budget must end the run");
+    assert!(
+        matches!(
+            e,
+            IoFault::LinkQuality {
+                class: "duplicate",
+                sent: 200,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string().contains("duplicate datagrams in 200 ticks"),
+        "{e}"
+    );
+}

@@ -10,9 +10,9 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
-/// `sismo rt` on a random reference; `overruns` is the overrun policy (the tracking
-/// tests record them: the twin steps once per command, so a loaded machine changes
-/// nothing but the timing figures).
+/// `sismo rt` on a random reference; `overruns` is the overrun policy (the tests
+/// record them: the twin steps once per command, so a loaded machine changes nothing
+/// but the timing figures; the overrun rule has its own tests in `sismo_rt::safety`).
 fn rt(dir: &Path, io: &str, overruns: &str, out: &str, seconds: &str) -> Output {
     rt_with(dir, io, overruns, out, seconds, &[])
 }
@@ -46,6 +46,10 @@ fn rt_with(
         .unwrap()
 }
 
+/// A 100 ms answer timeout, for the runs that must lose no answer: the losses a
+/// stall of two shared cores would cause are not what those tests are about.
+const PATIENT: &[&str] = &["--timeout-ms", "100"];
+
 fn summary(dir: &Path, out: &str) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap())
         .unwrap()
@@ -57,7 +61,7 @@ fn udp_and_in_process_runs_track_the_same() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, &[]);
-    let o = rt(d, &format!("udp://{addr}"), "record", "udp", "2");
+    let o = rt_with(d, &format!("udp://{addr}"), "record", "udp", "2", PATIENT);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     server.wait().unwrap();
     let o = rt(d, "twin", "record", "local", "2");
@@ -80,12 +84,13 @@ fn udp_and_in_process_runs_track_the_same() {
 }
 
 /// A run against a faulty twin ends in a controlled abort whose cause contains one
-/// of `needles` (a slow or lossy link may first show up as loop overruns).
+/// of `needles`. Overruns are recorded, so that the fault under test, not the load
+/// of the machine, ends the run.
 fn expect_abort(extra: &[&str], needles: &[&str]) {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, extra);
-    let o = rt(d, &format!("udp://{addr}"), "abort", "f", "3");
+    let o = rt(d, &format!("udp://{addr}"), "record", "f", "3");
     let _ = server.kill();
     let _ = server.wait();
     let err = String::from_utf8_lossy(&o.stderr);
@@ -111,11 +116,11 @@ fn packet_loss_beyond_the_budget_aborts() {
     // 5 % and 10 % of answers lost: more than 20 in a window of 1024 ticks.
     expect_abort(
         &["--drop", "0.05", "--seed", "3"],
-        &["link loss", "I/O timeout", "loop overruns"],
+        &["link loss", "I/O timeout"],
     );
     expect_abort(
         &["--drop", "0.10", "--seed", "4"],
-        &["link loss", "I/O timeout", "loop overruns"],
+        &["link loss", "I/O timeout"],
     );
 }
 
@@ -170,7 +175,7 @@ fn the_twin_serves_one_controller_after_another() {
     let d = tmp.path();
     let (server, addr) = twin_serving(d, 2, &[]);
     for out in ["first", "second"] {
-        let o = rt(d, &format!("udp://{addr}"), "record", out, "1");
+        let o = rt_with(d, &format!("udp://{addr}"), "record", out, "1", PATIENT);
         assert!(
             o.status.success(),
             "{out}: {}",
@@ -223,7 +228,7 @@ fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
 #[test]
 fn late_answers_abort() {
     let _machine = one_at_a_time();
-    expect_abort(&["--delay-ms", "8"], &["I/O fault", "loop overruns"]);
+    expect_abort(&["--delay-ms", "8"], &["I/O timeout"]);
 }
 
 #[test]
@@ -241,7 +246,7 @@ fn a_twin_that_dies_mid_run_aborts() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, &["--die-after", "800"]);
-    let _ = rt(d, &format!("udp://{addr}"), "abort", "f", "3");
+    let _ = rt(d, &format!("udp://{addr}"), "record", "f", "3");
     let _ = server.kill();
     let _ = server.wait();
     let s = summary(d, "f");
@@ -341,6 +346,7 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
     });
     std::thread::sleep(Duration::from_millis(1200));
     let pid = child.id().to_string();
+    let asked = std::time::Instant::now();
     assert!(
         Command::new("kill")
             .args(["-TERM", &pid])
@@ -349,6 +355,7 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
             .success()
     );
     let status = child.wait().unwrap();
+    let took = asked.elapsed();
     let _ = reader.join();
     assert_eq!(status.code(), Some(1));
     let s = summary(d, "s");
@@ -358,13 +365,21 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
         s["aborted"]
     );
     let cmd = column(d, "s", "valve_command");
-    let t = column(d, "s", "time_s");
-    let abort_t = s["abort_tick"].as_u64().unwrap() as f64 / 1000.0;
-    // The loop ran on for the ramp-down and hold (0.7 s) and stopped at zero command.
+    let phase = column(d, "s", "safety_phase");
+    let abort = s["abort_tick"].as_u64().unwrap() as usize;
+    // The loop ran on for the ramp-down and hold (0.2 s + 0.5 s on the clock: on a
+    // busy machine fewer ticks, each standing for the periods it overran), and
+    // stopped at zero command.
     assert!(
-        t.last().unwrap() - abort_t >= 0.65,
-        "ran {} s past the abort",
-        t.last().unwrap() - abort_t
+        took >= Duration::from_millis(650),
+        "exited {took:?} after the stop"
+    );
+    let after = &phase[abort..];
+    let first_hold = after.iter().position(|p| *p == 2.0);
+    assert!(
+        after[0] == 1.0 && first_hold.is_some_and(|h| after[..h].iter().all(|p| *p == 1.0)),
+        "phases after the stop: {:?}",
+        &after[..after.len().min(20)]
     );
     assert_eq!(*cmd.last().unwrap(), 0.0);
 }
@@ -423,6 +438,8 @@ fn a_keyed_link_runs_and_bad_keys_are_refused() {
             &format!("udp://{addr}"),
             "--key-file",
             "lab.key",
+            "--timeout-ms",
+            "100",
             "--overruns",
             "record",
             "--reference",

@@ -343,8 +343,9 @@ pub struct LinkBudget {
     /// than this many). A lost answer within the budget is bridged: the tick holds the
     /// last sensors, and the loss is counted.
     pub max_lost_in_window: u32,
-    /// Fraction of duplicate, late, malformed or foreign datagrams (after 200 ticks)
-    /// that aborts the run.
+    /// Fraction of duplicate, malformed, foreign or unauthenticated datagrams (after
+    /// 200 ticks) that aborts the run. A late answer is not among them: its tick was
+    /// already lost and counted against the loss rules above.
     pub max_bad_fraction: f64,
 }
 
@@ -368,8 +369,11 @@ pub struct LinkStats {
     pub received: u64,
     /// Answers that never came in time.
     pub lost: u64,
-    /// Answers to earlier commands (late or duplicated).
-    pub late_or_duplicate: u64,
+    /// Answers to earlier commands whose tick had been lost (they came after the
+    /// timeout). The loss rules already counted that tick; these only say why.
+    pub late: u64,
+    /// Second answers to a command already answered (the link duplicated them).
+    pub duplicate: u64,
     /// Datagrams that failed to decode.
     pub malformed: u64,
     /// Datagrams from another address or session.
@@ -389,6 +393,9 @@ pub struct UdpIo {
     budget: LinkBudget,
     consecutive: u64,
     window: LossWindow,
+    /// Which of the last 64 commands have had an answer: bit `i` is command
+    /// `seq - i` (tells a late answer from a duplicate).
+    answered: u64,
     last: Measurement,
     fs: f64,
     key: Option<Key>,
@@ -486,6 +493,7 @@ impl UdpIo {
                         budget,
                         consecutive: 0,
                         window: LossWindow::default(),
+                        answered: 0,
                         last: Measurement::default(),
                         fs: rig_fs,
                         key,
@@ -541,6 +549,7 @@ impl Io for UdpIo {
     }
     fn exchange(&mut self, command: f64) -> Result<Measurement, IoFault> {
         self.seq += 1;
+        self.answered <<= 1;
         let mut tx = [0u8; MAX_LEN];
         let n = Datagram::new(
             Kind::Command,
@@ -583,18 +592,16 @@ impl Io for UdpIo {
                         Ok(d) if d.session != self.session => self.stats.foreign += 1,
                         Ok(d) if d.kind == Kind::Sensors && d.echo == self.seq && d.n >= 2 => {
                             self.stats.received += 1;
+                            self.answered |= 1;
                             self.consecutive = 0;
                             self.window.push(false);
                             let st = self.stats;
-                            let bad = st.late_or_duplicate
-                                + st.malformed
-                                + st.foreign
-                                + st.unauthenticated;
+                            let bad = st.duplicate + st.malformed + st.foreign + st.unauthenticated;
                             if st.sent >= 200
                                 && bad as f64 / st.sent as f64 > self.budget.max_bad_fraction
                             {
                                 let (class, count) = [
-                                    ("late or duplicate", st.late_or_duplicate),
+                                    ("duplicate", st.duplicate),
                                     ("malformed", st.malformed),
                                     ("foreign", st.foreign),
                                     ("unauthenticated", st.unauthenticated),
@@ -625,7 +632,16 @@ impl Io for UdpIo {
                             return Ok(self.last);
                         }
                         Ok(d) if d.kind == Kind::Sensors && d.echo < self.seq => {
-                            self.stats.late_or_duplicate += 1
+                            let age = self.seq - d.echo;
+                            let bit = if age < 64 { 1u64 << age } else { 0 };
+                            if self.answered & bit != 0 {
+                                self.stats.duplicate += 1;
+                            } else {
+                                // An answer older than 64 ticks counts as late: its
+                                // tick was lost, whatever came before.
+                                self.stats.late += 1;
+                                self.answered |= bit;
+                            }
                         }
                         Ok(d) if d.kind == Kind::Bye => return Err(IoFault::Disconnected),
                         Ok(_) => self.stats.malformed += 1,

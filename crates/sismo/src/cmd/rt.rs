@@ -227,7 +227,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         u.bye();
         let s = u.stats;
         json!({"authenticated": u.keyed(), "sent": s.sent, "received": s.received,
-               "lost": s.lost, "late_or_duplicate": s.late_or_duplicate,
+               "lost": s.lost, "late": s.late, "duplicate": s.duplicate,
                "malformed": s.malformed, "foreign": s.foreign,
                "unauthenticated": s.unauthenticated})
     });
