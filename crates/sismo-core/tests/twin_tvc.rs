@@ -282,15 +282,17 @@ fn bad_rig_values_are_refused_naming_the_key() {
         |p| p.friction.smoothing_velocity_m_per_s = 1e-7,
         "too stiff",
     );
-    // The joint mode's turn per step: 4.72 rad (3.5e9 N/m at 4 sub-steps) is
-    // accepted; 5.05 (4e9 N/m) is refused.
+    // The joint mode's turn per step: 4.76 rad (2e9 N/m at 3 sub-steps) is
+    // accepted; 5.32 (2.5e9 N/m) is refused, and accepted at 4 sub-steps.
     let mut p = RigParams::default();
-    p.joint.stiffness_n_per_m = 3.5e9;
+    p.joint.stiffness_n_per_m = 2e9;
     assert!(p.validate().is_ok());
-    refused(
-        |p| p.joint.stiffness_n_per_m = 4e9,
+    let mut p = refused(
+        |p| p.joint.stiffness_n_per_m = 2.5e9,
         "joint.stiffness_n_per_m",
     );
+    p.simulation.substeps = 4;
+    assert!(p.validate().is_ok());
     let p = refused(|p| p.limits.stroke_m = 0.2, "limits.stroke_m");
     assert!(Twin::new(&p, 0).is_err());
 }
@@ -379,7 +381,7 @@ fn specimen_moves_the_oil_column_mode_up_and_adds_its_own() {
 enum FineCase {
     Random,
     LongStroke,
-    /// The random run on a joint of 2.5e9 N/m, whose mode turns 4.2 rad per
+    /// The random run on a joint of 2e9 N/m, whose mode turns 4.76 rad per
     /// default step (the rig check accepts up to 5; from 3e9 N/m on, runs at any
     /// step disagree with the fine one by more than they do with each other).
     StiffJoint,
@@ -398,7 +400,7 @@ fn tvc_run_at(case: FineCase, substeps: usize, ideal_converters: bool) -> (Vec<f
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).unwrap();
     p.simulation.substeps = substeps;
     match case {
-        FineCase::StiffJoint => p.joint.stiffness_n_per_m = 2.5e9,
+        FineCase::StiffJoint => p.joint.stiffness_n_per_m = 2e9,
         FineCase::StudyCorner => {
             p.mass.payload_kg = 0.0;
             p.friction.coulomb_n *= 2.0;
@@ -456,17 +458,17 @@ fn rel_rms(a: &[f64], b: &[f64]) -> f64 {
 /// The twin's integration against the truth: its acceleration at the default
 /// sub-steps that every run uses stays within 1e-3 (relative RMS) of a run at a
 /// ten times finer step, and the error falls when the step halves. Measured at
-/// 4 sub-steps (platform, then measured): on the benchmark's run 2.5e-5 and
-/// 3.7e-5 (4.5e-6 at 8); on the long stroke 2.0e-5 and 2.3e-5; on the stiff
-/// joint 3.8e-5 and 5.2e-5; on the study's corner 5.8e-5 and 3.7e-5; with the
-/// accelerometer on the platform 2.2e-5 and 2.6e-5. The error falls 5.6–9.2
-/// times at 8 sub-steps, not 16: what is left at this size comes from the
-/// model's non-smooth parts and falls at about second order (4.4–5.6 times at 3
-/// sub-steps measured with the friction and the play removed too). The previous
-/// schemes for comparison, on the benchmark's run: with the anti-alias filter on
-/// RK4 stages, 3.9e-4 and 4.5e-4 at 5 sub-steps; with the filter exact and the
-/// sub-steps where the friction reverses taken whole, 2.2e-4 and 3.2e-4 at 4 (and
-/// at 3, 4.0e-4 and 6.1e-4, but 2.4e-3 on the study's corner). The converters
+/// the default 3 sub-steps (platform, then measured): on the benchmark's run
+/// 5.8e-5 and 9.2e-5 (8.5e-6 at 6); on the long stroke 3.0e-5 and 3.6e-5; on the
+/// stiff joint 7.2e-5 and 1.1e-4; on the study's corner 1.8e-4 and 1.0e-4; with
+/// the accelerometer on the platform 5.9e-5 and 6.5e-5. The error falls 4.4–12
+/// times at 6 sub-steps, not 16: what is left at this size comes from the
+/// model's non-smooth parts and falls at about second order (4.4–5.6 times
+/// measured with the friction and the play removed too). The previous schemes
+/// for comparison, on the benchmark's run: with the anti-alias filter on RK4
+/// stages, 3.9e-4 and 4.5e-4 at 5 sub-steps; with the filter exact and the
+/// sub-steps where the friction reverses taken whole, 4.1e-4 and 6.1e-4 at 3
+/// (2.4e-3 on the study's corner), 2.2e-4 and 3.2e-4 at 4. The converters
 /// are ideal here: a 12-bit DAC level that flips on a difference of one ulp
 /// turns any two runs 1 % apart whatever the step (measured: 1.0 %, 0.96 %,
 /// 0.83 % at 10, 20 and 40 RK4 sub-steps), which says nothing about the
@@ -499,10 +501,11 @@ fn the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step() {
         // The measured channel too: the anti-alias filters are integrated with the plant.
         assert!(m <= 1e-3, "measured: {m:.3e}");
         // What the default scheme holds beyond the bound, so that losing a part of
-        // it shows: with the friction's reversals taken whole the study's corner
-        // leaves 7.5e-4 at 4 sub-steps, in halves 5.8e-5 (the largest of the cases).
+        // it shows: with the friction's reversals taken whole the benchmark's run
+        // leaves 4.1e-4 and 6.1e-4 at 3 sub-steps (seen red), in halves 5.8e-5 and
+        // 9.2e-5; the largest of the cases is the study's corner, 1.8e-4.
         assert!(
-            e1 <= 2e-4 && m <= 2e-4,
+            e1 <= 3e-4 && m <= 3e-4,
             "{n} sub-steps: {e1:.3e} / {m:.3e}, over what the scheme holds"
         );
     }

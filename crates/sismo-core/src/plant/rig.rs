@@ -179,7 +179,7 @@ pub struct LimitParams {
 pub struct SimulationParams {
     /// Controller sample rate, Hz.
     pub sample_rate_hz: f64,
-    /// Integration sub-steps per control period (4 at 1 kHz gives h = 2.5e-4 s; the
+    /// Integration sub-steps per control period (3 at 1 kHz gives h = 3.33e-4 s; the
     /// twin's step is exponential RK4 (ETD4RK) with the joint mode and the
     /// accelerometer's anti-alias filter carried exactly, taken in halves where
     /// the platform's friction reverses).
@@ -292,7 +292,7 @@ impl Default for RigParams {
             },
             simulation: SimulationParams {
                 sample_rate_hz: 1000.0,
-                substeps: 4,
+                substeps: 3,
                 computation_delay_samples: 1,
             },
         }
@@ -567,7 +567,7 @@ impl RigParams {
         // at 5.83 (3e9) the error no longer falls with the step (1.5e-4, then
         // 1.1e-4 at 6), and at 6.73 (4e9) it is 1.2e-3. (From 3e9 N/m on, runs at
         // 4 sub-steps and finer disagree as well: the bound is kept with margin.)
-        // The default rig turns 2.52.
+        // The default rig turns 3.36 (at its 3 sub-steps).
         if joint_w * h > 5.0 {
             errs.push(Error::invalid(
                 "joint.stiffness_n_per_m",

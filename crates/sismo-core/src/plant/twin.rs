@@ -16,8 +16,8 @@
 //! interpolant and the sub-step is split there, on a grid of 1/32 of it; where
 //! the platform's velocity passes near zero, the sub-step is taken in halves
 //! (the smoothed friction reverses within a fraction of it). Against a run at
-//! a ten times finer step, the default 4 sub-steps per millisecond keep the
-//! acceleration within 1e-3 (relative RMS; 2e-5 to 6e-5 measured), where
+//! a ten times finer step, the default 3 sub-steps per millisecond keep the
+//! acceleration within 1e-3 (relative RMS; 3e-5 to 1.8e-4 measured), where
 //! classical RK4 needed 10 (the test
 //! `the_twin_at_its_step_stays_within_1e_3_of_a_ten_times_finer_step`).
 //! With a soft preload inside the play (1e7 N/m or less, against the default 4e8)
@@ -37,7 +37,7 @@
 
 use super::rig::{AccelLocation, RigParams};
 use crate::Result;
-use crate::noise::Gaussian;
+use crate::noise::Ziggurat;
 
 const XR: usize = 0;
 const VR: usize = 1;
@@ -499,6 +499,23 @@ fn phis(l: &Mz, tau: f64) -> [Mz; 4] {
     out
 }
 
+/// φ₀…φ₃ of 2A from φ₀…φ₃ of A, by the doubling formulas (Skaflestad and
+/// Wright 2009): φ_k(2A) = 2^−k·[φ₀(A)·φ_k(A) + Σ_{j=1…k} φ_j(A)/(k−j)!]. Four
+/// products where the series at 2A would take half as many terms again as at A.
+fn doubled(h: &[Mz; 4]) -> [Mz; 4] {
+    let [e, p1, p2, p3] = h;
+    let (ee, e1, e2, e3) = (mulz(e, e), mulz(e, p1), mulz(e, p2), mulz(e, p3));
+    let mut out = [ee, [[0.0; NZ]; NZ], [[0.0; NZ]; NZ], [[0.0; NZ]; NZ]];
+    for r in 0..NZ {
+        for c in 0..NZ {
+            out[1][r][c] = 0.5 * (e1[r][c] + p1[r][c]);
+            out[2][r][c] = 0.25 * (e2[r][c] + p1[r][c] + p2[r][c]);
+            out[3][r][c] = 0.125 * (e3[r][c] + 0.5 * p1[r][c] + p2[r][c] + p3[r][c]);
+        }
+    }
+    out
+}
+
 /// The matrices of one ETD4RK step of length τ for a linear part L (Krogstam
 /// 2005, in the φ-function form): the half and whole step's propagators, the φ
 /// functions the stages use, and the weights of the four stage derivatives in
@@ -521,12 +538,28 @@ struct Etd {
     w2: Mz,
     /// 4φ₃ − φ₂: the last stage's weight (1/6 for L = 0).
     w3: Mz,
+    /// φ₃(Lτ): with e^{Lτ}, φ₁ and φ₂ it is the half step of the step 2τ.
+    p3f: Mz,
 }
 
 impl Etd {
-    fn new(l: &Mz, tau: f64) -> Etd {
-        let half = phis(l, 0.5 * tau);
-        let [e, p1, p2, p3] = phis(l, tau);
+    /// A slot not yet made.
+    const ZERO: Etd = Etd {
+        eh: [[0.0; NZ]; NZ],
+        p1h: [[0.0; NZ]; NZ],
+        p2h: [[0.0; NZ]; NZ],
+        p1f: [[0.0; NZ]; NZ],
+        p2f: [[0.0; NZ]; NZ],
+        ef: [[0.0; NZ]; NZ],
+        w1: [[0.0; NZ]; NZ],
+        w2: [[0.0; NZ]; NZ],
+        w3: [[0.0; NZ]; NZ],
+        p3f: [[0.0; NZ]; NZ],
+    };
+
+    /// The step of length τ from φ₀…φ₃ at Lτ/2.
+    fn from_half(half: &[Mz; 4]) -> Etd {
+        let [e, p1, p2, p3] = doubled(half);
         let comb = |a: f64, b: f64, c: f64| {
             let mut m = [[0.0; NZ]; NZ];
             for r in 0..NZ {
@@ -546,7 +579,19 @@ impl Etd {
             w1: comb(1.0, -3.0, 4.0),
             w2: comb(0.0, 2.0, -4.0),
             w3: comb(0.0, -1.0, 4.0),
+            p3f: p3,
         }
+    }
+
+    /// The step of length τ, its half step summed as a series.
+    #[cfg(test)]
+    fn new(l: &Mz, tau: f64) -> Etd {
+        Etd::from_half(&phis(l, 0.5 * tau))
+    }
+
+    /// φ₀…φ₃ at Lτ.
+    fn whole(&self) -> [Mz; 4] {
+        [self.ef, self.p1f, self.p2f, self.p3f]
     }
 }
 
@@ -600,22 +645,28 @@ impl Piece {
     }
 }
 
-/// The fraction θ ∈ [0, 1] of a sub-step at which the deflection crosses `b`, from
-/// the cubic Hermite interpolant of the deflection through its values `e0`, `e1`
-/// and rates `r0`, `r1` (scaled by the sub-step) at both ends: fourth-order
-/// accurate like the step itself. `e1` lies beyond `b`; if `e0` does too (or
-/// sits on it) the answer is 0.
+/// The cubic Hermite interpolant of the deflection over a sub-step, through its
+/// values `e0`, `e1` and rates `r0`, `r1` (scaled by the sub-step) at both ends,
+/// less `b`, at the fraction `t` of the sub-step: fourth-order accurate like the
+/// step itself.
+#[inline(always)]
+fn hermite_less(e0: f64, r0: f64, e1: f64, r1: f64, b: f64, t: f64) -> f64 {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    (2.0 * t3 - 3.0 * t2 + 1.0) * e0
+        + (t3 - 2.0 * t2 + t) * r0
+        + (3.0 * t2 - 2.0 * t3) * e1
+        + (t3 - t2) * r1
+        - b
+}
+
+/// The fraction θ ∈ [0, 1] of a sub-step at which the deflection's cubic
+/// ([`hermite_less`]) crosses `b`, to machine precision by bisection. `e1` lies
+/// beyond `b`; if `e0` does too (or sits on it) the answer is 0. The oracle of
+/// [`crossing_units`].
+#[cfg(test)]
 fn crossing(e0: f64, r0: f64, e1: f64, r1: f64, b: f64) -> f64 {
     let beyond = (e1 - b).signum();
-    let g = |t: f64| {
-        let t2 = t * t;
-        let t3 = t2 * t;
-        (2.0 * t3 - 3.0 * t2 + 1.0) * e0
-            + (t3 - 2.0 * t2 + t) * r0
-            + (3.0 * t2 - 2.0 * t3) * e1
-            + (t3 - t2) * r1
-            - b
-    };
     if beyond * (e0 - b) >= 0.0 {
         return 0.0;
     }
@@ -623,13 +674,40 @@ fn crossing(e0: f64, r0: f64, e1: f64, r1: f64, b: f64) -> f64 {
     let (mut lo, mut hi) = (0.0, 1.0);
     for _ in 0..48 {
         let mid = 0.5 * (lo + hi);
-        if beyond * g(mid) > 0.0 {
+        if beyond * hermite_less(e0, r0, e1, r1, b, mid) > 0.0 {
             hi = mid;
         } else {
             lo = mid;
         }
     }
     hi
+}
+
+/// The point of a span of `units` grid units nearest where the deflection's cubic
+/// ([`hermite_less`]) crosses `b`, as a count of units from the span's start
+/// (0 if `e0` is already beyond `b`; `e1` is). It is the number of the marks
+/// (k + ½)/units the cubic passes before the crossing, found by bisection over
+/// the marks: what rounding θ·units gives for the crossing θ to machine
+/// precision, with five evaluations of the cubic on a span of 32, not 48.
+#[inline]
+fn crossing_units(e0: f64, r0: f64, e1: f64, r1: f64, b: f64, units: usize) -> usize {
+    let beyond = (e1 - b).signum();
+    if beyond * (e0 - b) >= 0.0 {
+        return 0;
+    }
+    // Invariant: the cubic is short of b at the marks below lo and beyond it at
+    // mark hi (at the span's end when hi = units).
+    let (mut lo, mut hi) = (0, units);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        let t = (mid as f64 + 0.5) / units as f64;
+        if beyond * hermite_less(e0, r0, e1, r1, b, t) > 0.0 {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    lo
 }
 
 /// The analog anti-alias filters in front of the ADCs (2nd-order Butterworth at
@@ -735,7 +813,7 @@ pub struct Twin {
     aa: AntiAlias,
     disp_hist: [f64; 11],
     disp_pos: usize,
-    noise: Gaussian,
+    noise: Ziggurat,
     acc_lsb: f64,
     disp_lsb: f64,
     dac_lsb: f64,
@@ -748,8 +826,12 @@ pub struct Twin {
     /// changes only where a sub-step is found to cross a kink).
     piece: Piece,
     /// The exponential step's matrices of the linear part inside the play and
-    /// beyond it, for 1 … GRID units of the sub-step (index piece·GRID + units − 1).
+    /// beyond it, for 1 … GRID units of the sub-step (index piece·GRID + units − 1),
+    /// each made when a sub-step first needs it (see [`Twin::need_etd`]).
     etd: Vec<Etd>,
+    etd_ready: [bool; 2 * GRID],
+    /// Sub-steps per second (the units' lengths are j/(GRID·rate)).
+    rate: f64,
     /// The linear parts themselves, inside the play and beyond it.
     lin: [Mz; 2],
     /// The share of the deflection's acceleration ë in the accelerometer's
@@ -771,7 +853,12 @@ const REVERSAL_BAND: f64 = 3.0;
 const GRID: usize = 32;
 
 fn quantise(v: f64, lsb: f64, range: f64) -> f64 {
-    ((v / lsb).round() * lsb).clamp(-range, range)
+    // To the nearest level, ties to even, in the arithmetic alone: adding and
+    // taking away 1.5·2^52 rounds any |y| < 2^51 (`f64::round` is a library call
+    // on the baseline x86-64 target). A converter's levels are far fewer.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let y = (v / lsb).clamp(-1e15, 1e15);
+    (((y + SHIFT) - SHIFT) * lsb).clamp(-range, range)
 }
 
 impl Twin {
@@ -794,7 +881,7 @@ impl Twin {
             AccelLocation::Rod => c.share_table,
             AccelLocation::Table => -c.share_rod,
         };
-        let t = Twin {
+        let mut t = Twin {
             h: 1.0 / rate,
             substeps,
             held: 0.0,
@@ -802,7 +889,7 @@ impl Twin {
             aa,
             disp_hist: [0.0; 11],
             disp_pos: 0,
-            noise: Gaussian::new(seed),
+            noise: Ziggurat::new(seed),
             acc_lsb: 2.0 * sen.accel_range_m_s2 / 2f64.powi(sen.adc_bits as i32),
             disp_lsb: 2.0 * sen.disp_range_m / 2f64.powi(sen.adc_bits as i32),
             dac_lsb: 2.0 / 2f64.powi(sen.dac_bits as i32),
@@ -810,13 +897,9 @@ impl Twin {
             k_end_u: 0.0,
             k_end_valid: false,
             piece: Piece::of(&c, 0.0),
-            etd: [Piece::Inside, Piece::Above]
-                .iter()
-                .flat_map(|&p| {
-                    let l = block_matrix(&c, &aa, couple, p);
-                    (1..=GRID).map(move |j| Etd::new(&l, j as f64 / (GRID as f64 * rate)))
-                })
-                .collect(),
+            etd: vec![Etd::ZERO; 2 * GRID],
+            etd_ready: [false; 2 * GRID],
+            rate,
             lin: [Piece::Inside, Piece::Above].map(|p| block_matrix(&c, &aa, couple, p)),
             couple,
             nonfinite: false,
@@ -824,6 +907,12 @@ impl Twin {
             params: params.clone(),
             s,
         };
+        // The whole sub-step and its halves, on both pieces, are what nearly every
+        // sub-step takes: made now; a split at a kink makes its own on first use.
+        for piece in [Piece::Inside, Piece::Above] {
+            t.need_etd(piece, GRID);
+            t.need_etd(piece, GRID / 2);
+        }
         Ok(t)
     }
 
@@ -1023,6 +1112,38 @@ impl Twin {
         (n, nf)
     }
 
+    /// Makes the exponential step's matrices for `units` of the sub-step's grid on
+    /// `piece`'s linear part if no step has needed them yet. Allocation-free (the
+    /// slots are there from the start); making one takes a few microseconds, once
+    /// per twin, on the first crossing of a kink at that point of the grid.
+    #[inline(always)]
+    fn need_etd(&mut self, piece: Piece, units: usize) {
+        if !self.etd_ready[usize::from(piece != Piece::Inside) * GRID + units - 1] {
+            self.make_etd(usize::from(piece != Piece::Inside), units);
+        }
+    }
+
+    /// Makes slot `units` of piece `p`: its whole step doubled from its half
+    /// ([`doubled`]); the half of an even number of units is the whole step of
+    /// the slot of half as many (made first if need be), that of an odd number a
+    /// series ([`phis`], at a norm of at most half the sub-step's). The whole
+    /// sub-step thus takes one series at 1/64 of it and six doublings.
+    #[inline(never)]
+    fn make_etd(&mut self, p: usize, units: usize) {
+        let half = if units.is_multiple_of(2) {
+            let j = p * GRID + units / 2 - 1;
+            if !self.etd_ready[j] {
+                self.make_etd(p, units / 2);
+            }
+            self.etd[j].whole()
+        } else {
+            phis(&self.lin[p], 0.5 * units as f64 / (GRID as f64 * self.rate))
+        };
+        let i = p * GRID + units - 1;
+        self.etd[i] = Etd::from_half(&half);
+        self.etd_ready[i] = true;
+    }
+
     /// One sub-step. The step holds the joint on one piece of its piecewise-linear
     /// law: a step across a kink loses the method's order there (measured with
     /// the kinks stepped over, the piece taken at each sub-step's start: 1.2e-2
@@ -1055,10 +1176,11 @@ impl Twin {
     /// sub-step and as a damper of up to `F_s/(v_ε·m_table)` (1.9e3 1/s on the
     /// default rig), faster than what the cubic over a whole sub-step follows:
     /// on the benchmark's run at 3 sub-steps, taken whole, those sub-steps left
-    /// 4.0e-4 of the acceleration from a ten times finer step and 2.4e-3 on the
+    /// 4.1e-4 of the acceleration from a ten times finer step and 2.4e-3 on the
     /// default study's harshest corner; taken in halves (5 % and 9 % of the
-    /// sub-steps there), 6.1e-5 and 1.7e-4. At the default 4: 2.2e-4 and 7.5e-4
-    /// whole, 2.5e-5 and 5.8e-5 in halves.
+    /// sub-steps there), 5.8e-5 and 1.8e-4 (3 is the default). At 4 (measured
+    /// before the sensor noise came from the ziggurat): 2.2e-4 and 7.5e-4 whole,
+    /// 2.5e-5 and 5.8e-5 in halves.
     #[inline]
     fn near_reversal(&self, u: f64) -> bool {
         if self.c.fc == 0.0 && self.c.fs_minus_fc == 0.0 {
@@ -1083,6 +1205,7 @@ impl Twin {
         for attempt in 0..MAX_CROSSINGS {
             let piece = self.piece;
             let left = span - done;
+            self.need_etd(piece, left);
             // The first stage is the derivative at the end of the last sub-step when
             // the command and the piece are the same, else computed afresh. (By
             // reference: a copy read back with wide loads what was just written with
@@ -1107,15 +1230,15 @@ impl Twin {
             };
             let s = &self.s;
             let dt = self.h * left as f64 / GRID as f64;
-            let theta = crossing(
+            // The crossing, to the nearest grid point.
+            let units = crossing_units(
                 s[XR] - s[XT],
                 (s[VR] - s[VT]) * dt,
                 e1,
                 (n[VR] - n[VT]) * dt,
                 b,
+                left,
             );
-            // The crossing, to the nearest grid point.
-            let units = ((theta * left as f64).round() as usize).min(left);
             if units == left {
                 // In the last half unit: the step stands, the next one starts on
                 // the next piece.
@@ -1124,7 +1247,9 @@ impl Twin {
                 return;
             }
             if units > 0 {
-                let (n, nf) = self.step_from(k1, u, piece, units);
+                let k1 = *k1;
+                self.need_etd(piece, units);
+                let (n, nf) = self.step_from(&k1, u, piece, units);
                 self.s = n;
                 self.aa.f = nf;
                 done += units;
@@ -1248,7 +1373,8 @@ mod tests {
                 for l in &twin.lin {
                     assert_eq!(l[3], [0.0, 0.0, 0.0, 0.0, 1.0]);
                 }
-                for m in &twin.etd {
+                for (p, j) in (0..2).flat_map(|p| (1..=GRID).map(move |j| (p, j))) {
+                    let m = Etd::new(&twin.lin[p], j as f64 / (GRID as f64 * twin.rate));
                     for a in [m.eh, m.p1h, m.p2h, m.p1f, m.p2f, m.ef, m.w1, m.w2, m.w3] {
                         for row in &a[..NJ] {
                             assert_eq!(row[NJ..], [0.0, 0.0]);
@@ -1264,7 +1390,8 @@ mod tests {
     /// have an invariant combination) against the exponential of the augmented
     /// matrix [[A, I, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]], whose top
     /// block row is (e^A, φ₁, φ₂, φ₃) (nalgebra's Padé exponential), at a whole
-    /// default step and at one grid unit of it, on both mountings.
+    /// default step and at one grid unit of it, on both mountings; so are those
+    /// [`doubled`] makes from the half step's.
     #[test]
     fn the_phi_functions_match_closed_forms() {
         let (w2, c) = (1.0e8f64, 2000.0f64);
@@ -1288,9 +1415,18 @@ mod tests {
             let mut rig = RigParams::default();
             rig.sensors.accelerometer = loc;
             let twin = Twin::new(&rig, 1).unwrap();
-            for l in &twin.lin {
+            for (piece, l) in twin.lin.iter().enumerate() {
+                // The whole sub-step as the twin made it: a series at 1/64 of it
+                // and six doublings.
+                let made = twin.etd[piece * GRID + GRID - 1].whole();
+                let series = phis(l, twin.h);
+                for k in 0..4 {
+                    close(&made[k], &series[k], 1e-12);
+                }
                 for tau in [twin.h, twin.h / GRID as f64] {
                     let p = phis(l, tau);
+                    // The whole step as the exponential step makes it, from the half.
+                    let d = doubled(&phis(l, 0.5 * tau));
                     let mut big = nalgebra::DMatrix::<f64>::zeros(4 * NZ, 4 * NZ);
                     for r in 0..NZ {
                         for c in 0..NZ {
@@ -1305,6 +1441,8 @@ mod tests {
                         let want: Mz =
                             std::array::from_fn(|r| std::array::from_fn(|c| e[(r, k * NZ + c)]));
                         close(phi, &want, 1e-9);
+                        close(&d[k], &want, 1e-9);
+                        close(&d[k], phi, 1e-12);
                     }
                 }
             }
@@ -1322,6 +1460,43 @@ mod tests {
         let th = crossing(1.0, -2.0, -1.0, -2.0, -0.5);
         assert!((th - 0.75).abs() < 1e-12, "{th}");
         assert_eq!(crossing(0.2, 1.0, 1.0, 1.0, 0.1), 0.0);
+    }
+
+    /// The grid point of a crossing is the crossing rounded to the grid: against
+    /// the bisection to machine precision, on cubics with one crossing in the
+    /// span (monotone ones: end rates of the sign of the change) for every span
+    /// the twin takes, and 0 from a start already beyond.
+    #[test]
+    fn the_crossing_s_grid_point_is_the_crossing_rounded() {
+        let mut g = crate::noise::Gaussian::new(17);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let (e0, e1) = (g.sample(), g.sample());
+            let up = (e1 - e0).signum();
+            // End rates of at most three times the change keep the cubic monotone
+            // (Fritsch and Carlson 1980).
+            let mut rate = || up * g.sample().abs().min(3.0) * (e1 - e0).abs();
+            let (r0, r1) = (rate(), rate());
+            let b = e0 + (e1 - e0) * g.uniform();
+            for left in [1, 7, 16, 31, 32] {
+                let th = crossing(e0, r0, e1, r1, b);
+                let x = th * left as f64;
+                // Away from a mark by more than the bisection's width.
+                if (x - x.floor() - 0.5).abs() < 1e-9 {
+                    continue;
+                }
+                let want = (x.round() as usize).min(left);
+                assert_eq!(
+                    crossing_units(e0, r0, e1, r1, b, left),
+                    want,
+                    "e {e0} → {e1}, rates {r0}, {r1}, b {b}, span {left}: θ {th}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 99_000);
+        assert_eq!(crossing_units(0.2, 1.0, 1.0, 1.0, 0.1, 32), 0);
+        assert_eq!(crossing_units(0.0, 0.0, 1.0, 3.0, 0.125, 32), 16);
     }
 
     /// With the joint's kinks absent the twin never splits a step, and the
@@ -1425,5 +1600,55 @@ mod tests {
         p.friction.static_n = 0.0;
         let twin = Twin::new(&p, 1).unwrap();
         assert!(!twin.near_reversal(0.0));
+    }
+
+    /// The step's matrices made on first use are the ones made up front: a twin
+    /// that made all of them at construction and one that makes them as the
+    /// kinks are crossed run bit for bit the same, and the second did make some
+    /// on the way.
+    #[test]
+    fn matrices_made_on_first_use_change_nothing() {
+        let p = RigParams::default();
+        let mut lazy = Twin::new(&p, 7).unwrap();
+        let mut eager = Twin::new(&p, 7).unwrap();
+        for piece in [Piece::Inside, Piece::Above] {
+            for j in 1..=GRID {
+                eager.need_etd(piece, j);
+            }
+        }
+        let before = lazy.etd_ready.iter().filter(|r| **r).count();
+        // The whole sub-step and its half, and on the way the halves down to one
+        // unit, on both pieces.
+        assert_eq!(before, 12);
+        let mut g = crate::noise::Gaussian::new(3);
+        for k in 0..3000 {
+            let u = 0.3 * (k as f64 * 0.07).sin() + 0.1 * g.sample();
+            let (a, b) = (lazy.step(u), eager.step(u));
+            assert_eq!(a.accel.to_bits(), b.accel.to_bits(), "tick {k}");
+            assert_eq!(a.table_accel.to_bits(), b.table_accel.to_bits(), "tick {k}");
+        }
+        let made = lazy.etd_ready.iter().filter(|r| **r).count();
+        assert!(made > before + 4, "only {made} of the matrices made");
+    }
+
+    /// The converters' rounding: to the nearest level, ties to even, clamped to
+    /// the range.
+    #[test]
+    fn quantise_rounds_to_the_nearest_level() {
+        let lsb = 2.0 / 4096.0;
+        let mut g = crate::noise::Gaussian::new(5);
+        for _ in 0..100_000 {
+            let v = 0.4 * g.sample();
+            let q = quantise(v, lsb, 1.0);
+            let levels = v / lsb;
+            assert_eq!(q, (levels.round() * lsb).clamp(-1.0, 1.0), "{v}");
+            assert!((q - v).abs() <= 0.5 * lsb || q.abs() == 1.0);
+        }
+        assert_eq!(quantise(2.5 * lsb, lsb, 1.0), 2.0 * lsb);
+        assert_eq!(quantise(3.5 * lsb, lsb, 1.0), 4.0 * lsb);
+        assert_eq!(quantise(-2.5 * lsb, lsb, 1.0), -2.0 * lsb);
+        assert_eq!(quantise(7.0, lsb, 1.0), 1.0);
+        assert_eq!(quantise(-1e300, lsb, 1.0), -1.0);
+        assert!(quantise(f64::NAN, lsb, 1.0).is_nan());
     }
 }
