@@ -204,15 +204,16 @@ fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
     // 0.3 % of answers lost at random over 60 s: each lost answer holds the last
     // sensors for its tick; the run completes and says how many it bridged.
     let (mut server, addr) = twin(d, &["--drop", "0.003", "--seed", "11"]);
-    // A 10 ms timeout: over 60 s on two shared cores the machine itself may stall the
-    // twin for 20 ms; the losses under test are the injected ones.
+    // A 10 ms timeout and 10 consecutive losses allowed: over 60 s on two shared
+    // cores the machine itself may stall the twin for tens of milliseconds; the
+    // losses under test are the injected ones.
     let o = rt_with(
         d,
         &format!("udp://{addr}"),
         "record",
         "lossy",
         "60",
-        &["--timeout-ms", "10"],
+        &["--timeout-ms", "10", "--max-lost", "10"],
     );
     let _ = server.wait();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
