@@ -25,8 +25,7 @@ impl Gaussian {
 
     /// A uniform sample in (0, 1].
     pub fn uniform(&mut self) -> f64 {
-        // 53 random bits in (0, 1].
-        ((self.rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+        uniform_of(&mut self.rng)
     }
 
     /// The next standard normal sample.
@@ -48,6 +47,11 @@ impl Gaussian {
     }
 }
 
+/// A uniform sample in (0, 1] from 53 random bits of `rng`.
+fn uniform_of(rng: &mut ChaCha8Rng) -> f64 {
+    ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+}
+
 /// Layers of [`Ziggurat`]'s table, and its base layer's right edge and the area
 /// of each layer (Marsaglia and Tsang 2000, for 128 layers).
 const ZIG_LAYERS: usize = 128;
@@ -57,10 +61,12 @@ const ZIG_V: f64 = 9.912_563_035_262_17e-3;
 /// A seeded source of standard normal samples by the ziggurat method (Marsaglia
 /// and Tsang 2000, in Doornik's 2005 form, whose layer index and abscissa come
 /// from separate bits of one draw). Exact in distribution, as Box–Muller is, and
-/// five to ten times cheaper: 98.8 % of samples cost one 64-bit draw, a compare
-/// and a multiply, where [`Gaussian`] takes a logarithm, a square root and a sine
-/// and cosine per pair. The twin draws its sensor noise from it (two samples per
-/// tick, which took 7 % of a run through [`Gaussian`]).
+/// cheaper: 97.2 % of draws end in a compare and a multiply (the test
+/// `the_ziggurat_s_layers_have_equal_areas` computes the share from the table),
+/// where [`Gaussian`] takes a logarithm, a square root and a sine and cosine per
+/// pair. The twin draws its sensor noise from it, two samples per tick: in `perf
+/// record` of `sismo bench --only twin_tvc_10s` (3 sub-steps) the noise took 6.9 %
+/// of the run through [`Gaussian`] and 1.8 % through this, ChaCha8 included.
 #[derive(Debug)]
 pub struct Ziggurat {
     rng: ChaCha8Rng,
@@ -92,7 +98,7 @@ impl Ziggurat {
 
     /// A uniform sample in (0, 1].
     fn uniform(&mut self) -> f64 {
-        ((self.rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64
+        uniform_of(&mut self.rng)
     }
 
     /// The next standard normal sample.
@@ -232,5 +238,9 @@ mod tests {
             let tol = if i + 1 == ZIG_LAYERS { 2e-9 } else { 1e-11 };
             assert!((area / ZIG_V - 1.0).abs() < tol, "layer {i}: {area}");
         }
+        // A draw picks a layer uniformly and ends at once when |u| is below the
+        // layer's ratio: the share of draws that do.
+        let fast = z.ratio.iter().sum::<f64>() / ZIG_LAYERS as f64;
+        assert!((fast - 0.9724).abs() < 1e-4, "{fast}");
     }
 }

@@ -614,7 +614,25 @@ enum Piece {
     Below,
 }
 
+/// A slot of the step's matrices ([`Twin::need_etd`] made it): the only way
+/// [`Twin::step_from`] is told which step to take, so that no step runs on a
+/// slot not yet made.
+#[derive(Clone, Copy)]
+struct Made {
+    /// The slot's index in `Twin::etd`.
+    index: usize,
+    /// The step's length in grid units.
+    units: usize,
+}
+
 impl Piece {
+    /// The index of the piece's linear part: the play's inside, or beyond it
+    /// (the same on both sides).
+    #[inline(always)]
+    fn linear_part(self) -> usize {
+        usize::from(self != Piece::Inside)
+    }
+
     /// The piece a deflection lies in (a joint without kinks is all `Above`, whose
     /// law is then `kj·e` everywhere).
     #[inline]
@@ -1026,17 +1044,10 @@ impl Twin {
     /// so its rows are taken at the update alone. Returns the plant state
     /// (clamped to its physical limits) and the filters' state at the end.
     #[inline(never)]
-    fn step_from(
-        &self,
-        d1: &TwinState,
-        u: f64,
-        piece: Piece,
-        units: usize,
-    ) -> (TwinState, [f64; 4]) {
-        let h = self.h * units as f64 / GRID as f64;
-        let p = usize::from(piece != Piece::Inside);
-        let l = &self.lin[p];
-        let m = &self.etd[p * GRID + units - 1];
+    fn step_from(&self, d1: &TwinState, u: f64, piece: Piece, slot: Made) -> (TwinState, [f64; 4]) {
+        let h = self.h * slot.units as f64 / GRID as f64;
+        let l = &self.lin[piece.linear_part()];
+        let m = &self.etd[slot.index];
         let s = self.s;
         let q = self.modal(&s);
         let f = self.aa.f;
@@ -1112,15 +1123,18 @@ impl Twin {
         (n, nf)
     }
 
-    /// Makes the exponential step's matrices for `units` of the sub-step's grid on
-    /// `piece`'s linear part if no step has needed them yet. Allocation-free (the
-    /// slots are there from the start); making one takes a few microseconds, once
-    /// per twin, on the first crossing of a kink at that point of the grid.
+    /// The exponential step's matrices for `units` of the sub-step's grid on
+    /// `piece`'s linear part, made if no step has needed them yet (once per twin,
+    /// at the first split at that point of the grid: one series or one doubling).
+    /// Allocation-free: the slots are there from the start.
     #[inline(always)]
-    fn need_etd(&mut self, piece: Piece, units: usize) {
-        if !self.etd_ready[usize::from(piece != Piece::Inside) * GRID + units - 1] {
-            self.make_etd(usize::from(piece != Piece::Inside), units);
+    fn need_etd(&mut self, piece: Piece, units: usize) -> Made {
+        let p = piece.linear_part();
+        let index = p * GRID + units - 1;
+        if !self.etd_ready[index] {
+            self.make_etd(p, units);
         }
+        Made { index, units }
     }
 
     /// Makes slot `units` of piece `p`: its whole step doubled from its half
@@ -1205,7 +1219,7 @@ impl Twin {
         for attempt in 0..MAX_CROSSINGS {
             let piece = self.piece;
             let left = span - done;
-            self.need_etd(piece, left);
+            let slot = self.need_etd(piece, left);
             // The first stage is the derivative at the end of the last sub-step when
             // the command and the piece are the same, else computed afresh. (By
             // reference: a copy read back with wide loads what was just written with
@@ -1217,7 +1231,7 @@ impl Twin {
                 fresh = self.c.deriv_in(&self.s, u, piece);
                 &fresh
             };
-            let (n, nf) = self.step_from(k1, u, piece, left);
+            let (n, nf) = self.step_from(k1, u, piece, slot);
             let e1 = n[XR] - n[XT];
             let crossed = if attempt + 1 < MAX_CROSSINGS {
                 piece.left_at(&self.c, e1)
@@ -1248,8 +1262,8 @@ impl Twin {
             }
             if units > 0 {
                 let k1 = *k1;
-                self.need_etd(piece, units);
-                let (n, nf) = self.step_from(&k1, u, piece, units);
+                let slot = self.need_etd(piece, units);
+                let (n, nf) = self.step_from(&k1, u, piece, slot);
                 self.s = n;
                 self.aa.f = nf;
                 done += units;
