@@ -455,7 +455,9 @@ enum Answer {
 
 /// A hand-made rig on a fresh loopback port that answers command `n` as `how(n)`
 /// until the controller's Bye; the answers carry the command's seq as acceleration.
-fn scripted_rig(how: fn(u64) -> Answer) -> (SocketAddr, std::thread::JoinHandle<()>) {
+fn scripted_rig(
+    how: impl Fn(u64) -> Answer + Send + 'static,
+) -> (SocketAddr, std::thread::JoinHandle<()>) {
     let rig = UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = rig.local_addr().unwrap();
     let handle = std::thread::spawn(move || {
@@ -528,13 +530,17 @@ fn late_answers_and_duplicates_are_told_apart() {
 fn late_answers_spend_the_loss_budget_and_duplicates_the_quality_budget() {
     let _one = one_at_a_time();
     use sismo_rt::io::IoFault;
-    let (addr, handle) = scripted_rig(|n| {
-        if n % 25 == 0 {
-            Answer::Late
-        } else {
-            Answer::OnTime
+    // Every 25th command answered as `a`, the others on time.
+    let every_25th = |a: Answer| {
+        move |n: u64| {
+            if n.is_multiple_of(25) {
+                a
+            } else {
+                Answer::OnTime
+            }
         }
-    });
+    };
+    let (addr, handle) = scripted_rig(every_25th(Answer::Late));
     let mut io = UdpIo::connect(addr, 22, Some(1000.0), LinkBudget::default(), None).unwrap();
     for _ in 0..400 {
         io.exchange(0.0).unwrap();
@@ -544,13 +550,7 @@ fn late_answers_spend_the_loss_budget_and_duplicates_the_quality_budget() {
     // The 400th command's answer was still held when the run ended.
     assert_eq!((io.stats.lost, io.stats.late), (16, 15), "{:?}", io.stats);
 
-    let (addr, handle) = scripted_rig(|n| {
-        if n % 25 == 0 {
-            Answer::Twice
-        } else {
-            Answer::OnTime
-        }
-    });
+    let (addr, handle) = scripted_rig(every_25th(Answer::Twice));
     let mut io = UdpIo::connect(addr, 23, Some(1000.0), LinkBudget::default(), None).unwrap();
     let e = (0..400).find_map(|_| io.exchange(0.0).err());
     io.bye();

@@ -85,8 +85,8 @@ fn udp_and_in_process_runs_track_the_same() {
 
 /// A run against a faulty twin ends in a controlled abort whose cause contains one
 /// of `needles`. Overruns are recorded, so that the fault under test, not the load
-/// of the machine, ends the run.
-fn expect_abort(extra: &[&str], needles: &[&str]) {
+/// of the machine, ends the run. Returns the run's summary.
+fn expect_abort(extra: &[&str], needles: &[&str]) -> serde_json::Value {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     let (mut server, addr) = twin(d, extra);
@@ -108,6 +108,7 @@ fn expect_abort(extra: &[&str], needles: &[&str]) {
     // The record is complete up to the abort: every line whole.
     let cmd = column(d, "f", "valve_command");
     assert!(!cmd.is_empty());
+    s
 }
 
 #[test]
@@ -229,13 +230,22 @@ fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
 #[test]
 fn late_answers_abort() {
     let _machine = one_at_a_time();
-    expect_abort(&["--delay-ms", "8"], &["I/O timeout"]);
+    let s = expect_abort(&["--delay-ms", "8"], &["I/O timeout"]);
+    // Each answer came in the next tick's wait: late, not a bad datagram.
+    let link = &s["link"];
+    assert!(link["late"].as_u64().unwrap() >= 1, "{link}");
+    assert_eq!(link["duplicate"], 0, "{link}");
 }
 
 #[test]
 fn duplicates_and_garbage_beyond_the_budget_abort() {
     let _machine = one_at_a_time();
-    expect_abort(&["--duplicate", "0.05"], &["link quality"]);
+    let s = expect_abort(&["--duplicate", "0.05"], &["link quality"]);
+    assert!(
+        s["link"]["duplicate"].as_u64().unwrap() > 0,
+        "{}",
+        s["link"]
+    );
     expect_abort(&["--garbage", "0.05"], &["link quality"]);
 }
 

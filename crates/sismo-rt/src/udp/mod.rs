@@ -637,8 +637,9 @@ impl Io for UdpIo {
                             if self.answered & bit != 0 {
                                 self.stats.duplicate += 1;
                             } else {
-                                // An answer older than 64 ticks counts as late: its
-                                // tick was lost, whatever came before.
+                                // The first answer to a command that timed out. (One
+                                // 64 commands old or more is counted here too,
+                                // duplicate or not: the mask reaches no further.)
                                 self.stats.late += 1;
                                 self.answered |= bit;
                             }
