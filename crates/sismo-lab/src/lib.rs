@@ -8,6 +8,7 @@
 //! * [`procedure`]: the paper's §4 — [`procedure::tune`], [`procedure::identify`],
 //!   [`procedure::design_inverses`], all three as [`procedure::design`] — and
 //!   [`procedure::run_controller`] to play a controller of a design.
+//! * [`settings`]: the design procedure's settings and their defaults.
 //! * [`tuning`]: TVC tuning from measured responses, for a rig whose physics is
 //!   unknown.
 //! * [`design`]: the design file (`design.json`) every path replays.
@@ -21,6 +22,7 @@ pub mod controllers;
 pub mod design;
 pub mod iterate;
 pub mod procedure;
+pub mod settings;
 pub mod study;
 pub mod summary;
 pub mod table;

@@ -16,10 +16,8 @@ use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
 use crate::tuning::tune_measured;
 use sismo_core::C64;
-use sismo_core::control::tvc_tune::{TuneMode, TuneReport, tune_rig};
-use sismo_core::control::{
-    DobConfig, DobDesign, GeneratorInverseSpec, Gsig, QFilter, Tvc, TvcConfig, preview_limits,
-};
+use sismo_core::control::tvc_tune::tune_rig;
+use sismo_core::control::{DobConfig, DobDesign, Gsig, Tvc, TvcConfig, preview_limits};
 use sismo_core::friction::{
     FrictionPath, fit_friction, measured_friction, velocity_from_displacement,
 };
@@ -32,78 +30,7 @@ use sismo_core::tf::Zpk;
 use sismo_rt::controller::TvcController;
 use sismo_rt::offline::RunRecord;
 
-/// Settings of [`design`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct DesignSettings {
-    /// Seed of the identification excitation (and of the twin's noise during it).
-    pub seed: u64,
-    /// TVC reference generator.
-    pub gsig: Gsig,
-    /// How to choose the TVC gains on the twin (a rig is always tuned from
-    /// measured responses).
-    pub tune: TuneMode,
-    /// Identification test length, s (the experiment's 120 s by default).
-    pub ident_duration_s: f64,
-    /// Identification test peak, m/s² (0.5 g by default).
-    pub ident_peak_m_s2: f64,
-    /// Identification band, Hz (2–100 Hz, capped at 0.45·fs).
-    pub ident_band_hz: (f64, f64),
-    /// The observer's Q (band-pass, f_b 30 Hz, ξ 0.7, high-pass 1 Hz by default).
-    pub q: QFilter,
-    /// Preview of the exact inverse, samples.
-    pub exact_preview: usize,
-    /// Tune from measured responses even on the twin (a rig always is).
-    pub measured_tuning: bool,
-    /// The conservative displacement gain of the measured tuning's first loop, 1/m.
-    pub initial_kfd: f64,
-    /// The regularised generator inverse after the feedforward controllers.
-    pub generator_inverse: GeneratorInverseSpec,
-    /// Length of each validation run that chooses `precision`'s feedforward, s
-    /// (0 skips them, and `precision` is then not offered).
-    pub validation_duration_s: f64,
-    /// Length of the friction test, s (a slow test, on a table that reports its
-    /// chamber pressures; its result offers friction-compensated candidates to
-    /// `precision`); 0 skips it.
-    pub friction_duration_s: f64,
-    /// What `precision` makes follow the reference.
-    pub track: Track,
-}
-
-impl Default for DesignSettings {
-    fn default() -> Self {
-        DesignSettings {
-            seed: 1,
-            gsig: Gsig::DAMPED,
-            tune: TuneMode::Auto,
-            ident_duration_s: 120.0,
-            ident_peak_m_s2: 0.5 * G,
-            ident_band_hz: (2.0, 100.0),
-            q: QFilter::BandPass {
-                fb_hz: 30.0,
-                xi: 0.7,
-                hp_hz: 1.0,
-            },
-            exact_preview: 20,
-            measured_tuning: false,
-            initial_kfd: 50.0,
-            generator_inverse: GeneratorInverseSpec::default(),
-            validation_duration_s: 20.0,
-            friction_duration_s: 40.0,
-            track: Track::Auto,
-        }
-    }
-}
-
-/// The chosen TVC and how.
-#[derive(Debug, Clone)]
-pub struct Tuned {
-    /// The configuration.
-    pub config: TvcConfig,
-    /// The model's predictions for it.
-    pub report: TuneReport,
-    /// For the design file.
-    pub summary: TuningSummary,
-}
+pub use crate::settings::{DesignSettings, Tuned, segment_length};
 
 /// Step 1: tune TVC. On the twin, the paper's procedure on its linearised model; on
 /// a rig, from responses measured on it ([`crate::tuning`]).
@@ -176,16 +103,6 @@ fn fit(
         &o,
     )
     .map_err(|e| LabError::Internal(format!("curve fit ({nb},{na}) with delay {delay}: {e}")))
-}
-
-/// H1 segment length: about 2 s of data (a power of two), halved for short tests
-/// until at least 50 averages enter (Hann, 50 % overlap), never below 256 samples.
-pub fn segment_length(fs: f64, duration_s: f64) -> usize {
-    let mut n = ((2.048 * fs).log2().round().exp2() as usize).max(256);
-    while n > 256 && (2.0 * duration_s * fs / n as f64) < 50.0 {
-        n /= 2;
-    }
-    n
 }
 
 /// Step 2: the identification test through the same loop that later runs the

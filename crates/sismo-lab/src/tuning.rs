@@ -27,7 +27,7 @@
 
 use crate::LabError;
 use crate::design::{MeasuredPlant, TuningSummary};
-use crate::procedure::{DesignSettings, Tuned};
+use crate::settings::{DesignSettings, Tuned, segment_length};
 use crate::table::Table;
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::{
@@ -140,7 +140,7 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
     let rms = (probe_rms * k).clamp(0.01, 0.2);
     let test = dither(fs, 20.0, rms, s.seed.wrapping_add(302))?;
     let rec = play_dither(table, cfg0, &test, s.seed.wrapping_add(303), "tuning test")?;
-    let nperseg = crate::procedure::segment_length(fs, 20.0);
+    let nperseg = segment_length(fs, 20.0);
     let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))
         .map_err(|e| LabError::Internal(format!("tuning FRF: {e}")))?;
     let mut est = |y: &[f64]| {

@@ -4,7 +4,7 @@
 //! one control step, ...). Work that can be prepared once (FFT plans, buffers) is
 //! prepared outside the timed region, as a real pipeline would.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;

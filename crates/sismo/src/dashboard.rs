@@ -14,7 +14,7 @@
 //! 401, with a wrong one 403. The token is drawn from the operating system's random
 //! source for each run and printed with the address.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::Result;
 use axum::Router;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
@@ -228,7 +228,7 @@ impl LiveView for Dashboard {
 
 /// 128 bits from the operating system's random source, as hex.
 fn token() -> Result<String> {
-    let b = crate::random_bytes::<16>("the dashboard's token")?;
+    let b = crate::cli::error::random_bytes::<16>("the dashboard's token")?;
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
 }
 

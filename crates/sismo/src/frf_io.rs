@@ -1,7 +1,7 @@
 //! Shared FRF estimation arguments and the FRF CSV file.
 
+use crate::cli::error::user;
 use crate::table::{read_columns, write_csv};
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;

@@ -1,6 +1,6 @@
 //! Model JSON files: the identified model with its fit diagnostics.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::Result;
 use serde::Serialize;
 use sismo_core::C64;

@@ -1,7 +1,7 @@
 //! Building a reference from command-line arguments.
 
+use crate::cli::error::user;
 use crate::table::{read_columns, read_header};
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::signal::{

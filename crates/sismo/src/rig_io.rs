@@ -1,6 +1,6 @@
 //! Rig files (TOML) and the embedded default rig.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::Result;
 use sismo_core::plant::RigParams;
 use std::path::Path;

@@ -1,6 +1,6 @@
 //! Reading numeric columns from a CSV file with a header row.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::{Context, Result};
 use std::path::Path;
 

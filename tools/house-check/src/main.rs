@@ -179,6 +179,18 @@ fn check(root: &Path) -> Result<Report, String> {
     if !cross.is_empty() {
         broken.push(format!("{} command-module imports", cross.len()));
     }
+    if std::env::var_os("HOUSE_CHECK_EDGES").is_some() {
+        for (from, tos) in &graph {
+            for to in tos {
+                text.push_str(&format!(
+                    "edge {}::{} -> {}\n",
+                    from.0,
+                    from.1.join("::"),
+                    to.1.join("::")
+                ));
+            }
+        }
+    }
     let cycles = cycles(&graph);
     text.push_str(&format!("module cycles: {}\n", cycles.len()));
     for c in &cycles {
@@ -596,10 +608,16 @@ fn use_statements(code: &str) -> Vec<(String, bool)> {
         let Some(end) = code[at..].find(';') else {
             continue;
         };
-        let stmt: String = code[at + 4..at + end]
-            .chars()
-            .filter(|c| !c.is_whitespace())
-            .collect();
+        // Whitespace only around `as` matters (a rename); elsewhere it goes.
+        let words: Vec<&str> = code[at + 4..at + end].split_whitespace().collect();
+        let mut stmt = String::new();
+        for w in &words {
+            if *w == "as" {
+                stmt.push_str(" as ");
+            } else {
+                stmt.push_str(w);
+            }
+        }
         let public = before.ends_with("pub") || before.ends_with("pub(crate)");
         out.push((stmt, public));
         from = at + end;
@@ -637,7 +655,7 @@ fn expand_use(stmt: &str) -> Vec<Vec<String>> {
             let part: String = chars[start..].iter().collect();
             go(&p, &part, out);
         } else {
-            let s = s.split("as").next().unwrap_or(s);
+            let s = s.split(" as ").next().unwrap_or(s);
             let mut p = prefix.to_vec();
             p.extend(s.split("::").filter(|x| !x.is_empty()).map(String::from));
             if p.last().is_some_and(|l| l == "self" || l == "*") {
@@ -872,6 +890,10 @@ mod tests {
 
     #[test]
     fn use_groups_expand() {
+        assert_eq!(
+            expand_use("crate::dashboard::Dash as D"),
+            vec![vec!["crate", "dashboard", "Dash"]]
+        );
         let p = expand_use("crate::a::{b::{c,d},e,self}");
         assert_eq!(
             p,

@@ -5,11 +5,11 @@
 //! then runs exactly what `sismo identify` runs on a real record and compares the
 //! result with the truth it knows.
 
-use super::identify::{FitArgs, fit_and_report};
+use crate::cli::error::user;
+use crate::fit_io::{FitArgs, fit_and_report};
 use crate::frf_io::{FrfArgs, write_frf_csv};
 use crate::model_io::write_identified;
 use crate::table::write_csv;
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;

@@ -1,9 +1,9 @@
 //! `sismo dob`: design the disturbance observer and test its robust stability.
 
-use super::inverse::build;
+use crate::cli::args::build_inverse;
+use crate::cli::error::user;
 use crate::model_io::{read_plant, write_text};
 use crate::table::read_columns;
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
@@ -111,7 +111,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    let inv = build(&model, &a.method, a.preview)?;
+    let inv = build_inverse(&model, &a.method, a.preview)?;
     let d = DobDesign::new(
         &model,
         &inv,

@@ -1,14 +1,15 @@
 //! `sismo experiment`: the founding paper's §4 on the twin — tune, identify, invert,
 //! compare — with a report a lab would keep.
 
-use super::design::rig_description;
-use super::run::{checked_reference, parse_gsig, parse_tune, prepare_out_dir, write_run_csv};
+use crate::cli::args::{parse_gsig, parse_tune};
+use crate::cli::error::{lab, user};
+use crate::cli::prepare::rig_description;
+use crate::cli::prepare::{checked_reference, prepare_out_dir, write_run_csv};
 use crate::model_io::write_text;
 use crate::plots::{self, BodeCurve, Line};
 use crate::reference_io::RefArgs;
 use crate::report::{self as html, Figure, esc, rig_summary};
 use crate::rig_io::load_rig;
-use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::{Value, json};
@@ -180,7 +181,7 @@ pub fn run(a: Args) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("sismo-out/experiment-{}", timestamp())));
-    super::run::refuse_earlier_results(&out, a.force)?;
+    crate::cli::prepare::refuse_earlier_results(&out, a.force)?;
     prepare_out_dir(&out)?;
     let runs_dir = out.join("runs");
     let fig_dir = out.join("figures");

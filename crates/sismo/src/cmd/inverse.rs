@@ -1,15 +1,15 @@
 //! `sismo inverse`: a stable inverse of an identified model.
 
+use crate::cli::args::build_inverse;
+use crate::cli::error::user;
 use crate::model_io::{read_plant, write_text};
 use crate::table::{read_columns, write_csv};
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::control::FeedforwardInverse;
-use sismo_core::inverse::{InverseMethod, StableInverse, design};
+use sismo_core::inverse::StableInverse;
 use sismo_core::poly::{poly_from_roots, polymul};
-use sismo_core::tf::Zpk;
 use std::path::PathBuf;
 
 /// Design a stable inverse of a model (ZMETC, ZPETC, NPZ-ignore or exact with
@@ -52,33 +52,6 @@ pub struct Args {
     pub drive_out: Option<PathBuf>,
 }
 
-/// Parses the method and preview flags and designs the inverse.
-pub fn build(model: &Zpk, method: &str, preview: Option<usize>) -> Result<StableInverse> {
-    let m = match method {
-        "zmetc" => InverseMethod::Zmetc,
-        "zpetc" => InverseMethod::Zpetc,
-        "npzi" => InverseMethod::NpzIgnore,
-        "preview" | "exact" => InverseMethod::Exact {
-            n: preview.unwrap_or(20),
-        },
-        other => {
-            return Err(user(format!(
-                "--method '{other}' is unknown; use zmetc, zpetc, npzi or preview"
-            )));
-        }
-    };
-    if preview.is_some_and(|n| n > 10_000) {
-        return Err(user(
-            "--preview above 10000 samples is not meaningful; 3–50 is typical",
-        ));
-    }
-    let inv = design(model, m)?;
-    Ok(match m {
-        InverseMethod::Exact { .. } => inv,
-        _ => inv.with_extra_preview(preview.unwrap_or(0)),
-    })
-}
-
 /// num/den (descending z) of the causal part `fir·filter`.
 pub fn causal_polynomials(inv: &StableInverse) -> (Vec<f64>, Vec<f64>) {
     let f = &inv.filter;
@@ -104,7 +77,7 @@ pub fn run(a: Args) -> Result<()> {
         ));
     }
     let model = read_plant(&a.model)?;
-    let inv = build(&model, &a.method, a.preview)?;
+    let inv = build_inverse(&model, &a.method, a.preview)?;
     let fs = inv.fs();
     let ff = FeedforwardInverse::new(inv.clone(), &model)?;
     println!(

@@ -1,13 +1,13 @@
 //! `sismo iterate`: drive iteration (time waveform replication) on the twin or a rig.
 
-use super::design::{Backend, connect_udp, parse_io};
-use super::run::{PrepareArgs, Prepared, prepare, warn_limits, write_run_csv};
+use crate::cli::error::{lab, user};
+use crate::cli::link::{Backend, connect_udp, parse_io};
+use crate::cli::prepare::{PrepareArgs, Prepared, prepare, warn_limits, write_run_csv};
 use crate::model_io::write_text;
 use crate::plots::{self, Line};
 use crate::reference_io::RefArgs;
 use crate::report::{self as html, Figure, esc, peak_window, rig_summary};
-use crate::table::{read_columns, write_csv};
-use crate::{lab, user};
+use crate::table::write_csv;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
@@ -86,16 +86,16 @@ pub struct Args {
     pub realtime: bool,
     /// Over UDP: what a loop overrun does (abort on a real table; record only for a
     /// twin that steps once per command).
-    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = super::design::parse_overruns)]
+    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = crate::cli::link::parse_overruns)]
     pub overruns: OverrunPolicy,
     #[command(flatten)]
-    pub wait: super::design::WaitArgs,
+    pub wait: crate::cli::link::WaitArgs,
     /// Live view of every run on the rig (only with --io udp://…; see `sismo rt
     /// --help`).
     #[command(flatten)]
-    pub dashboard: super::design::DashboardArgs,
+    pub dashboard: crate::cli::link::DashboardArgs,
     #[command(flatten)]
-    pub link: super::design::LinkArgs,
+    pub link: crate::cli::link::LinkArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     pub force: bool,
@@ -127,27 +127,6 @@ fn parse_target(s: &str) -> Result<Target> {
         return Err(bad());
     }
     Ok(Target::RmsIndex(p / 100.0))
-}
-
-/// Reads a drive file (`sismo iterate`'s drive.csv): the reference and the drive,
-/// m/s² per tick at `fs`; the time column must step at 1/fs.
-pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
-    let c = read_columns(path, &["time_s", "reference_m_s2", "drive_m_s2"])?;
-    let (t, r, d) = (&c.data[0], &c.data[1], &c.data[2]);
-    if r.len() < 2 {
-        return Err(user(format!(
-            "{}: a drive needs at least two rows",
-            path.display()
-        )));
-    }
-    let dt = t[1] - t[0];
-    if (dt * fs - 1.0).abs() > 1e-6 {
-        return Err(user(format!(
-            "{}: the drive steps at {dt} s but the rig runs at {fs} Hz; iterate again for this rig",
-            path.display()
-        )));
-    }
-    Ok((r.clone(), d.clone()))
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -216,14 +195,14 @@ pub fn run(a: Args) -> Result<()> {
         }
         Backend::Udp(addr) => {
             let mut io = connect_udp(addr, Some(design.fs), &format!("--io {}", a.io), &a.link)?;
-            let rig = super::design::RigSession {
+            let rig = crate::cli::link::RigSession {
                 params: &params,
                 io_name: &a.io,
                 realtime: a.realtime,
                 overruns,
                 wait: a.wait,
             };
-            let stop = super::design::stop_flag()?;
+            let stop = crate::cli::link::stop_flag()?;
             let mut view = a.dashboard.open(
                 &stop,
                 &format!(

@@ -1,6 +1,6 @@
 //! `sismo key`: a shared session key for the UDP link.
 
-use crate::user;
+use crate::cli::error::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_rt::udp::Key;
@@ -49,7 +49,7 @@ pub fn run(a: Args) -> Result<()> {
             dir.display()
         )));
     }
-    let secret = crate::random_bytes::<KEY_LEN>("the key")?;
+    let secret = crate::cli::error::random_bytes::<KEY_LEN>("the key")?;
     let text = key_file_text(&secret);
     // Written to a private temporary file first, then renamed: the key is never
     // readable by others, not even for a moment, and an old key is replaced whole.

@@ -1,7 +1,7 @@
 //! `sismo rig`: print, check and linearise rig files.
 
+use crate::cli::error::user;
 use crate::rig_io::{DEFAULT_RIG_TOML, load_rig};
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::plant::{linearise, merritt};

@@ -1,13 +1,13 @@
 //! `sismo rt`: the real-time loop against a rig behind the `Io` boundary.
 
-use super::design::parse_overruns;
-use super::design::{
+use crate::cli::error::{lab, user};
+use crate::cli::link::parse_overruns;
+use crate::cli::link::{
     Backend, DashboardArgs, WaitArgs, connect_udp, parse_io, stop_flag, wait_json,
 };
-use super::run::{PrepareArgs, Prepared, prepare, warn_limits};
+use crate::cli::prepare::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
-use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
@@ -89,7 +89,7 @@ pub struct Args {
     #[command(flatten)]
     dashboard: DashboardArgs,
     #[command(flatten)]
-    link: super::design::LinkArgs,
+    link: crate::cli::link::LinkArgs,
     /// Write over an earlier run's results in the output folder (refused without it).
     #[arg(long)]
     force: bool,
@@ -127,8 +127,13 @@ pub fn run_cmd(a: Args) -> Result<()> {
     {
         return Err(user(format!("--error-band must lie in (0, 100], got {f}")));
     }
-    let drive =
-        super::run::replayed_drive(a.drive.as_deref(), &design, kind, &params, &mut reference)?;
+    let drive = crate::cli::prepare::replayed_drive(
+        a.drive.as_deref(),
+        &design,
+        kind,
+        &params,
+        &mut reference,
+    )?;
     let mut ctrl = build_driven(&design, kind, &reference.values, drive).map_err(lab)?;
     // Open the I/O before the recording starts: a rig that is not there is refused
     // before meta.json and run.csv exist.

@@ -1,11 +1,11 @@
 //! `sismo study`: a controller's robustness before the table moves.
 
-use super::design::{design_on_twin, load_design};
-use super::run::{checked_reference, rig_for};
+use crate::cli::error::{lab, user};
+use crate::cli::prepare::{checked_reference, rig_for};
+use crate::cli::prepare::{design_on_twin, load_design};
 use crate::model_io::write_text;
 use crate::plots::{self, Line};
 use crate::reference_io::RefArgs;
-use crate::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde::Deserialize;

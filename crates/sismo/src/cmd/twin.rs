@@ -1,8 +1,8 @@
 //! `sismo twin --listen`: the digital twin served as a rig over UDP.
 
-use super::design::load_key;
+use crate::cli::error::user;
+use crate::cli::link::load_key;
 use crate::rig_io::load_rig;
-use crate::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_rt::udp::{Faults, TwinServer};

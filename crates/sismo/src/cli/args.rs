@@ -1,0 +1,97 @@
+//! Values typed on the command line that several commands take: pairs (`LO,HI`),
+//! the TVC's reference generator and tuning mode, an inverse method.
+
+use crate::cli::error::user;
+use anyhow::Result;
+use sismo_core::control::Gsig;
+use sismo_core::control::tvc_tune::TuneMode;
+use sismo_core::inverse::{InverseMethod, StableInverse, design};
+use sismo_core::tf::Zpk;
+
+pub fn parse_pair<T: std::str::FromStr>(flag: &str, s: &str, what: &str) -> Result<(T, T)> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 2 {
+        return Err(user(format!("{flag} takes {what}, got '{s}'")));
+    }
+    let a = parts[0].parse().map_err(|_| {
+        user(format!(
+            "{flag}: '{}' is not valid in '{s}' ({what})",
+            parts[0]
+        ))
+    })?;
+    let b = parts[1].parse().map_err(|_| {
+        user(format!(
+            "{flag}: '{}' is not valid in '{s}' ({what})",
+            parts[1]
+        ))
+    })?;
+    Ok((a, b))
+}
+
+/// Parses --gsig: damped, paper, or VG,DG (Kg = 1).
+pub fn parse_gsig(s: &str) -> Result<Gsig> {
+    match s {
+        "damped" => Ok(Gsig::DAMPED),
+        "paper" => Ok(Gsig::PAPER),
+        other => {
+            let bad = || {
+                user(format!(
+                    "--gsig '{other}' is unknown; use damped, paper or VG,DG (two positive numbers)"
+                ))
+            };
+            let p: Vec<f64> = other
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| bad())?;
+            match p.as_slice() {
+                [vg, dg] if vg.is_finite() && dg.is_finite() && *vg > 0.0 && *dg > 0.0 => {
+                    Ok(Gsig {
+                        kg: 1.0,
+                        vg: *vg,
+                        dg: *dg,
+                    })
+                }
+                _ => Err(bad()),
+            }
+        }
+    }
+}
+
+/// Parses --tvc.
+pub fn parse_tune(s: &str) -> Result<TuneMode> {
+    match s {
+        "auto" => Ok(TuneMode::Auto),
+        "analytic" => Ok(TuneMode::Analytic),
+        other => Err(user(format!(
+            "--tvc '{other}' is unknown; use auto or analytic"
+        ))),
+    }
+}
+
+/// Parses the method and preview flags and designs the inverse.
+pub fn build_inverse(model: &Zpk, method: &str, preview: Option<usize>) -> Result<StableInverse> {
+    let m = match method {
+        "zmetc" => InverseMethod::Zmetc,
+        "zpetc" => InverseMethod::Zpetc,
+        "npzi" => InverseMethod::NpzIgnore,
+        "preview" | "exact" => InverseMethod::Exact {
+            n: preview.unwrap_or(20),
+        },
+        other => {
+            return Err(user(format!(
+                "--method '{other}' is unknown; use zmetc, zpetc, npzi or preview"
+            )));
+        }
+    };
+    if preview.is_some_and(|n| n > 10_000) {
+        return Err(user(
+            "--preview above 10000 samples is not meaningful; 3–50 is typical",
+        ));
+    }
+    let inv = design(model, m)?;
+    Ok(match m {
+        InverseMethod::Exact { .. } => inv,
+        _ => inv.with_extra_preview(preview.unwrap_or(0)),
+    })
+}

@@ -1,0 +1,348 @@
+//! What the commands that play a test share before anything moves: the design
+//! (loaded or made on the twin), the rig, the reference checked against the rig's
+//! limits, the output folder, and the run's recording.
+
+use crate::cli::args::{parse_gsig, parse_tune};
+use crate::cli::error::{lab, user};
+use crate::reference_io::{G, RefArgs, Reference};
+use crate::rig_io::load_rig;
+use crate::table::{read_columns, write_csv};
+use anyhow::Result;
+use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
+use sismo_core::plant::RigParams;
+use sismo_lab::controllers::{ControllerKind, commanded_generator};
+use sismo_lab::design::Design;
+use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
+use sismo_lab::summary::RunSummary;
+use sismo_lab::table::TwinTable;
+use sismo_rt::offline::RunRecord;
+use std::path::Path;
+
+/// Builds the reference at the rig's rate and checks it against the rig's stroke,
+/// velocity and acceleration limits through each generator of `generators` — the
+/// TVC's own, and the effective one of a controller that inverts it, which restores
+/// the reference's long-period motion — refusing it with the scale factor that
+/// would fit all of them. Returns the most demanding preview.
+pub fn checked_reference(
+    params: &RigParams,
+    args: &RefArgs,
+    generators: &[Gsig],
+) -> Result<(Reference, LimitsPreview)> {
+    let fs = params.simulation.sample_rate_hz;
+    let reference = args.build(fs)?;
+    let lim = &params.limits;
+    let mut worst: Option<LimitsPreview> = None;
+    for g in generators {
+        let pv = preview_limits(
+            &reference.values,
+            fs,
+            *g,
+            lim.stroke_m,
+            lim.velocity_m_per_s,
+            lim.accel_m_s2,
+        )?;
+        if worst.is_none_or(|w| pv.scale_to_fit < w.scale_to_fit) {
+            worst = Some(pv);
+        }
+    }
+    let pv = worst.ok_or_else(|| anyhow::anyhow!("no generator to check the reference with"))?;
+    if !pv.fits() {
+        // Every limit it goes beyond, with its factor.
+        let beyond: Vec<String> = [
+            ("stroke", pv.peak_disp_m / lim.stroke_m),
+            ("velocity", pv.peak_vel_m_s / lim.velocity_m_per_s),
+            ("acceleration", pv.peak_accel_m_s2 / lim.accel_m_s2),
+        ]
+        .iter()
+        .filter(|(_, f)| *f > 1.0)
+        .map(|(n, f)| format!("{n} {f:.2}×"))
+        .collect();
+        return Err(user(format!(
+            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
+             scale it by {:.3} or less (for example --peak {:.3}) or time-compress a record",
+            reference.description,
+            pv.binding,
+            pv.peak_disp_m * 1e3,
+            pv.peak_vel_m_s,
+            pv.peak_accel_m_s2 / G,
+            beyond.join(", "),
+            pv.scale_to_fit,
+            pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99
+        )));
+    }
+    Ok((reference, pv))
+}
+
+/// Checks that `dir` can be written, before any work.
+/// Refuses an output folder that already holds an earlier run's results (its
+/// summary, recording or report), unless `force`: nothing of a test is overwritten
+/// by accident.
+pub fn refuse_earlier_results(dir: &Path, force: bool) -> Result<()> {
+    if force {
+        return Ok(());
+    }
+    for f in [
+        "summary.json",
+        "run.csv",
+        "report.html",
+        "report.json",
+        "iterations.json",
+    ] {
+        if dir.join(f).exists() {
+            return Err(user(format!(
+                "{} already holds an earlier run's results ({f}); give another --out, or --force to write over them",
+                dir.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+pub fn prepare_out_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        user(format!(
+            "cannot create output folder {}: {e}",
+            dir.display()
+        ))
+    })?;
+    let probe = dir.join(".sismo-write-test");
+    std::fs::write(&probe, b"").map_err(|e| {
+        user(format!(
+            "cannot write in output folder {}: {e}",
+            dir.display()
+        ))
+    })?;
+    let _ = std::fs::remove_file(probe);
+    Ok(())
+}
+
+/// Writes run.csv.
+pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
+    write_csv(
+        path,
+        &[
+            "time_s",
+            "reference_m_s2",
+            "shaped_reference_m_s2",
+            "accel_measured_m_s2",
+            "accel_table_m_s2",
+            "disp_measured_m",
+            "disp_table_m",
+            "vel_table_m_per_s",
+            "disp_reference_m",
+            "valve_command",
+            "spool",
+            "pressure_a_pa",
+            "pressure_b_pa",
+        ],
+        (0..rec.t.len()).map(|k| {
+            vec![
+                rec.t[k],
+                rec.reference[k],
+                rec.shaped[k],
+                rec.accel[k],
+                rec.table_accel[k],
+                rec.disp[k],
+                rec.table_disp[k],
+                rec.table_vel[k],
+                rec.x_ref[k],
+                rec.command[k],
+                rec.spool[k],
+                rec.pa[k],
+                rec.pb[k],
+            ]
+        }),
+    )
+}
+
+/// The rig to run on: `--rig`, else the design's own twin, else the embedded default.
+pub fn rig_for(rig: Option<&Path>, design: Option<&Design>) -> Result<(RigParams, String)> {
+    match (rig, design.and_then(|d| d.rig.params.clone())) {
+        (Some(p), _) => Ok((load_rig(Some(p))?, p.display().to_string())),
+        (None, Some(params)) => {
+            let d = design
+                .map(|d| d.rig.description.clone())
+                .unwrap_or_default();
+            Ok((params, format!("{d} (the design's twin)")))
+        }
+        (None, None) => Ok((load_rig(None)?, "embedded default".into())),
+    }
+}
+
+/// What `sismo run` and `sismo rt` share before anything moves: the controller,
+/// the rig, the reference checked against it, and the design.
+pub struct Prepared {
+    /// The controller.
+    pub kind: ControllerKind,
+    /// The rig (the twin's parameters, and the limits the supervisor enforces).
+    pub params: RigParams,
+    /// Where the rig came from.
+    pub rig_desc: String,
+    /// The reference at the rig's rate.
+    pub reference: Reference,
+    /// What it asks of the table.
+    pub preview: LimitsPreview,
+    /// The design.
+    pub design: Design,
+    /// Where the design came from.
+    pub design_desc: String,
+}
+
+/// Options of [`prepare`], as the user typed them.
+pub struct PrepareArgs<'a> {
+    /// `--controller`.
+    pub controller: &'a str,
+    /// `--design`.
+    pub design: Option<&'a Path>,
+    /// `--rig`.
+    pub rig: Option<&'a Path>,
+    /// `--gsig` (only when designing).
+    pub gsig: Option<&'a str>,
+    /// `--tvc` (only when designing).
+    pub tvc: Option<&'a str>,
+    /// The reference options.
+    pub reference: &'a RefArgs,
+    /// `--out`.
+    pub out: &'a Path,
+    /// `--force`: write over an earlier run's results in `out`.
+    pub force: bool,
+}
+
+/// Checks everything cheap first (controller, output folder, design file, rig,
+/// reference against the rig's limits); then, without `--design`, designs on the
+/// rig's twin (said on stderr, saved as `out/design.json`).
+pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
+    refuse_earlier_results(a.out, a.force)?;
+    let kind = ControllerKind::parse(a.controller)
+        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
+    if a.design.is_some() && (a.gsig.is_some() || a.tvc.is_some()) {
+        return Err(user(
+            "--gsig and --tvc choose how a design is made; a saved --design already fixes them \
+             (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
+        ));
+    }
+    let loaded = a.design.map(load_design).transpose()?;
+    let (params, rig_desc) = rig_for(a.rig, loaded.as_ref())?;
+    let settings = DesignSettings {
+        gsig: parse_gsig(a.gsig.unwrap_or("damped"))?,
+        tune: parse_tune(a.tvc.unwrap_or("auto"))?,
+        ..DesignSettings::default()
+    };
+    let gsig = loaded.as_ref().map_or(settings.gsig, |d| d.tvc.gsig);
+    let gi = loaded
+        .as_ref()
+        .map_or(settings.generator_inverse, |d| d.generator_inverse);
+    let (reference, preview) =
+        checked_reference(&params, a.reference, &[commanded_generator(gsig, gi, kind)])?;
+    // The output folder once the request is known to be playable: a refusal leaves
+    // nothing behind.
+    prepare_out_dir(a.out)?;
+    let (design, design_desc) = match (loaded, a.design) {
+        (Some(d), Some(p)) => (d, p.display().to_string()),
+        _ => {
+            eprintln!(
+                "no --design given: designing on the twin of {rig_desc} first (tune, {} s identification, inverses, observers)",
+                settings.ident_duration_s
+            );
+            let d = design_on_twin(&params, &rig_desc, &settings)?.design;
+            let saved = a.out.join("design.json");
+            d.save(&saved).map_err(lab)?;
+            eprintln!("design saved as {}", saved.display());
+            (d, saved.display().to_string())
+        }
+    };
+    let fs = params.simulation.sample_rate_hz;
+    if (design.fs - fs).abs() > 1e-9 * fs {
+        return Err(user(format!(
+            "the design is for {} Hz but the rig runs at {fs} Hz; make a design for this rig",
+            design.fs
+        )));
+    }
+    Ok(Prepared {
+        kind,
+        params,
+        rig_desc,
+        reference,
+        preview,
+        design,
+        design_desc,
+    })
+}
+
+/// With `--drive FILE`: the file's reference replaces the one built from the
+/// options, and its drive is checked against the rig's limits; returns the drive.
+pub fn replayed_drive(
+    path: Option<&Path>,
+    design: &Design,
+    kind: ControllerKind,
+    params: &RigParams,
+    reference: &mut Reference,
+) -> Result<Option<Vec<f64>>> {
+    let Some(p) = path else {
+        return Ok(None);
+    };
+    let (r, d) = load_drive(p, design.fs)?;
+    sismo_lab::iterate::check_drive(design, kind, &d, &params.limits)
+        .map_err(|e| user(format!("{}: {e}", p.display())))?;
+    reference.values = r;
+    reference.description = format!("the reference of the drive {}", p.display());
+    Ok(Some(d))
+}
+
+/// Prints the limits a run's motion went beyond, and whether the supervisor of a
+/// real-time run would have aborted it.
+pub fn warn_limits(s: &RunSummary) {
+    for e in &s.limits_exceeded {
+        eprintln!("warning: {e}");
+    }
+}
+
+/// Reads a drive file (`sismo iterate`'s drive.csv): the reference and the drive,
+/// m/s² per tick at `fs`; the time column must step at 1/fs.
+pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+    let c = read_columns(path, &["time_s", "reference_m_s2", "drive_m_s2"])?;
+    let (t, r, d) = (&c.data[0], &c.data[1], &c.data[2]);
+    if r.len() < 2 {
+        return Err(user(format!(
+            "{}: a drive needs at least two rows",
+            path.display()
+        )));
+    }
+    let dt = t[1] - t[0];
+    if (dt * fs - 1.0).abs() > 1e-6 {
+        return Err(user(format!(
+            "{}: the drive steps at {dt} s but the rig runs at {fs} Hz; iterate again for this rig",
+            path.display()
+        )));
+    }
+    Ok((r.clone(), d.clone()))
+}
+
+pub fn step_printer() -> impl FnMut(&str) {
+    let t0 = std::time::Instant::now();
+    move |s: &str| eprintln!("[design {:5.1} s] {s}", t0.elapsed().as_secs_f64())
+}
+
+/// Designs on the twin of `params`.
+pub fn design_on_twin(
+    params: &RigParams,
+    description: &str,
+    s: &DesignSettings,
+) -> Result<DesignOutcome> {
+    let mut table = TwinTable {
+        params: params.clone(),
+        description: description.to_string(),
+    };
+    design(&mut table, s, &mut step_printer()).map_err(lab)
+}
+
+/// Reads `--design FILE`.
+pub fn load_design(path: &Path) -> Result<Design> {
+    Design::load(path).map_err(lab)
+}
+
+/// The rig's description for reports.
+pub fn rig_description(rig: Option<&Path>) -> String {
+    rig.map(|p| p.display().to_string())
+        .unwrap_or_else(|| "embedded default".into())
+}
