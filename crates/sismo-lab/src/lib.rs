@@ -5,6 +5,10 @@
 //! functions: settings in, serialisable results out. The CLI only parses
 //! arguments and writes files.
 //!
+//! * [`reference`]: references (synthetic, embedded and file records) built at the
+//!   rig's rate and checked against its limits.
+//! * [`rig_file`]: rig files (TOML) and the embedded default rig.
+//! * [`columns`]: numeric columns of CSV files.
 //! * [`procedure`]: the paper's §4 — [`procedure::tune`], [`procedure::identify`],
 //!   [`procedure::design_inverses`], all three as [`procedure::design`] — and
 //!   [`procedure::run_controller`] to play a controller of a design.
@@ -18,10 +22,13 @@
 //! * [`iterate`]: drive iteration (time waveform replication) on any table.
 //! * [`study`]: robustness studies, one design on many rig variants, on every core.
 
+pub mod columns;
 pub mod controllers;
 pub mod design;
 pub mod iterate;
 pub mod procedure;
+pub mod reference;
+pub mod rig_file;
 pub mod settings;
 pub mod study;
 pub mod summary;
@@ -55,14 +62,48 @@ pub enum LabError {
     /// A numerical step failed (no convergence).
     #[error("internal: {0}")]
     Internal(String),
+    /// A file's content is not what it must be (the message names the file, and
+    /// the line and column or the field).
+    #[error("{0}")]
+    Input(String),
+    /// A setting outside what it allows, by the library's name for it (`peak`,
+    /// `time_scale`); a front end names its own flag for it.
+    #[error("{name} must lie in {allowed}, got {value}")]
+    Setting {
+        /// The setting.
+        name: &'static str,
+        /// What it allows.
+        allowed: String,
+        /// What it was given.
+        value: String,
+    },
+    /// A reference the rig cannot play, with the scale that would fit.
+    #[error("{0}")]
+    Limits(Box<reference::LimitsRefusal>),
+    /// A core computation refused or failed; `context` says which.
+    #[error("{context}: {source}")]
+    Core {
+        /// What was being computed.
+        context: String,
+        /// The core's error.
+        #[source]
+        source: sismo_core::Error,
+    },
 }
 
 impl LabError {
     /// True when the user can fix it (exit code 2 in the CLI).
     pub fn is_user_error(&self) -> bool {
-        matches!(
-            self,
-            LabError::Settings(_) | LabError::Design(_) | LabError::Refused(_) | LabError::Io(_)
-        )
+        match self {
+            LabError::Settings(_)
+            | LabError::Design(_)
+            | LabError::Refused(_)
+            | LabError::Io(_)
+            | LabError::Input(_)
+            | LabError::Setting { .. }
+            | LabError::Limits(_) => true,
+            LabError::Core { source, .. } => source.is_user_error(),
+            LabError::Table(_) | LabError::Aborted(_) | LabError::Internal(_) => false,
+        }
     }
 }

@@ -1,11 +1,11 @@
 //! Shared FRF estimation arguments and the FRF CSV file.
 
 use crate::cli::error::user;
-use crate::table::{read_columns, write_csv};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, WelchPlan, Window};
+use sismo_lab::columns::{read_columns, write_csv};
 use std::path::{Path, PathBuf};
 
 /// Where the test record is and how to estimate its FRF.
@@ -196,5 +196,5 @@ pub fn write_frf_csv(path: &Path, est: &FrfEstimate, model: Option<&[C64]>) -> R
         }
         r
     });
-    write_csv(path, &header, rows)
+    Ok(write_csv(path, &header, rows)?)
 }

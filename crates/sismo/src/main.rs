@@ -37,8 +37,6 @@ mod model_io;
 mod plots;
 mod reference_io;
 mod report;
-mod rig_io;
-mod table;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -42,12 +42,23 @@ pub fn user(msg: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(UserError(msg.into()))
 }
 
-/// A library procedure's error: the user's to fix (exit 2) or not (exit 1).
+/// A library procedure's error: the user's to fix (exit 2) or not (exit 1). A
+/// setting the library names is shown as the flag that sets it (`time_scale` →
+/// `--time-scale`), and a limits refusal suggests `--peak`.
 pub fn lab(e: sismo_lab::LabError) -> anyhow::Error {
-    if e.is_user_error() {
-        user(e.to_string())
-    } else {
-        anyhow::Error::new(e)
+    use sismo_lab::LabError;
+    match &e {
+        LabError::Setting {
+            name,
+            allowed,
+            value,
+        } => user(format!(
+            "--{} must lie in {allowed}, got {value}",
+            name.replace('_', "-")
+        )),
+        LabError::Limits(r) => user(r.message("--peak")),
+        _ if e.is_user_error() => user(e.to_string()),
+        _ => anyhow::Error::new(e),
     }
 }
 
@@ -57,6 +68,8 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
     let is_user = e.chain().any(|c| {
         c.downcast_ref::<UserError>().is_some()
             || c.downcast_ref::<sismo_core::Error>()
+                .is_some_and(|e| e.is_user_error())
+            || c.downcast_ref::<sismo_lab::LabError>()
                 .is_some_and(|e| e.is_user_error())
     });
     if is_user { 2 } else { 1 }

@@ -4,25 +4,24 @@
 
 use crate::cli::args::{parse_gsig, parse_tune};
 use crate::cli::error::{lab, user};
-use crate::reference_io::{G, RefArgs, Reference};
-use crate::rig_io::load_rig;
-use crate::table::{read_columns, write_csv};
+use crate::reference_io::{RefArgs, Reference};
 use anyhow::Result;
-use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
+use sismo_core::control::{Gsig, LimitsPreview};
 use sismo_core::plant::RigParams;
+use sismo_lab::columns::{read_columns, write_csv};
 use sismo_lab::controllers::{ControllerKind, commanded_generator};
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
+use sismo_lab::reference::check_against;
+use sismo_lab::rig_file::load_rig;
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
 use sismo_rt::offline::RunRecord;
 use std::path::Path;
 
 /// Builds the reference at the rig's rate and checks it against the rig's stroke,
-/// velocity and acceleration limits through each generator of `generators` — the
-/// TVC's own, and the effective one of a controller that inverts it, which restores
-/// the reference's long-period motion — refusing it with the scale factor that
-/// would fit all of them. Returns the most demanding preview.
+/// velocity and acceleration limits through each generator of `generators`
+/// ([`sismo_lab::reference::check_against`]). Returns the most demanding preview.
 pub fn checked_reference(
     params: &RigParams,
     args: &RefArgs,
@@ -30,46 +29,7 @@ pub fn checked_reference(
 ) -> Result<(Reference, LimitsPreview)> {
     let fs = params.simulation.sample_rate_hz;
     let reference = args.build(fs)?;
-    let lim = &params.limits;
-    let mut worst: Option<LimitsPreview> = None;
-    for g in generators {
-        let pv = preview_limits(
-            &reference.values,
-            fs,
-            *g,
-            lim.stroke_m,
-            lim.velocity_m_per_s,
-            lim.accel_m_s2,
-        )?;
-        if worst.is_none_or(|w| pv.scale_to_fit < w.scale_to_fit) {
-            worst = Some(pv);
-        }
-    }
-    let pv = worst.ok_or_else(|| anyhow::anyhow!("no generator to check the reference with"))?;
-    if !pv.fits() {
-        // Every limit it goes beyond, with its factor.
-        let beyond: Vec<String> = [
-            ("stroke", pv.peak_disp_m / lim.stroke_m),
-            ("velocity", pv.peak_vel_m_s / lim.velocity_m_per_s),
-            ("acceleration", pv.peak_accel_m_s2 / lim.accel_m_s2),
-        ]
-        .iter()
-        .filter(|(_, f)| *f > 1.0)
-        .map(|(n, f)| format!("{n} {f:.2}×"))
-        .collect();
-        return Err(user(format!(
-            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
-             scale it by {:.3} or less (for example --peak {:.3}) or time-compress a record",
-            reference.description,
-            pv.binding,
-            pv.peak_disp_m * 1e3,
-            pv.peak_vel_m_s,
-            pv.peak_accel_m_s2 / G,
-            beyond.join(", "),
-            pv.scale_to_fit,
-            pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99
-        )));
-    }
+    let pv = check_against(&params.limits, fs, &reference, generators).map_err(lab)?;
     Ok((reference, pv))
 }
 
@@ -118,7 +78,7 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
 
 /// Writes run.csv.
 pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
-    write_csv(
+    Ok(write_csv(
         path,
         &[
             "time_s",
@@ -152,7 +112,7 @@ pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
                 rec.pb[k],
             ]
         }),
-    )
+    )?)
 }
 
 /// The rig to run on: `--rig`, else the design's own twin, else the embedded default.

@@ -9,13 +9,13 @@ use crate::cli::error::user;
 use crate::fit_io::{FitArgs, fit_and_report};
 use crate::frf_io::{FrfArgs, write_frf_csv};
 use crate::model_io::write_identified;
-use crate::table::write_csv;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::paper;
 use sismo_core::signal::{Gaussian, band_limited_noise};
+use sismo_lab::columns::write_csv;
 use std::path::PathBuf;
 
 const G: f64 = 9.80665;

@@ -7,13 +7,13 @@ use crate::cli::link::{
 };
 use crate::cli::prepare::{design_on_twin, rig_description, step_printer};
 use crate::reference_io::G;
-use crate::rig_io::load_rig;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::control::{GeneratorInverseSpec, QFilter};
 use sismo_lab::controllers::available;
 use sismo_lab::design::{Design, Track};
 use sismo_lab::procedure::{DesignSettings, design};
+use sismo_lab::rig_file::load_rig;
 use sismo_rt::safety::OverrunPolicy;
 use std::path::PathBuf;
 

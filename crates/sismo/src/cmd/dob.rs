@@ -3,12 +3,12 @@
 use crate::cli::args::build_inverse;
 use crate::cli::error::user;
 use crate::model_io::{read_plant, write_text};
-use crate::table::read_columns;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::C64;
 use sismo_core::control::{DobConfig, DobDesign, QFilter};
+use sismo_lab::columns::read_columns;
 use std::path::PathBuf;
 
 /// Design the inverse-model disturbance observer d̂ = Q·(F·y − z^-q·u) of the

@@ -3,13 +3,13 @@
 use crate::cli::args::build_inverse;
 use crate::cli::error::user;
 use crate::model_io::{read_plant, write_text};
-use crate::table::{read_columns, write_csv};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::control::FeedforwardInverse;
 use sismo_core::inverse::StableInverse;
 use sismo_core::poly::{poly_from_roots, polymul};
+use sismo_lab::columns::{read_columns, write_csv};
 use std::path::PathBuf;
 
 /// Design a stable inverse of a model (ZMETC, ZPETC, NPZ-ignore or exact with

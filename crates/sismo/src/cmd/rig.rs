@@ -1,10 +1,10 @@
 //! `sismo rig`: print, check and linearise rig files.
 
 use crate::cli::error::user;
-use crate::rig_io::{DEFAULT_RIG_TOML, load_rig};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::plant::{linearise, merritt};
+use sismo_lab::rig_file::{DEFAULT_RIG_TOML, load_rig};
 use std::path::PathBuf;
 
 /// Print the embedded default rig, or check a rig file and report its hydraulic

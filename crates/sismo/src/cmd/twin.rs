@@ -2,9 +2,9 @@
 
 use crate::cli::error::user;
 use crate::cli::link::load_key;
-use crate::rig_io::load_rig;
 use anyhow::Result;
 use clap::Args as ClapArgs;
+use sismo_lab::rig_file::load_rig;
 use sismo_rt::udp::{Faults, TwinServer};
 use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};

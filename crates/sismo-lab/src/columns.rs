@@ -1,8 +1,14 @@
-//! Reading numeric columns from a CSV file with a header row.
+//! Numeric columns of CSV files with a header row: one reader for every file
+//! Sismo reads (records, test recordings, drives, FRFs), and the writer of its own.
 
-use crate::cli::error::user;
-use anyhow::{Context, Result};
+use crate::LabError;
 use std::path::Path;
+
+type Result<T> = std::result::Result<T, LabError>;
+
+fn user(msg: String) -> LabError {
+    LabError::Input(msg)
+}
 
 /// Named numeric columns read from a CSV file.
 pub struct Columns {
@@ -147,14 +153,16 @@ pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f6
         std::fs::create_dir_all(dir)
             .map_err(|e| user(format!("cannot create folder {}: {e}", dir.display())))?;
     }
+    let failed =
+        |e: &dyn std::fmt::Display| LabError::Io(format!("writing {}: {e}", path.display()));
     let mut w = csv::Writer::from_path(path)
         .map_err(|e| user(format!("cannot write {}: {e}", path.display())))?;
-    w.write_record(header)?;
+    w.write_record(header).map_err(|e| failed(&e))?;
     for r in rows {
-        w.write_record(r.iter().map(|v| format!("{v:e}")))?;
+        w.write_record(r.iter().map(|v| format!("{v:e}")))
+            .map_err(|e| failed(&e))?;
     }
-    w.flush()
-        .with_context(|| format!("writing {}", path.display()))?;
+    w.flush().map_err(|e| failed(&e))?;
     Ok(())
 }
 

@@ -1,9 +1,18 @@
 //! Rig files (TOML) and the embedded default rig.
+//!
+//! A rig file holds the table's physics (the twin's parameters), its limits and
+//! sensor ranges, with SI units in the key names; `assets/default-rig.toml` is the
+//! paper's table with a comment on every key.
 
-use crate::cli::error::user;
-use anyhow::Result;
+use crate::LabError;
 use sismo_core::plant::RigParams;
 use std::path::Path;
+
+type Result<T> = std::result::Result<T, LabError>;
+
+fn user(msg: String) -> LabError {
+    LabError::Input(msg)
+}
 
 /// The embedded default rig file, with its comments.
 pub const DEFAULT_RIG_TOML: &str = include_str!("../../../assets/default-rig.toml");

@@ -1,0 +1,517 @@
+//! References: what the table is asked to follow, built at the rig's rate and
+//! checked against its limits before anything moves.
+//!
+//! A [`ReferenceSpec`] names a synthetic signal (random, Schroeder multisine, sine,
+//! log sweep) or a ground-motion record (the embedded El Centro 1940 and
+//! Northridge 1994 records, a PEER `.AT2` file, or a CSV file of time and
+//! acceleration), with its level and, for a record, its time scale. [`build`] turns
+//! it into samples at `fs` Hz in m/s²; [`check_against`] runs them through the TVC's
+//! reference generator(s) and refuses a reference the rig cannot play with a
+//! [`LimitsRefusal`] that says by how much to scale it.
+//!
+//! ```
+//! use sismo_lab::reference::{ReferenceSpec, Shape, build};
+//! let spec = ReferenceSpec { duration_s: 2.0, ..ReferenceSpec::new(Shape::Random { band_hz: (2.0, 45.0), seed: 1 }) };
+//! let r = build(&spec, 1000.0).unwrap();
+//! assert_eq!(r.values.len(), 2000);
+//! ```
+
+use crate::LabError;
+use crate::columns::{read_columns, read_header};
+use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
+use sismo_core::plant::LimitParams;
+use sismo_core::signal::{
+    G, Level, cosine_taper, multisine, parse_at2, random, record_to_reference, scale_to, sine,
+    sweep,
+};
+use std::path::{Path, PathBuf};
+
+/// El Centro 1940, Imperial Valley, component 180 (PEER NGA-West2 RSN 6).
+pub const ELCENTRO_AT2: &str =
+    include_str!("../../../assets/ground-motions/RSN6_IMPVALL.I_I-ELC180-hor1.AT2");
+/// Northridge 1994 aftershock, Sylmar, component 360 (PEER NGA-West2 RSN 1690).
+pub const NORTHRIDGE_AT2: &str =
+    include_str!("../../../assets/ground-motions/RSN1690_NORTH151_SYL360-hor2.AT2");
+
+/// The taper at both ends of a synthetic reference, s.
+pub const SYNTHETIC_TAPER_S: f64 = 0.25;
+/// The level of a synthetic reference when none is given: 0.5 g peak.
+pub const DEFAULT_SYNTHETIC_PEAK_M_S2: f64 = 0.5 * G;
+/// Largest peak a reference may be scaled to, m/s² (20 g).
+pub const MAX_PEAK_M_S2: f64 = 20.0 * G;
+/// Largest RMS a reference may be scaled to, m/s² (10 g).
+pub const MAX_RMS_M_S2: f64 = 10.0 * G;
+/// Largest time scale of a record.
+pub const MAX_TIME_SCALE: f64 = 10.0;
+/// The shortest test, s.
+pub const MIN_TEST_S: f64 = 0.5;
+
+/// A ground-motion record.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Record {
+    /// El Centro 1940 (embedded).
+    ElCentro,
+    /// The Northridge 1994 aftershock (embedded).
+    Northridge,
+    /// A PEER `.AT2` file.
+    At2(PathBuf),
+    /// A CSV file with a header: time in s first, acceleration second (m/s² when
+    /// its name ends in `_m_s2` or `m/s2`, g otherwise).
+    Csv(PathBuf),
+}
+
+impl Record {
+    /// A record named on a command line: `elcentro`, `northridge`, or a path
+    /// (`.AT2` read as PEER, anything else as CSV).
+    pub fn from_name(name: &str) -> Record {
+        match name {
+            "elcentro" => Record::ElCentro,
+            "northridge" => Record::Northridge,
+            path if path.to_ascii_lowercase().ends_with(".at2") => Record::At2(path.into()),
+            path => Record::Csv(path.into()),
+        }
+    }
+}
+
+/// The signal's shape.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// Band-limited Gaussian noise.
+    Random {
+        /// Band, Hz.
+        band_hz: (f64, f64),
+        /// Seed.
+        seed: u64,
+    },
+    /// Schroeder-phased multisine on a 0.5 Hz grid.
+    Multisine {
+        /// Band, Hz.
+        band_hz: (f64, f64),
+    },
+    /// A sine.
+    Sine {
+        /// Frequency, Hz.
+        frequency_hz: f64,
+    },
+    /// A logarithmic sweep.
+    Sweep {
+        /// From, to, Hz.
+        band_hz: (f64, f64),
+    },
+    /// A ground-motion record.
+    Record(Record),
+}
+
+/// A reference to build: the shape, its level, length and time scale.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceSpec {
+    /// What signal.
+    pub shape: Shape,
+    /// Peak or RMS acceleration, m/s² [default: a synthetic reference at 0.5 g
+    /// peak; a record at its own level].
+    pub level: Option<Level>,
+    /// Length of a synthetic reference, s.
+    pub duration_s: f64,
+    /// Time scale of a record (0.5 halves its duration, as in the paper).
+    pub time_scale: f64,
+}
+
+impl ReferenceSpec {
+    /// `shape` with the defaults: its own level, 10 s, time scale 1.
+    pub fn new(shape: Shape) -> ReferenceSpec {
+        ReferenceSpec {
+            shape,
+            level: None,
+            duration_s: 10.0,
+            time_scale: 1.0,
+        }
+    }
+}
+
+/// A reference ready to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    /// Acceleration per tick, m/s².
+    pub values: Vec<f64>,
+    /// What it is, for reports.
+    pub description: String,
+    /// What the reader noticed and assumed (a column without a unit, …).
+    pub notes: Vec<String>,
+}
+
+fn setting(name: &'static str, allowed: &str, value: f64) -> LabError {
+    // A value converted from g and back shows as it was typed.
+    let shown = (value * 1e9).round() / 1e9;
+    LabError::Setting {
+        name,
+        allowed: allowed.into(),
+        value: if shown.is_finite() { shown } else { value }.to_string(),
+    }
+}
+
+fn band_ok(name: &'static str, (lo, hi): (f64, f64)) -> Result<(f64, f64), LabError> {
+    if lo.is_finite() && hi.is_finite() && lo >= 0.0 && hi > lo {
+        Ok((lo, hi))
+    } else {
+        Err(LabError::Setting {
+            name,
+            allowed: "LO,HI in Hz with 0 ≤ LO < HI".into(),
+            value: format!("{lo},{hi}"),
+        })
+    }
+}
+
+fn core(context: &str) -> impl FnOnce(sismo_core::Error) -> LabError + '_ {
+    move |source| LabError::Core {
+        context: context.to_string(),
+        source,
+    }
+}
+
+/// Builds the reference at `fs` Hz, in m/s².
+pub fn build(spec: &ReferenceSpec, fs: f64) -> Result<Reference, LabError> {
+    match spec.level {
+        Some(Level::Peak(p)) if !(p.is_finite() && p > 0.0 && p <= MAX_PEAK_M_S2) => {
+            return Err(setting("peak", "(0, 20] g", p / G));
+        }
+        Some(Level::Rms(r)) if !(r.is_finite() && r > 0.0 && r <= MAX_RMS_M_S2) => {
+            return Err(setting("rms", "(0, 10] g", r / G));
+        }
+        _ => {}
+    }
+    let ts = spec.time_scale;
+    if !(ts.is_finite() && ts > 0.0 && ts <= MAX_TIME_SCALE) {
+        return Err(setting("time_scale", "(0, 10]", ts));
+    }
+    let synthetic_level = spec
+        .level
+        .unwrap_or(Level::Peak(DEFAULT_SYNTHETIC_PEAK_M_S2));
+    let lvl_text = match synthetic_level {
+        Level::Peak(p) => format!("peak {:.3} g", p / G),
+        Level::Rms(r) => format!("RMS {:.3} g", r / G),
+    };
+    let amplitude = match synthetic_level {
+        Level::Peak(p) => p,
+        Level::Rms(r) => r * std::f64::consts::SQRT_2,
+    };
+    let dur = spec.duration_s;
+    let taper = SYNTHETIC_TAPER_S;
+    let (values, description, notes) = match &spec.shape {
+        Shape::Random { band_hz, seed } => {
+            let (lo, hi) = band_ok("band", *band_hz)?;
+            let v = random(fs, dur, lo, hi, synthetic_level, taper, *seed)
+                .map_err(core("random reference"))?;
+            let d = format!("random {lo}–{hi} Hz, {lvl_text}, {dur} s, seed {seed}");
+            (v, d, Vec::new())
+        }
+        Shape::Multisine { band_hz } => {
+            let (lo, hi) = band_ok("band", *band_hz)?;
+            let mut v = multisine(fs, dur, 2.0, lo, hi, synthetic_level)
+                .map_err(core("multisine reference"))?;
+            cosine_taper(&mut v, (taper * fs) as usize);
+            let d = format!("Schroeder multisine {lo}–{hi} Hz, {lvl_text}, {dur} s");
+            (v, d, Vec::new())
+        }
+        Shape::Sine { frequency_hz } => {
+            let v =
+                sine(fs, dur, *frequency_hz, amplitude, taper).map_err(core("sine reference"))?;
+            let d = format!(
+                "sine {frequency_hz} Hz, peak {:.3} g, {dur} s",
+                amplitude / G
+            );
+            (v, d, Vec::new())
+        }
+        Shape::Sweep { band_hz } => {
+            let (lo, hi) = band_ok("band", *band_hz)?;
+            let lo = lo.max(0.1);
+            let v = sweep(fs, dur, lo, hi, amplitude, taper).map_err(core("sweep reference"))?;
+            let d = format!(
+                "log sweep {lo}–{hi} Hz, peak {:.3} g, {dur} s",
+                amplitude / G
+            );
+            (v, d, Vec::new())
+        }
+        Shape::Record(rec) => record(rec, spec.level, ts, fs)?,
+    };
+    Ok(Reference {
+        values,
+        description,
+        notes,
+    })
+}
+
+/// A record at `fs` after baseline correction, scaled to `level` if given.
+fn record(
+    rec: &Record,
+    level: Option<Level>,
+    time_scale: f64,
+    fs: f64,
+) -> Result<(Vec<f64>, String, Vec<String>), LabError> {
+    let mut notes = Vec::new();
+    let (name, dt, vals) = match rec {
+        Record::ElCentro => {
+            let r = parse_at2(ELCENTRO_AT2).map_err(core("El Centro"))?;
+            (format!("El Centro 1940 ({})", r.event), r.dt, r.values_g)
+        }
+        Record::Northridge => {
+            let r = parse_at2(NORTHRIDGE_AT2).map_err(core("Northridge"))?;
+            (format!("Northridge 1994 ({})", r.event), r.dt, r.values_g)
+        }
+        Record::At2(p) | Record::Csv(p) => {
+            let path = p.display().to_string();
+            if !p.exists() {
+                return Err(LabError::Input(format!(
+                    "reference '{path}': no such file, and not one of random, multisine, sine, sweep, elcentro, northridge"
+                )));
+            }
+            if matches!(rec, Record::At2(_)) {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| LabError::Input(format!("cannot read {path}: {e}")))?;
+                let r = parse_at2(&text).map_err(|e| LabError::Input(format!("{path}: {e}")))?;
+                (format!("{path} ({})", r.event), r.dt, r.values_g)
+            } else {
+                let (dt, v) = record_from_csv(p, &mut notes)?;
+                (path, dt, v)
+            }
+        }
+    };
+    let dt_scaled = dt * time_scale;
+    let mut v = record_to_reference(&vals, dt, time_scale, fs).map_err(core(&name))?;
+    if (v.len() as f64) < MIN_TEST_S * fs {
+        return Err(LabError::Input(format!(
+            "{name}: the record lasts {:.3} s at time scale {time_scale}; a test needs at least 0.5 s",
+            v.len() as f64 / fs,
+        )));
+    }
+    // What is left once the baseline is removed must move the table.
+    let left = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if left <= 1e-6 * G {
+        return Err(LabError::Input(format!(
+            "{name}: the record's peak is {:.3e} g after baseline correction: there is nothing to play (is the acceleration column the right one, and in g or m/s²?)",
+            left / G
+        )));
+    }
+    if let Some(l) = level {
+        scale_to(&mut v, l).map_err(core(&name))?;
+    }
+    let peak = v.iter().map(|x| x.abs()).fold(0.0, f64::max) / G;
+    let description = format!(
+        "{name}, time scale {time_scale}, {:.2} s, peak {peak:.3} g",
+        vals.len() as f64 * dt_scaled
+    );
+    Ok((v, description, notes))
+}
+
+/// Unit of a record column from its name's suffix: `_m_s2` (or `m/s2`, `m/s^2`)
+/// is m/s², `_g` (or `(g)`) is g; a name without a unit is read as g, as
+/// documented, and noted. Returns the factor to g.
+fn column_unit_to_g(path: &Path, name: &str, notes: &mut Vec<String>) -> f64 {
+    let n = name.to_ascii_lowercase();
+    if n.ends_with("_m_s2") || n.ends_with("m/s2") || n.ends_with("m/s^2") || n.ends_with("(m/s2)")
+    {
+        1.0 / G
+    } else if n.ends_with("_g") || n.ends_with("(g)") || n == "g" {
+        1.0
+    } else {
+        notes.push(format!(
+            "{}: column '{name}' names no unit; read as g (name it accel_g or accel_m_s2 to say)",
+            path.display()
+        ));
+        1.0
+    }
+}
+
+fn record_from_csv(path: &Path, notes: &mut Vec<String>) -> Result<(f64, Vec<f64>), LabError> {
+    let names = read_header(path)?;
+    if names.len() < 2 {
+        return Err(LabError::Input(format!(
+            "{}: a record CSV needs a header and two columns (time in s, acceleration in g or m/s²); found {} column(s)",
+            path.display(),
+            names.len()
+        )));
+    }
+    let to_g = column_unit_to_g(path, &names[1], notes);
+    let c = read_columns(path, &[&names[0], &names[1]])?;
+    let (t, a) = (&c.data[0], &c.data[1]);
+    if t.len() < 2 {
+        return Err(LabError::Input(format!(
+            "{}: the record needs at least 2 samples",
+            path.display()
+        )));
+    }
+    let dt = t[1] - t[0];
+    if dt.is_nan() || dt <= 0.0 {
+        return Err(LabError::Input(format!(
+            "{}: time must increase (line 3)",
+            path.display()
+        )));
+    }
+    for k in 1..t.len() {
+        if ((t[k] - t[k - 1]) - dt).abs() > 1e-6 * dt.max(1e-9) + 1e-9 {
+            return Err(LabError::Input(format!(
+                "{}: the time step changes at line {} ({} s instead of {dt} s); resample the record to a uniform step",
+                path.display(),
+                k + 2,
+                t[k] - t[k - 1]
+            )));
+        }
+    }
+    Ok((dt, a.iter().map(|v| v * to_g).collect()))
+}
+
+/// A reference the rig cannot play: what it asks, which limits it goes beyond and
+/// by how much to scale it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitsRefusal {
+    /// The reference.
+    pub description: String,
+    /// The most demanding preview.
+    pub preview: LimitsPreview,
+    /// Each limit it goes beyond, with the factor: `(name, factor > 1)`.
+    pub beyond: Vec<(&'static str, f64)>,
+    /// The peak acceleration that would fit, g (1 % inside the scale to fit).
+    pub fitting_peak_g: f64,
+}
+
+impl LimitsRefusal {
+    /// The refusal in words, with `how` the way to ask for a smaller peak (the
+    /// CLI says `--peak`, a program its own).
+    pub fn message(&self, how: &str) -> String {
+        let pv = &self.preview;
+        let beyond: Vec<String> = self
+            .beyond
+            .iter()
+            .map(|(n, f)| format!("{n} {f:.2}×"))
+            .collect();
+        format!(
+            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
+             scale it by {:.3} or less (for example {how} {:.3}) or time-compress a record",
+            self.description,
+            pv.binding,
+            pv.peak_disp_m * 1e3,
+            pv.peak_vel_m_s,
+            pv.peak_accel_m_s2 / G,
+            beyond.join(", "),
+            pv.scale_to_fit,
+            self.fitting_peak_g
+        )
+    }
+}
+
+impl std::fmt::Display for LimitsRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message("a peak of (g)"))
+    }
+}
+
+/// Checks `reference` (at `fs`) against the rig's stroke, velocity and
+/// acceleration limits through each generator of `generators` — the TVC's own,
+/// and the effective one of a controller that inverts it, which restores the
+/// reference's long-period motion. Returns the most demanding preview, or a
+/// [`LabError::Limits`] refusal with the scale that would fit all of them.
+pub fn check_against(
+    limits: &LimitParams,
+    fs: f64,
+    reference: &Reference,
+    generators: &[Gsig],
+) -> Result<LimitsPreview, LabError> {
+    let mut worst: Option<LimitsPreview> = None;
+    for g in generators {
+        let pv = preview_limits(
+            &reference.values,
+            fs,
+            *g,
+            limits.stroke_m,
+            limits.velocity_m_per_s,
+            limits.accel_m_s2,
+        )
+        .map_err(core("limits preview"))?;
+        if worst.is_none_or(|w| pv.scale_to_fit < w.scale_to_fit) {
+            worst = Some(pv);
+        }
+    }
+    let pv = worst
+        .ok_or_else(|| LabError::Internal("no generator to check the reference with".into()))?;
+    if pv.fits() {
+        return Ok(pv);
+    }
+    let beyond = [
+        ("stroke", pv.peak_disp_m / limits.stroke_m),
+        ("velocity", pv.peak_vel_m_s / limits.velocity_m_per_s),
+        ("acceleration", pv.peak_accel_m_s2 / limits.accel_m_s2),
+    ]
+    .into_iter()
+    .filter(|(_, f)| *f > 1.0)
+    .collect();
+    Err(LabError::Limits(Box::new(LimitsRefusal {
+        description: reference.description.clone(),
+        preview: pv,
+        beyond,
+        fitting_peak_g: pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99,
+    })))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_records_build_at_their_own_level_and_time_scale() {
+        for (rec, name) in [
+            (Record::ElCentro, "El Centro"),
+            (Record::Northridge, "Northridge"),
+        ] {
+            let spec = ReferenceSpec {
+                time_scale: 0.5,
+                ..ReferenceSpec::new(Shape::Record(rec))
+            };
+            let r = build(&spec, 1000.0).unwrap();
+            assert!(r.description.starts_with(name), "{}", r.description);
+            assert!(r.values.len() > 5000 && r.values.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    #[test]
+    fn a_level_is_reached_and_a_bad_one_names_its_setting() {
+        let mut spec = ReferenceSpec::new(Shape::Record(Record::ElCentro));
+        spec.level = Some(Level::Peak(0.3 * G));
+        let r = build(&spec, 1000.0).unwrap();
+        let peak = r.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!((peak - 0.3 * G).abs() < 1e-9, "{peak}");
+        spec.level = Some(Level::Peak(25.0 * G));
+        match build(&spec, 1000.0) {
+            Err(LabError::Setting { name, .. }) => assert_eq!(name, "peak"),
+            other => panic!("{other:?}"),
+        }
+        spec.level = None;
+        spec.time_scale = 0.0;
+        assert!(matches!(
+            build(&spec, 1000.0),
+            Err(LabError::Setting {
+                name: "time_scale",
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn a_reference_beyond_the_limits_is_refused_with_the_scale_that_fits() {
+        let limits = sismo_core::plant::RigParams::default().limits;
+        let mut spec = ReferenceSpec::new(Shape::Record(Record::ElCentro));
+        spec.level = Some(Level::Peak(3.0 * G));
+        let r = build(&spec, 1000.0).unwrap();
+        let e = check_against(&limits, 1000.0, &r, &[Gsig::DAMPED]).unwrap_err();
+        let LabError::Limits(refusal) = e else {
+            panic!("{e:?}")
+        };
+        assert!(refusal.preview.scale_to_fit < 1.0);
+        assert!(refusal.beyond.iter().any(|(n, _)| *n == "acceleration"));
+        // The scale it names fits.
+        let mut scaled = r.clone();
+        for v in &mut scaled.values {
+            *v *= refusal.preview.scale_to_fit * 0.999;
+        }
+        assert!(check_against(&limits, 1000.0, &scaled, &[Gsig::DAMPED]).is_ok());
+        assert!(refusal.message("--peak").contains("--peak"));
+    }
+}
