@@ -7,6 +7,8 @@
 //!
 //! * [`reference`]: references (synthetic, embedded and file records) built at the
 //!   rig's rate and checked against its limits.
+//! * [`session`]: a test's preparation (design loaded or made, rig, reference
+//!   checked against its limits, the rate checked).
 //! * [`rig_file`]: rig files (TOML) and the embedded default rig.
 //! * [`columns`]: numeric columns of CSV files.
 //! * [`procedure`]: the paper's §4 — [`procedure::tune`], [`procedure::identify`],
@@ -29,6 +31,7 @@ pub mod iterate;
 pub mod procedure;
 pub mod reference;
 pub mod rig_file;
+pub mod session;
 pub mod settings;
 pub mod study;
 pub mod summary;

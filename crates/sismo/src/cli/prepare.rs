@@ -8,14 +8,13 @@ use crate::reference_io::{RefArgs, Reference};
 use anyhow::Result;
 use sismo_core::control::{Gsig, LimitsPreview};
 use sismo_core::plant::RigParams;
-use sismo_lab::columns::{read_columns, write_csv};
-use sismo_lab::controllers::{ControllerKind, commanded_generator};
+use sismo_lab::columns::write_csv;
+use sismo_lab::controllers::ControllerKind;
 use sismo_lab::design::Design;
-use sismo_lab::procedure::{DesignOutcome, DesignSettings, design};
+use sismo_lab::procedure::{DesignOutcome, DesignSettings};
 use sismo_lab::reference::check_against;
-use sismo_lab::rig_file::load_rig;
+use sismo_lab::session::{self, DesignSource, RigChoice, RunRequest};
 use sismo_lab::summary::RunSummary;
-use sismo_lab::table::TwinTable;
 use sismo_rt::offline::RunRecord;
 use std::path::Path;
 
@@ -117,16 +116,11 @@ pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
 
 /// The rig to run on: `--rig`, else the design's own twin, else the embedded default.
 pub fn rig_for(rig: Option<&Path>, design: Option<&Design>) -> Result<(RigParams, String)> {
-    match (rig, design.and_then(|d| d.rig.params.clone())) {
-        (Some(p), _) => Ok((load_rig(Some(p))?, p.display().to_string())),
-        (None, Some(params)) => {
-            let d = design
-                .map(|d| d.rig.description.clone())
-                .unwrap_or_default();
-            Ok((params, format!("{d} (the design's twin)")))
-        }
-        (None, None) => Ok((load_rig(None)?, "embedded default".into())),
-    }
+    session::rig_for(&rig_choice(rig), design).map_err(lab)
+}
+
+fn rig_choice(rig: Option<&Path>) -> RigChoice {
+    rig.map_or(RigChoice::DesignsOwn, |p| RigChoice::File(p.into()))
 }
 
 /// What `sismo run` and `sismo rt` share before anything moves: the controller,
@@ -169,8 +163,9 @@ pub struct PrepareArgs<'a> {
 }
 
 /// Checks everything cheap first (controller, output folder, design file, rig,
-/// reference against the rig's limits); then, without `--design`, designs on the
-/// rig's twin (said on stderr, saved as `out/design.json`).
+/// reference against the rig's limits: [`session::plan`]); then, without
+/// `--design`, designs on the rig's twin (said on stderr, saved as
+/// `out/design.json`).
 pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
     refuse_earlier_results(a.out, a.force)?;
     let kind = ControllerKind::parse(a.controller)
@@ -181,50 +176,50 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
              (drop them, or make a new design with `sismo design --gsig … --tvc …`)",
         ));
     }
-    let loaded = a.design.map(load_design).transpose()?;
-    let (params, rig_desc) = rig_for(a.rig, loaded.as_ref())?;
-    let settings = DesignSettings {
-        gsig: parse_gsig(a.gsig.unwrap_or("damped"))?,
-        tune: parse_tune(a.tvc.unwrap_or("auto"))?,
-        ..DesignSettings::default()
+    let design = match a.design {
+        Some(p) => DesignSource::File(p.into()),
+        None => DesignSource::Make(DesignSettings {
+            gsig: parse_gsig(a.gsig.unwrap_or("damped"))?,
+            tune: parse_tune(a.tvc.unwrap_or("auto"))?,
+            ..DesignSettings::default()
+        }),
     };
-    let gsig = loaded.as_ref().map_or(settings.gsig, |d| d.tvc.gsig);
-    let gi = loaded
-        .as_ref()
-        .map_or(settings.generator_inverse, |d| d.generator_inverse);
-    let (reference, preview) =
-        checked_reference(&params, a.reference, &[commanded_generator(gsig, gi, kind)])?;
+    let request = RunRequest {
+        controller: kind,
+        design,
+        rig: rig_choice(a.rig),
+        reference: a.reference.spec()?,
+    };
+    let plan = session::plan(&request).map_err(lab)?;
+    for n in &plan.reference.notes {
+        eprintln!("note: {n}");
+    }
     // The output folder once the request is known to be playable: a refusal leaves
     // nothing behind.
     prepare_out_dir(a.out)?;
-    let (design, design_desc) = match (loaded, a.design) {
-        (Some(d), Some(p)) => (d, p.display().to_string()),
-        _ => {
-            eprintln!(
-                "no --design given: designing on the twin of {rig_desc} first (tune, {} s identification, inverses, observers)",
-                settings.ident_duration_s
-            );
-            let d = design_on_twin(&params, &rig_desc, &settings)?.design;
+    if plan.loaded.is_none() {
+        eprintln!(
+            "no --design given: designing on the twin of {} first (tune, {} s identification, inverses, observers)",
+            plan.rig_desc, plan.settings.ident_duration_s
+        );
+    }
+    let p = plan.design(&mut step_printer()).map_err(lab)?;
+    let design_desc = match &p.design_file {
+        Some(f) => f.display().to_string(),
+        None => {
             let saved = a.out.join("design.json");
-            d.save(&saved).map_err(lab)?;
+            p.design.save(&saved).map_err(lab)?;
             eprintln!("design saved as {}", saved.display());
-            (d, saved.display().to_string())
+            saved.display().to_string()
         }
     };
-    let fs = params.simulation.sample_rate_hz;
-    if (design.fs - fs).abs() > 1e-9 * fs {
-        return Err(user(format!(
-            "the design is for {} Hz but the rig runs at {fs} Hz; make a design for this rig",
-            design.fs
-        )));
-    }
     Ok(Prepared {
-        kind,
-        params,
-        rig_desc,
-        reference,
-        preview,
-        design,
+        kind: p.kind,
+        params: p.params,
+        rig_desc: p.rig_desc,
+        reference: p.reference,
+        preview: p.preview,
+        design: p.design,
         design_desc,
     })
 }
@@ -238,15 +233,8 @@ pub fn replayed_drive(
     params: &RigParams,
     reference: &mut Reference,
 ) -> Result<Option<Vec<f64>>> {
-    let Some(p) = path else {
-        return Ok(None);
-    };
-    let (r, d) = load_drive(p, design.fs)?;
-    sismo_lab::iterate::check_drive(design, kind, &d, &params.limits)
-        .map_err(|e| user(format!("{}: {e}", p.display())))?;
-    reference.values = r;
-    reference.description = format!("the reference of the drive {}", p.display());
-    Ok(Some(d))
+    path.map(|p| session::replay_drive(p, design, kind, params, reference).map_err(lab))
+        .transpose()
 }
 
 /// Prints the limits a run's motion went beyond, and whether the supervisor of a
@@ -257,48 +245,24 @@ pub fn warn_limits(s: &RunSummary) {
     }
 }
 
-/// Reads a drive file (`sismo iterate`'s drive.csv): the reference and the drive,
-/// m/s² per tick at `fs`; the time column must step at 1/fs.
-pub fn load_drive(path: &Path, fs: f64) -> Result<(Vec<f64>, Vec<f64>)> {
-    let c = read_columns(path, &["time_s", "reference_m_s2", "drive_m_s2"])?;
-    let (t, r, d) = (&c.data[0], &c.data[1], &c.data[2]);
-    if r.len() < 2 {
-        return Err(user(format!(
-            "{}: a drive needs at least two rows",
-            path.display()
-        )));
-    }
-    let dt = t[1] - t[0];
-    if (dt * fs - 1.0).abs() > 1e-6 {
-        return Err(user(format!(
-            "{}: the drive steps at {dt} s but the rig runs at {fs} Hz; iterate again for this rig",
-            path.display()
-        )));
-    }
-    Ok((r.clone(), d.clone()))
-}
-
+/// Prints each step of a design with the time since it began.
 pub fn step_printer() -> impl FnMut(&str) {
     let t0 = std::time::Instant::now();
     move |s: &str| eprintln!("[design {:5.1} s] {s}", t0.elapsed().as_secs_f64())
 }
 
-/// Designs on the twin of `params`.
+/// Designs on the twin of `params`, each step printed.
 pub fn design_on_twin(
     params: &RigParams,
     description: &str,
     s: &DesignSettings,
 ) -> Result<DesignOutcome> {
-    let mut table = TwinTable {
-        params: params.clone(),
-        description: description.to_string(),
-    };
-    design(&mut table, s, &mut step_printer()).map_err(lab)
+    session::design_on_twin(params, description, s, &mut step_printer()).map_err(lab)
 }
 
 /// Reads `--design FILE`.
 pub fn load_design(path: &Path) -> Result<Design> {
-    Design::load(path).map_err(lab)
+    session::load_design(path).map_err(lab)
 }
 
 /// The rig's description for reports.
