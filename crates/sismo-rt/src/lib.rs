@@ -9,6 +9,7 @@
 //! ([`safety`]) and the crash-safe recorder ([`recorder`]).
 
 pub mod controller;
+pub mod entropy;
 pub mod io;
 pub mod live;
 pub mod offline;

@@ -30,13 +30,10 @@ macro_rules! print {
 mod bench;
 mod cli;
 mod cmd;
-mod dashboard;
 mod fit_io;
 mod frf_io;
 mod model_io;
-mod plots;
 mod reference_io;
-mod report;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

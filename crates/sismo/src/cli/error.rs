@@ -6,12 +6,7 @@
 /// `N` bytes from the operating system's random source (for `what`: a token, a
 /// key, a session id).
 pub fn random_bytes<const N: usize>(what: &str) -> anyhow::Result<[u8; N]> {
-    use std::io::Read as _;
-    let mut b = [0u8; N];
-    std::fs::File::open("/dev/urandom")
-        .and_then(|mut f| f.read_exact(&mut b))
-        .map_err(|e| anyhow::anyhow!("cannot draw {what} from /dev/urandom: {e}"))?;
-    Ok(b)
+    sismo_rt::entropy::random_bytes::<N>(what).map_err(anyhow::Error::msg)
 }
 
 /// Standard output failed: a reader that went away (broken pipe) ends the program

@@ -3,9 +3,9 @@
 //! on a rig.
 
 use crate::cli::error::{random_bytes, user};
-use crate::dashboard::Dashboard;
 use anyhow::Result;
 use sismo_core::plant::RigParams;
+use sismo_dashboard::{Dashboard, DashboardError};
 use sismo_lab::table::{RtTable, Table};
 use sismo_rt::safety::OverrunPolicy;
 use sismo_rt::timing::WaitMode;
@@ -284,7 +284,15 @@ impl DashboardArgs {
         let Some(addr) = self.dashboard else {
             return Ok(None);
         };
-        let d = Dashboard::start(addr, self.dashboard_remote, Arc::clone(stop), title)?;
+        let d = Dashboard::start(addr, self.dashboard_remote, Arc::clone(stop), title).map_err(
+            |e| match e {
+                DashboardError::NotLoopback(_) => user(format!(
+                    "--dashboard {e} (give --dashboard-remote to serve another address)"
+                )),
+                DashboardError::Listen { .. } => user(format!("--dashboard {e}")),
+                DashboardError::System(_) => anyhow::Error::new(e),
+            },
+        )?;
         println!("dashboard: {}", d.url());
         Ok(Some(d))
     }

@@ -6,9 +6,7 @@ use crate::cli::error::{lab, user};
 use crate::cli::prepare::rig_description;
 use crate::cli::prepare::{checked_reference, prepare_out_dir, write_run_csv};
 use crate::model_io::write_text;
-use crate::plots::{self, BodeCurve, Line};
 use crate::reference_io::RefArgs;
-use crate::report::{self as html, Figure, esc, rig_summary};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::{Value, json};
@@ -23,6 +21,8 @@ use sismo_lab::procedure::{DesignSettings, RunOutcome, compare, design};
 use sismo_lab::rig_file::load_rig;
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
+use sismo_report::figures::{self as plots, BodeCurve, Line};
+use sismo_report::html::{self as html, Figure, esc, rig_summary};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

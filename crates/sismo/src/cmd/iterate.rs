@@ -4,15 +4,15 @@ use crate::cli::error::{lab, user};
 use crate::cli::link::{Backend, connect_udp, parse_io};
 use crate::cli::prepare::{PrepareArgs, Prepared, prepare, warn_limits, write_run_csv};
 use crate::model_io::write_text;
-use crate::plots::{self, Line};
 use crate::reference_io::RefArgs;
-use crate::report::{self as html, Figure, esc, peak_window, rig_summary};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_lab::columns::write_csv;
 use sismo_lab::iterate::{BandShare, IterateOutcome, IterateSettings, Residual, Target, iterate};
 use sismo_lab::table::TwinTable;
+use sismo_report::figures::{self as plots, Line};
+use sismo_report::html::{self as html, Figure, esc, peak_window, rig_summary};
 use sismo_rt::safety::OverrunPolicy;
 use std::path::{Path, PathBuf};
 

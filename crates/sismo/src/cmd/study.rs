@@ -4,7 +4,6 @@ use crate::cli::error::{lab, user};
 use crate::cli::prepare::{checked_reference, rig_for};
 use crate::cli::prepare::{design_on_twin, load_design};
 use crate::model_io::write_text;
-use crate::plots::{self, Line};
 use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
@@ -15,6 +14,7 @@ use sismo_lab::procedure::DesignSettings;
 use sismo_lab::study::{
     PARAMETERS, apply, default_ranges, draw_variants, grid_variants, matrix, run_cases,
 };
+use sismo_report::figures::{self as plots, Line};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

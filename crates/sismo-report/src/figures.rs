@@ -1,7 +1,7 @@
 //! PNG and SVG figures (plotters, pure-Rust backends, embedded DejaVu Sans so the
 //! output is the same on every machine).
 
-use anyhow::{Context, Result, anyhow};
+use crate::FigureError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -9,6 +9,8 @@ use plotters::style::{FontStyle, register_font};
 use sismo_core::C64;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
+
+type Result<T> = std::result::Result<T, FigureError>;
 
 static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -111,14 +113,14 @@ where
             vec![at(v, a0), at(v, a1)],
             col.stroke_width(1),
         )))
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
         let text = log_label(&v);
         if !text.is_empty() {
             let style = TextStyle::from(("sans-serif", 13).into_font()).pos(pos);
             ch.draw_series(std::iter::once(
                 EmptyElement::at(at(v, a0)) + Text::new(text, offset, style),
             ))
-            .map_err(|e| anyhow!("{e:?}"))?;
+            .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
         }
     }
     Ok(())
@@ -238,7 +240,7 @@ where
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     Ok(())
 }
 
@@ -249,7 +251,7 @@ macro_rules! png_and_svg {
         ensure_font();
         let mut text = String::new();
         $draw(SVGBackend::with_string(&mut text, SIZE).into_drawing_area(), $($arg),*)
-            .with_context(|| format!("drawing {}", $stem.display()))?;
+            .map_err(|e| FigureError::Draw(format!("drawing {}: {e}", $stem.display())))?;
         write_figure($stem, &text)
     }};
 }
@@ -280,22 +282,27 @@ fn write_figure(stem: &Path, svg: &str) -> Result<[PathBuf; 2]> {
         ..resvg::usvg::Options::default()
     };
     let tree = resvg::usvg::Tree::from_str(&svg, &opt)
-        .map_err(|e| anyhow!("figure {}: {e}", svg_path.display()))?;
+        .map_err(|e| FigureError::Draw(format!("figure {}: {e}", svg_path.display())))?;
     std::fs::write(
         &svg_path,
         tree.to_string(&resvg::usvg::WriteOptions::default()),
     )
-    .with_context(|| format!("writing {}", svg_path.display()))?;
-    let mut pixmap = resvg::tiny_skia::Pixmap::new(SIZE.0, SIZE.1)
-        .ok_or_else(|| anyhow!("figure {}: no pixmap of {SIZE:?}", png.display()))?;
+    .map_err(|e| FigureError::Write {
+        path: svg_path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(SIZE.0, SIZE.1).ok_or_else(|| {
+        FigureError::Draw(format!("figure {}: no pixmap of {SIZE:?}", png.display()))
+    })?;
     resvg::render(
         &tree,
         resvg::tiny_skia::Transform::default(),
         &mut pixmap.as_mut(),
     );
-    pixmap
-        .save_png(&png)
-        .map_err(|e| anyhow!("writing {}: {e}", png.display()))?;
+    pixmap.save_png(&png).map_err(|e| FigureError::Write {
+        path: png.display().to_string(),
+        message: e.to_string(),
+    })?;
     Ok([png, svg_path])
 }
 
@@ -307,10 +314,11 @@ fn draw_bode<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    root.fill(&WHITE)
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let root = root
         .titled(title, ("sans-serif", 22))
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let (top, bottom) = root.split_vertically((55).percent());
     let fmin = curves
         .iter()
@@ -338,7 +346,7 @@ where
         .x_label_area_size(25)
         .y_label_area_size(55)
         .build_cartesian_2d((fmin..fmax).log_scale(), mlo..mhi)
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     mag.configure_mesh()
         .y_desc("magnitude (dB)")
         .disable_x_mesh()
@@ -346,7 +354,7 @@ where
         .x_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     log_grid(&mut mag, Axis::X, (fmin, fmax), (mlo, mhi))?;
     // The first curve (what the others are compared with) is drawn wide and light
     // underneath, so a curve on top of it never hides it.
@@ -368,7 +376,7 @@ where
                 .map(|(f, m)| (*f, *m)),
             st,
         ))
-        .map_err(|e| anyhow!("{e:?}"))?
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?
         .label(c.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], st));
     }
@@ -387,7 +395,7 @@ where
         .x_label_area_size(35)
         .y_label_area_size(55)
         .build_cartesian_2d((fmin..fmax).log_scale(), plo..phi)
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     ph.configure_mesh()
         .x_desc("frequency (Hz)")
         .y_desc("phase (deg)")
@@ -396,7 +404,7 @@ where
         .x_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     log_grid(&mut ph, Axis::X, (fmin, fmax), (plo, phi))?;
     for (i, c) in curves.iter().enumerate() {
         ph.draw_series(LineSeries::new(
@@ -407,9 +415,10 @@ where
                 .map(|(f, p)| (*f, *p)),
             style(i),
         ))
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     }
-    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    root.present()
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     Ok(())
 }
 
@@ -426,7 +435,8 @@ fn draw_lines<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    root.fill(&WHITE)
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let all = || points.into_iter().chain(lines.iter());
     let (xlo, xhi) = range(all().flat_map(|l| l.x.iter().copied()));
     let (ylo, yhi) = range(all().flat_map(|l| l.y.iter().copied()));
@@ -437,7 +447,7 @@ where
         .x_label_area_size(35)
         .y_label_area_size(60)
         .build_cartesian_2d(xlo..xhi, ylo..yhi)
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     // Counts (iterations) are labelled at whole numbers only.
     let whole = all().all(|l| l.x.iter().all(|x| x.fract() == 0.0)) && xhi - xlo <= 60.0;
     let whole_label = |v: &f64| {
@@ -455,7 +465,8 @@ where
         mesh.x_labels(((xhi - xlo).ceil() as usize + 1).max(2))
             .x_label_formatter(&whole_label);
     }
-    mesh.draw().map_err(|e| anyhow!("{e:?}"))?;
+    mesh.draw()
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     if let Some(p) = points {
         let grey = RGBColor(150, 150, 150);
         let step = (p.x.len() / 4000).max(1);
@@ -466,7 +477,7 @@ where
                 .filter(|(x, y)| x.is_finite() && y.is_finite())
                 .map(|(x, y)| Circle::new((*x, *y), 1, grey.filled())),
         )
-        .map_err(|e| anyhow!("{e:?}"))?
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?
         .label(p.name)
         .legend(move |(x, y)| Circle::new((x + 9, y), 3, grey.filled()));
     }
@@ -479,7 +490,7 @@ where
             l.x.iter().zip(l.y).step_by(step).map(|(x, y)| (*x, *y)),
             col.stroke_width(width),
         ))
-        .map_err(|e| anyhow!("{e:?}"))?
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
@@ -489,7 +500,8 @@ where
             .map(|(x, y)| ((x - xlo) / (xhi - xlo), (y - ylo) / (yhi - ylo)))
     }));
     legend(&mut ch, at)?;
-    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    root.present()
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     Ok(())
 }
 
@@ -503,7 +515,8 @@ fn draw_spectra<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    root.fill(&WHITE)
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let pos = |v: &f64| v.is_finite() && *v > 0.0;
     // Log axes: the data's own extent (the linear plots' padding could reach zero).
     let extent = |it: &mut dyn Iterator<Item = f64>| {
@@ -515,7 +528,9 @@ where
     let (xlo, xhi) = extent(&mut lines.iter().flat_map(|l| l.x.iter().copied()));
     let (ylo, yhi) = extent(&mut lines.iter().flat_map(|l| l.y.iter().copied()));
     if !(xlo < xhi && ylo <= yhi) {
-        return Err(anyhow!("nothing positive to draw on log axes"));
+        return Err(FigureError::Draw(
+            "nothing positive to draw on log axes".into(),
+        ));
     }
     // Spectra far below the peak say nothing: show four decades at most.
     let (ylo, yhi) = ((ylo * 0.8).max(yhi * 1e-4), yhi * 1.25);
@@ -526,7 +541,7 @@ where
         .x_label_area_size(35)
         .y_label_area_size(70)
         .build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     ch.configure_mesh()
         .x_desc("frequency (Hz)")
         .y_desc(ylabel)
@@ -538,7 +553,7 @@ where
         .y_label_formatter(&|_| String::new())
         .label_style(("sans-serif", 13))
         .draw()
-        .map_err(|e| anyhow!("{e:?}"))?;
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     log_grid(&mut ch, Axis::X, (xlo, xhi), (ylo, yhi))?;
     log_grid(&mut ch, Axis::Y, (ylo, yhi), (xlo, xhi))?;
     for (i, l) in lines.iter().enumerate() {
@@ -548,7 +563,7 @@ where
             pts.map(|(x, y)| (*x, *y)),
             col.stroke_width(if i == 0 { 3 } else { 1 }),
         ))
-        .map_err(|e| anyhow!("{e:?}"))?
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?
         .label(l.name)
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
@@ -565,7 +580,8 @@ where
             })
     }));
     legend(&mut ch, at)?;
-    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    root.present()
+        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     Ok(())
 }
 

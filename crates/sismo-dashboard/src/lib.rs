@@ -1,3 +1,5 @@
+//! # sismo-dashboard
+//!
 //! The live dashboard: a page in the browser that shows a run while the loop runs.
 //!
 //! The loop hands every row to a [`LiveSink`] (a lock-free queue; a full queue loses
@@ -14,8 +16,6 @@
 //! 401, with a wrong one 403. The token is drawn from the operating system's random
 //! source for each run and printed with the address.
 
-use crate::cli::error::user;
-use anyhow::Result;
 use axum::Router;
 use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
@@ -35,6 +35,30 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 use tokio::sync::broadcast;
+
+/// Why the dashboard could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum DashboardError {
+    /// An address other than loopback without `remote`.
+    #[error(
+        "{0}: the dashboard serves loopback addresses (127.0.0.1, [::1]) unless remote serving is allowed; \
+         its page and its Stop travel in plain HTTP, guarded only by the token"
+    )]
+    NotLoopback(SocketAddr),
+    /// The address cannot be listened on.
+    #[error("{addr}: cannot listen there: {message}")]
+    Listen {
+        /// The address.
+        addr: SocketAddr,
+        /// What the system said.
+        message: String,
+    },
+    /// The machine failed (no random source, a socket option).
+    #[error("{0}")]
+    System(String),
+}
+
+type Result<T, E = DashboardError> = std::result::Result<T, E>;
 
 /// Rows a second the browser gets at most (one row in `ceil(fs / DISPLAY_RATE_HZ)`).
 pub const DISPLAY_RATE_HZ: f64 = 250.0;
@@ -131,15 +155,15 @@ impl Dashboard {
         title: &str,
     ) -> Result<Self> {
         if !addr.ip().is_loopback() && !remote {
-            return Err(user(format!(
-                "--dashboard {addr}: the dashboard serves loopback addresses (127.0.0.1, [::1]) unless \
-                 --dashboard-remote is given; its page and its Stop travel in plain HTTP, guarded only by the token"
-            )));
+            return Err(DashboardError::NotLoopback(addr));
         }
-        let listener = std::net::TcpListener::bind(addr)
-            .map_err(|e| user(format!("--dashboard {addr}: cannot listen there: {e}")))?;
-        listener.set_nonblocking(true)?;
-        let local = listener.local_addr()?;
+        let listener = std::net::TcpListener::bind(addr).map_err(|e| DashboardError::Listen {
+            addr,
+            message: e.to_string(),
+        })?;
+        let system = |e: std::io::Error| DashboardError::System(e.to_string());
+        listener.set_nonblocking(true).map_err(system)?;
+        let local = listener.local_addr().map_err(system)?;
         let token = token()?;
         let (frames, _) = broadcast::channel(FRAMES_BEHIND);
         let shared = Arc::new(Shared {
@@ -156,7 +180,8 @@ impl Dashboard {
         let server = Arc::clone(&shared);
         std::thread::Builder::new()
             .name("sismo-dashboard".into())
-            .spawn(move || serve(listener, server, feed))?;
+            .spawn(move || serve(listener, server, feed))
+            .map_err(system)?;
         Ok(Dashboard {
             sink,
             shared,
@@ -228,7 +253,8 @@ impl LiveView for Dashboard {
 
 /// 128 bits from the operating system's random source, as hex.
 fn token() -> Result<String> {
-    let b = crate::cli::error::random_bytes::<16>("the dashboard's token")?;
+    let b = sismo_rt::entropy::random_bytes::<16>("the dashboard's token")
+        .map_err(DashboardError::System)?;
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
 }
 
