@@ -21,12 +21,15 @@
 //! * [`controllers`]: the controllers a design offers, by name.
 //! * [`table`]: the [`table::Table`] a procedure plays its tests on.
 //! * [`summary`]: what a run scored.
+//! * [`experiment`]: the founding paper's experiment on a twin, its runs side by
+//!   side on the machine's cores.
 //! * [`iterate`]: drive iteration (time waveform replication) on any table.
 //! * [`study`]: robustness studies, one design on many rig variants, on every core.
 
 pub mod columns;
 pub mod controllers;
 pub mod design;
+pub mod experiment;
 pub mod iterate;
 pub mod procedure;
 pub mod reference;

@@ -16,8 +16,8 @@ use sismo_core::control::TvcGains;
 use sismo_core::control::tvc_tune::TvcLoopModel;
 use sismo_core::plant::linearise;
 use sismo_lab::controllers::ControllerKind;
-use sismo_lab::iterate::{IterateSettings, iterate};
-use sismo_lab::procedure::{DesignSettings, RunOutcome, compare, design};
+use sismo_lab::experiment::{design_step, run_and_compare};
+use sismo_lab::procedure::DesignSettings;
 use sismo_lab::rig_file::load_rig;
 use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
@@ -220,7 +220,8 @@ pub fn run(a: Args) -> Result<()> {
         params: params.clone(),
         description: rig_desc.clone(),
     };
-    let outcome = design(&mut table, &settings, &mut |s: &str| eprintln!("  {s}")).map_err(lab)?;
+    let outcome =
+        design_step(&mut table, &settings, &mut |s: &str| eprintln!("  {s}")).map_err(lab)?;
     let d = &outcome.design;
     d.save(&out.join("design.json")).map_err(lab)?;
     let tvc = outcome.tuned.config;
@@ -518,82 +519,36 @@ pub fn run(a: Args) -> Result<()> {
     let (r_random, _) = checked_reference(&params, &random_args, &generators)?;
     let (r_eq, _) = checked_reference(&params, &record_args, &generators)?;
     let offered = sismo_lab::controllers::available(d);
-    let (compared, skipped) = compare(
-        &mut table,
-        d,
-        &[("random", &r_random.values), ("earthquake", &r_eq.values)],
-        &ControllerKind::ALL,
-        a.noise_seed,
-    )
-    .map_err(lab)?;
+    let comparison =
+        run_and_compare(&table, &outcome, &r_random, &r_eq, a.noise_seed).map_err(lab)?;
+    let skipped = comparison.skipped;
     let mut results: Vec<RunResult> = Vec::new();
-    for c in compared {
-        let RunOutcome {
-            controller,
-            record,
-            summary,
-        } = c.outcome;
-        let rname = if c.reference == "random" {
-            "random"
-        } else {
-            "earthquake"
-        };
+    for run in comparison.runs {
         if !a.no_run_csv {
-            write_run_csv(&runs_dir.join(format!("{rname}-{controller}.csv")), &record)?;
+            write_run_csv(
+                &runs_dir.join(format!("{}-{}.csv", run.reference, run.controller)),
+                &run.record,
+            )?;
         }
         results.push(RunResult {
-            reference: rname,
-            controller: controller.name().to_string(),
-            lead: record.lead,
-            rec: record,
-            summary,
+            reference: run.reference,
+            controller: run.controller,
+            lead: run.record.lead,
+            rec: run.record,
+            summary: run.summary,
         });
     }
     // Drive iteration of precision on both references (3 iterations), beside the
     // runs without iteration; its convergence as a figure.
-    let mut conv: Vec<(&str, Vec<f64>, Vec<f64>)> = Vec::new();
+    let conv: Vec<(&str, Vec<f64>, Vec<f64>)> = comparison
+        .convergence
+        .iter()
+        .map(|c| {
+            let pct = |v: &[f64]| v.iter().map(|x| 100.0 * x).collect::<Vec<f64>>();
+            (c.reference, pct(&c.sensed), pct(&c.true_index))
+        })
+        .collect();
     if offered.contains(&ControllerKind::Precision) {
-        for (rname, r) in [("random", &r_random.values), ("earthquake", &r_eq.values)] {
-            let it = iterate(
-                &mut table,
-                d,
-                ControllerKind::Precision,
-                r,
-                &IterateSettings {
-                    noise_seed: a.noise_seed,
-                    ..IterateSettings::default()
-                },
-                &mut |_| {},
-            )
-            .map_err(lab)?;
-            conv.push((
-                rname,
-                it.iterations
-                    .iter()
-                    .map(|i| 100.0 * i.rms_index_sensed)
-                    .collect(),
-                it.iterations
-                    .iter()
-                    .map(|i| 100.0 * i.summary.rms_index_true_accel.unwrap_or(f64::NAN))
-                    .collect(),
-            ));
-            let best = it
-                .iterations
-                .into_iter()
-                .nth(it.best)
-                .ok_or_else(|| anyhow::anyhow!("the iteration kept no run"))?;
-            let name = format!("precision-it{}", best.iteration);
-            if !a.no_run_csv {
-                write_run_csv(&runs_dir.join(format!("{rname}-{name}.csv")), &best.record)?;
-            }
-            results.push(RunResult {
-                reference: rname,
-                controller: name,
-                lead: best.record.lead,
-                rec: best.record,
-                summary: best.summary,
-            });
-        }
         let xs: Vec<Vec<f64>> = conv
             .iter()
             .map(|(_, s, _)| (0..s.len()).map(|k| k as f64).collect())
