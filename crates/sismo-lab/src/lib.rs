@@ -2,8 +2,8 @@
 //!
 //! The procedures of Sismo over any table — the twin offline, or any
 //! [`sismo_rt::io::Io`] (the twin in real time, a rig over UDP) — as typed library
-//! functions: settings in, serialisable results out. The CLI only parses
-//! arguments and writes files.
+//! functions: settings in, serialisable results out, for a lab's own programs
+//! (`crates/sismo-lab/examples`) and for the `sismo` command line alike.
 //!
 //! * [`reference`]: references (synthetic, embedded and file records) built at the
 //!   rig's rate and checked against its limits.

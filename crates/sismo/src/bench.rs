@@ -48,6 +48,12 @@ struct Item {
 fn items() -> Vec<Item> {
     vec![
         Item {
+            name: "experiment_default",
+            what: "`sismo experiment` with its defaults, end to end in a process of its own (design, eight controllers on two references, precision iterated on both, figures, report, run CSVs), written over one temporary folder".into(),
+            per_call: 1,
+            setup: setup_experiment,
+        },
+        Item {
             name: "h1_120s_2ch",
             what: "H1 + coherence, 120 s x 2 channels at 1 kHz, nperseg 2048, Hann, 50 %".into(),
             per_call: 1,
@@ -105,6 +111,32 @@ fn items() -> Vec<Item> {
             setup: setup_datagrams_keyed,
         },
     ]
+}
+
+/// A temporary folder removed when the benchmark's closure is dropped.
+struct TempOut(std::path::PathBuf);
+
+impl Drop for TempOut {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn setup_experiment() -> Box<dyn FnMut()> {
+    let exe = std::env::current_exe().expect("the running binary's path");
+    let out = TempOut(
+        std::env::temp_dir().join(format!("sismo-bench-experiment-{}", std::process::id())),
+    );
+    Box::new(move || {
+        let status = std::process::Command::new(&exe)
+            .args(["experiment", "--force", "--out"])
+            .arg(&out.0)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .expect("sismo experiment starts");
+        assert!(status.success(), "sismo experiment failed: {status}");
+    })
 }
 
 fn setup_h1() -> Box<dyn FnMut()> {

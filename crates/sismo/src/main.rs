@@ -1,7 +1,9 @@
 //! `sismo`: acceleration-tracking control for electro-hydraulic shake tables.
 //!
-//! The binary is glue: every computation lives in `sismo-core` (numerics),
-//! `sismo-rt` (time and I/O) or `sismo-lab` (the procedures). Exit codes: 0
+//! The command line over the libraries: `sismo-lab` (the procedures), `sismo-rt`
+//! (time and I/O), `sismo-report` (figures, report pieces) and `sismo-dashboard`
+//! (the live view). Some commands still assemble their reports and documents here
+//! (docs/architecture.md says where each part belongs). Exit codes: 0
 //! success, 2 bad input or a refused request (the message says what, where and
 //! what to do), 1 anything else (a controlled abort, a numerical step that did not
 //! converge, an I/O failure of the machine).
