@@ -172,9 +172,8 @@ pub fn apply_response(x: &[f64], fs: f64, h: impl Fn(f64) -> crate::C64) -> Vec<
     let m = (2 * n + 4096).next_power_of_two();
     let mut ext = x.to_vec();
     ext.resize(m, 0.0);
-    let mut planner = realfft::RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(m);
-    let inv = planner.plan_fft_inverse(m);
+    let fwd = crate::fft::forward(m);
+    let inv = crate::fft::inverse(m);
     let mut spec = fwd.make_output_vec();
     // The buffers come from the plans: the transforms cannot fail on length.
     if fwd.process(&mut ext, &mut spec).is_err() {

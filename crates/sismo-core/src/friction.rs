@@ -64,7 +64,6 @@
 use crate::control::Gsig;
 use crate::spectral::{WelchConfig, WelchPlan};
 use crate::{C64, Error, Result};
-use realfft::RealFftPlanner;
 
 /// A friction law `F(v) = (Fc + (Fs − Fc)·exp(−(v/vs)²))·tanh(v/vε) + b·v`, N.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -145,9 +144,8 @@ pub fn zero_phase(x: &[f64], fs: f64, h: impl Fn(f64) -> f64) -> Vec<f64> {
     ext.extend((1..=pad).map(|k| 2.0 * x[n - 1] - x[n - 1 - k]));
     let m = ext.len().next_power_of_two();
     ext.resize(m, *ext.last().unwrap_or(&0.0));
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(m);
-    let inv = planner.plan_fft_inverse(m);
+    let fwd = crate::fft::forward(m);
+    let inv = crate::fft::inverse(m);
     let mut spec = fwd.make_output_vec();
     // Lengths match the plans by construction: the transforms cannot fail.
     if fwd.process(&mut ext, &mut spec).is_err() {

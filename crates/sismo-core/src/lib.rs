@@ -18,6 +18,7 @@
 //!
 //! * [`poly`]: polynomials and robust root finding.
 //! * [`tf`]: transfer functions (zpk, polynomial, SOS), frequency response, c2d.
+//! * [`fft`]: real FFT plans made once per length and thread.
 //! * [`filter`]: allocation-free runtime SOS filters.
 //! * [`friction`]: friction law, its identification, its path and compensation.
 //! * [`spectral`]: windows, Welch PSD/CSD, H1/H2 and coherence.
@@ -34,6 +35,7 @@
 
 pub mod control;
 pub mod error;
+pub mod fft;
 pub mod filter;
 pub mod friction;
 pub mod ident;

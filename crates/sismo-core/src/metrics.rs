@@ -63,9 +63,8 @@ pub fn lowpass_fft(x: &[f64], fs: f64, fc_hz: f64) -> Vec<f64> {
     if n < 2 {
         return x.to_vec();
     }
-    let mut planner = realfft::RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(n);
-    let inv = planner.plan_fft_inverse(n);
+    let fwd = crate::fft::forward(n);
+    let inv = crate::fft::inverse(n);
     let mut buf = x.to_vec();
     let mut spec = fwd.make_output_vec();
     if fwd.process(&mut buf, &mut spec).is_err() {
@@ -112,8 +111,7 @@ pub fn rms_index_by_band(r: &[f64], y: &[f64], fs: f64, edges: &[f64]) -> Option
         return None;
     }
     let n = r.len();
-    let mut planner = realfft::RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(n);
+    let fwd = crate::fft::forward(n);
     let spectrum = |x: Vec<f64>| {
         let mut buf = x;
         let mut spec = fwd.make_output_vec();

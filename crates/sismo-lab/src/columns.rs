@@ -155,14 +155,24 @@ pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f6
     }
     let failed =
         |e: &dyn std::fmt::Display| LabError::Io(format!("writing {}: {e}", path.display()));
+    // The header through the CSV writer (it quotes a name that needs it); the rows,
+    // numbers that never need quoting, formatted straight into one buffer.
     let mut w = csv::Writer::from_path(path)
         .map_err(|e| user(format!("cannot write {}: {e}", path.display())))?;
     w.write_record(header).map_err(|e| failed(&e))?;
+    let file = w.into_inner().map_err(|e| failed(&e))?;
+    let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
+    use std::io::Write as _;
     for r in rows {
-        w.write_record(r.iter().map(|v| format!("{v:e}")))
-            .map_err(|e| failed(&e))?;
+        for (i, v) in r.iter().enumerate() {
+            if i > 0 {
+                out.write_all(b",").map_err(|e| failed(&e))?;
+            }
+            write!(out, "{v:e}").map_err(|e| failed(&e))?;
+        }
+        out.write_all(b"\n").map_err(|e| failed(&e))?;
     }
-    w.flush().map_err(|e| failed(&e))?;
+    out.flush().map_err(|e| failed(&e))?;
     Ok(())
 }
 

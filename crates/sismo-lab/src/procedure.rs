@@ -775,49 +775,75 @@ pub fn choose_precision(
         );
     }
     let noise_seed = s.seed.wrapping_add(300);
-    // Plays one candidate; Ok(false) when it failed in a way that is evidence
-    // against it (refused before the table moved, or the twin diverged). Anything
-    // else — the supervisor's abort (a limit, the link, the operator's stop), a
-    // file, a numerical failure — ends the design: no further test is played after
-    // the table was stopped.
-    let mut play = |choice: PrecisionChoice,
-                    label: String,
-                    design: &mut Design,
-                    runs: &mut Vec<ValidationRun>,
-                    tried: &mut Vec<PrecisionChoice>|
+    // Plays a batch of candidates (each with the design it is built from), side
+    // by side on the cores when the table is an offline twin, else one after the
+    // other; the outcomes are taken in the batch's order. A failure that is
+    // evidence against a candidate (refused before the table moved, or the twin
+    // diverged) is noted and the batch goes on. Anything else — the supervisor's
+    // abort (a limit, the link, the operator's stop), a file, a numerical failure
+    // — ends the design: on a rig no further test is played after the table was
+    // stopped.
+    let mut play_batch = |batch: Vec<(PrecisionChoice, String, Design)>,
+                          design: &mut Design,
+                          runs: &mut Vec<ValidationRun>,
+                          tried: &mut Vec<PrecisionChoice>|
      -> Result<(), LabError> {
-        let played = crate::controllers::build_precision(design, &choice, &r)
-            .and_then(|mut c| table.play(c.as_mut(), noise_seed, &label));
-        match played {
-            Ok(record) => {
-                let summary = summarise(&record, fs, &lim);
-                if let Some(idx) = summary.rms_index {
-                    let est = design.sensing.path.platform_estimate(&record.accel, fs);
-                    let share = design.sensing.share();
-                    runs.push(ValidationRun {
-                        controller: label,
-                        rms_index: idx,
-                        rms_index_true: summary.rms_index_true_accel,
-                        rms_index_platform_estimate: sismo_core::metrics::rms_index(
-                            &record.reference,
-                            &est,
-                        )
-                        .filter(|v| v.is_finite()),
-                        share: (share != 1.0).then_some(share),
-                    });
-                    tried.push(choice);
+        let attempt = |t: &mut dyn Table, d: &Design, choice: &PrecisionChoice, label: &str| {
+            crate::controllers::build_precision(d, choice, &r)
+                .and_then(|mut c| t.play(c.as_mut(), noise_seed, label))
+        };
+        let mut outcomes: Vec<Result<RunRecord, LabError>> = Vec::with_capacity(batch.len());
+        match table.offline_twin() {
+            Some(twin) => {
+                use rayon::prelude::*;
+                batch
+                    .par_iter()
+                    .map(|(choice, label, d)| attempt(&mut twin.clone(), d, choice, label))
+                    .collect_into_vec(&mut outcomes);
+            }
+            None => {
+                for (choice, label, d) in &batch {
+                    let o = attempt(&mut *table, d, choice, label);
+                    let stop = matches!(&o, Err(e) if !matches!(e, LabError::Refused(_) | LabError::Table(_)));
+                    outcomes.push(o);
+                    if stop {
+                        break;
+                    }
                 }
-                Ok(())
             }
-            Err(e @ (LabError::Refused(_) | LabError::Table(_))) => {
-                design
-                    .notes
-                    .push(format!("precision: {label} failed validation: {e}"));
-                Ok(())
-            }
-            Err(e) => Err(e),
         }
+        for ((choice, label, d), played) in batch.into_iter().zip(outcomes) {
+            match played {
+                Ok(record) => {
+                    let summary = summarise(&record, fs, &lim);
+                    if let Some(idx) = summary.rms_index {
+                        let est = d.sensing.path.platform_estimate(&record.accel, fs);
+                        let share = d.sensing.share();
+                        runs.push(ValidationRun {
+                            controller: label,
+                            rms_index: idx,
+                            rms_index_true: summary.rms_index_true_accel,
+                            rms_index_platform_estimate: sismo_core::metrics::rms_index(
+                                &record.reference,
+                                &est,
+                            )
+                            .filter(|v| v.is_finite()),
+                            share: (share != 1.0).then_some(share),
+                        });
+                        tried.push(choice);
+                    }
+                }
+                Err(e @ (LabError::Refused(_) | LabError::Table(_))) => {
+                    design
+                        .notes
+                        .push(format!("precision: {label} failed validation: {e}"));
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
     };
+    let mut batch = Vec::new();
     for (kind, friction) in candidates {
         let Some(inverse) = kind.inverse() else {
             continue;
@@ -840,14 +866,9 @@ pub fn choose_precision(
             validation: validation.clone(),
             runs: Vec::new(),
         };
-        play(
-            choice,
-            candidate_label(kind, friction),
-            design,
-            &mut runs,
-            &mut tried,
-        )?;
+        batch.push((choice, candidate_label(kind, friction), design.clone()));
     }
+    play_batch(batch, design, &mut runs, &mut tried)?;
     // A candidate is judged on what the track makes follow the reference: the
     // sensor's measured index, the platform's estimated through the inverse path,
     // or the larger of the two half way (auto judges on the measured index at the
@@ -872,17 +893,21 @@ pub fn choose_precision(
             .iter()
             .copied()
             .find(|k| k.inverse() == Some(base.inverse.as_str()));
-        for d in [-1, 1, 2] {
-            let choice = PrecisionChoice {
-                friction_delay_samples: d,
-                ..base.clone()
-            };
-            let label = format!(
-                "{}@{d:+}",
-                kind.map(|k| candidate_label(k, true)).unwrap_or_default()
-            );
-            play(choice, label, design, &mut runs, &mut tried)?;
-        }
+        let batch = [-1, 1, 2]
+            .into_iter()
+            .map(|d| {
+                let choice = PrecisionChoice {
+                    friction_delay_samples: d,
+                    ..base.clone()
+                };
+                let label = format!(
+                    "{}@{d:+}",
+                    kind.map(|k| candidate_label(k, true)).unwrap_or_default()
+                );
+                (choice, label, design.clone())
+            })
+            .collect();
+        play_batch(batch, design, &mut runs, &mut tried)?;
     }
     // Track auto: the best candidate again at ¾ and ½ of the sensing path; the share
     // whose larger index (measured, or the platform's estimated through the inverse
@@ -894,18 +919,24 @@ pub fn choose_precision(
         let base = tried[i].clone();
         let label = runs[i].controller.clone();
         let mut scored = vec![(1.0, i)];
-        for share in [0.75, 0.5] {
-            design.sensing.share = Some(share);
-            let before = runs.len();
-            play(
-                base.clone(),
-                format!("{label} at {share} of the sensing path"),
-                design,
-                &mut runs,
-                &mut tried,
-            )?;
-            if runs.len() > before {
-                scored.push((share, runs.len() - 1));
+        let batch = [0.75, 0.5]
+            .into_iter()
+            .map(|share| {
+                let mut d = design.clone();
+                d.sensing.share = Some(share);
+                (
+                    base.clone(),
+                    format!("{label} at {share} of the sensing path"),
+                    d,
+                )
+            })
+            .collect();
+        let before = runs.len();
+        play_batch(batch, design, &mut runs, &mut tried)?;
+        // The runs that finished, each with its share (a failed one is noted).
+        for (j, v) in runs.iter().enumerate().skip(before) {
+            if let Some(sh) = v.share {
+                scored.push((sh, j));
             }
         }
         let worst = |j: usize| {

@@ -34,6 +34,11 @@ pub trait Table {
     /// The sensing path from the platform to the accelerometer the rig file declares
     /// (anti-alias filter; the joint when the accelerometer is on the rod).
     fn sensing_path(&self) -> SensingPath;
+    /// The table as a twin that may be cloned and played offline, side by side on
+    /// several cores: the twin itself returns `Some`; a rig, or any table whose
+    /// play is its own, returns `None` and its tests are played one after the
+    /// other.
+    fn offline_twin(&self) -> Option<TwinTable>;
     /// Plays the controller's whole run and returns the record. `noise_seed` seeds
     /// the twin's sensor noise (a rig ignores it); `what` names the test in progress
     /// lines.
@@ -70,6 +75,9 @@ impl Table for TwinTable {
     }
     fn twin_params(&self) -> Option<&RigParams> {
         Some(&self.params)
+    }
+    fn offline_twin(&self) -> Option<TwinTable> {
+        Some(self.clone())
     }
     fn piston_area_m2(&self) -> f64 {
         self.params.piston_area()
@@ -120,6 +128,9 @@ pub struct RtTable<'a> {
 }
 
 impl Table for RtTable<'_> {
+    fn offline_twin(&self) -> Option<TwinTable> {
+        None
+    }
     fn fs(&self) -> f64 {
         self.io.fs()
     }

@@ -61,6 +61,9 @@ impl Table for Altered {
     fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
         self.twin.sensing_path()
     }
+    fn offline_twin(&self) -> Option<sismo_lab::table::TwinTable> {
+        None
+    }
     fn play(
         &mut self,
         ctrl: &mut dyn Controller,

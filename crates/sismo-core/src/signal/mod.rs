@@ -21,7 +21,6 @@ pub use reference::{
 pub const G: f64 = 9.80665;
 
 use crate::{Error, Result};
-use realfft::RealFftPlanner;
 
 /// Band-limited Gaussian noise: white noise whose spectrum is zeroed outside
 /// `[lo, hi]` Hz (brick wall in the FFT of the whole record), scaled to unit RMS.
@@ -56,9 +55,8 @@ pub fn band_limited_noise(n: usize, fs: f64, lo: f64, hi: f64, seed: u64) -> Res
     }
     let mut g = Gaussian::new(seed);
     let mut x = g.samples(n);
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(n);
-    let inv = planner.plan_fft_inverse(n);
+    let fwd = crate::fft::forward(n);
+    let inv = crate::fft::inverse(n);
     let mut spec = fwd.make_output_vec();
     fwd.process(&mut x, &mut spec)
         .map_err(|e| Error::invalid("fft", e.to_string()))?;

@@ -3,7 +3,6 @@
 
 use super::{band_limited_noise, cosine_taper};
 use crate::{Error, Result};
-use realfft::RealFftPlanner;
 use std::f64::consts::PI;
 
 /// How to scale a reference.
@@ -198,9 +197,8 @@ pub fn resample(x: &[f64], dt: f64, fs: f64) -> Result<Vec<f64>> {
             "the result would have fewer than 2 samples",
         ));
     }
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fwd = planner.plan_fft_forward(n);
-    let inv = planner.plan_fft_inverse(m);
+    let fwd = crate::fft::forward(n);
+    let inv = crate::fft::inverse(m);
     let mut buf = x.to_vec();
     let mut spec = fwd.make_output_vec();
     fwd.process(&mut buf, &mut spec)

@@ -3,7 +3,7 @@
 use super::Window;
 use super::frf::CrossSpectra;
 use crate::{C64, Error, Result};
-use realfft::{RealFftPlanner, RealToComplex};
+use realfft::RealToComplex;
 use std::sync::Arc;
 
 /// What each segment loses before windowing.
@@ -127,7 +127,7 @@ impl WelchPlan {
             Scaling::Density => 1.0 / (cfg.fs * window.iter().map(|w| w * w).sum::<f64>()),
             Scaling::Spectrum => 1.0 / window.iter().sum::<f64>().powi(2),
         };
-        let fft = RealFftPlanner::<f64>::new().plan_fft_forward(cfg.nperseg);
+        let fft = crate::fft::forward(cfg.nperseg);
         let seg = fft.make_input_vec();
         let spec_x = fft.make_output_vec();
         let spec_y = fft.make_output_vec();

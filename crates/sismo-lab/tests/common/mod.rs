@@ -55,5 +55,9 @@ macro_rules! forward_table {
         fn sensing_path(&self) -> sismo_core::sensing::SensingPath {
             self.$f.sensing_path()
         }
+        // A test table plays its own way: never replaced by a clone of its twin.
+        fn offline_twin(&self) -> Option<sismo_lab::table::TwinTable> {
+            None
+        }
     };
 }
