@@ -114,15 +114,69 @@ pub fn response_spectrum(accel: &[f64], fs: f64, freqs: &[f64], zeta: f64) -> Re
             format!("sample {i} is not a number"),
         ));
     }
-    freqs
+    let oscillators = freqs
         .iter()
-        .map(|&f| Oscillator::new(f, zeta, fs).map(|o| o.peak(accel)))
-        .collect()
+        .map(|&f| Oscillator::new(f, zeta, fs))
+        .collect::<Result<Vec<_>>>()?;
+    let mut peaks = Vec::with_capacity(oscillators.len());
+    for chunk in oscillators.chunks(LANES) {
+        // A short last chunk is padded with copies of its last oscillator, whose
+        // extra peaks are dropped.
+        let lanes: [Oscillator; LANES] = std::array::from_fn(|i| chunk[i.min(chunk.len() - 1)]);
+        peaks.extend_from_slice(&peaks_of(&lanes, accel)[..chunk.len()]);
+    }
+    Ok(peaks)
+}
+
+/// Oscillators stepped together over one pass of the record.
+const LANES: usize = 4;
+
+/// The peaks of `LANES` oscillators over `base`, stepped side by side: each lane's
+/// recursion is [`Oscillator::responses`]' own arithmetic in its order (the same
+/// bits), and the independent lanes fill the processor's pipeline where one
+/// recursion would wait on its previous step.
+fn peaks_of(o: &[Oscillator; LANES], base: &[f64]) -> [f64; LANES] {
+    let mut x = [0.0; LANES];
+    let mut v = [0.0; LANES];
+    let mut peak = [0.0f64; LANES];
+    let mut a0 = 0.0;
+    for &a1 in base {
+        for i in 0..LANES {
+            let c = &o[i];
+            let xn = c.a[0][0] * x[i] + c.a[0][1] * v[i] + c.b[0][0] * a0 + c.b[0][1] * a1;
+            let vn = c.a[1][0] * x[i] + c.a[1][1] * v[i] + c.b[1][0] * a0 + c.b[1][1] * a1;
+            x[i] = xn;
+            v[i] = vn;
+            let y = -(c.two_zeta_w * vn + c.w2 * xn);
+            peak[i] = peak[i].max(y.abs());
+        }
+        a0 = a1;
+    }
+    peak
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn oscillators_stepped_side_by_side_give_each_ones_own_peak_to_the_bit() {
+        let fs = 1000.0;
+        let base: Vec<f64> = (0..5000)
+            .map(|k| {
+                let t = k as f64 / fs;
+                (7.0 * t).sin() + 0.3 * (51.0 * t).cos() * (-(t - 2.0).powi(2)).exp()
+            })
+            .collect();
+        // 7 frequencies: one full chunk and a padded one.
+        let freqs = octave_frequencies(0.5, 33.0, 12)[..7].to_vec();
+        let fast = response_spectrum(&base, fs, &freqs, 0.05).unwrap();
+        for (f, p) in freqs.iter().zip(&fast) {
+            let one = Oscillator::new(*f, 0.05, fs).unwrap().peak(&base);
+            assert_eq!(one.to_bits(), p.to_bits(), "{f} Hz");
+        }
+        assert!(response_spectrum(&base, fs, &[], 0.05).unwrap().is_empty());
+    }
 
     /// The exact one-step transition by the matrix exponential of the augmented
     /// system [x, v, a, ȧ] (ȧ constant over the step): scaling and squaring of a
