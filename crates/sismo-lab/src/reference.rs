@@ -16,8 +16,8 @@
 //! assert_eq!(r.values.len(), 2000);
 //! ```
 
-use crate::LabError;
 use crate::columns::{read_columns, read_header};
+use crate::error::{LabError, LimitsRefusal};
 use sismo_core::control::{Gsig, LimitsPreview, preview_limits};
 use sismo_core::plant::LimitParams;
 use sismo_core::signal::{
@@ -357,51 +357,6 @@ fn record_from_csv(path: &Path, notes: &mut Vec<String>) -> Result<(f64, Vec<f64
         }
     }
     Ok((dt, a.iter().map(|v| v * to_g).collect()))
-}
-
-/// A reference the rig cannot play: what it asks, which limits it goes beyond and
-/// by how much to scale it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LimitsRefusal {
-    /// The reference.
-    pub description: String,
-    /// The most demanding preview.
-    pub preview: LimitsPreview,
-    /// Each limit it goes beyond, with the factor: `(name, factor > 1)`.
-    pub beyond: Vec<(&'static str, f64)>,
-    /// The peak acceleration that would fit, g (1 % inside the scale to fit).
-    pub fitting_peak_g: f64,
-}
-
-impl LimitsRefusal {
-    /// The refusal in words, with `how` the way to ask for a smaller peak (the
-    /// CLI says `--peak`, a program its own).
-    pub fn message(&self, how: &str) -> String {
-        let pv = &self.preview;
-        let beyond: Vec<String> = self
-            .beyond
-            .iter()
-            .map(|(n, f)| format!("{n} {f:.2}×"))
-            .collect();
-        format!(
-            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
-             scale it by {:.3} or less (for example {how} {:.3}) or time-compress a record",
-            self.description,
-            pv.binding,
-            pv.peak_disp_m * 1e3,
-            pv.peak_vel_m_s,
-            pv.peak_accel_m_s2 / G,
-            beyond.join(", "),
-            pv.scale_to_fit,
-            self.fitting_peak_g
-        )
-    }
-}
-
-impl std::fmt::Display for LimitsRefusal {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.message("a peak of (g)"))
-    }
 }
 
 /// Checks `reference` (at `fs`) against the rig's stroke, velocity and

@@ -1,0 +1,123 @@
+//! What can go wrong in a procedure ([`LabError`]), and the refusal of a
+//! reference the rig cannot play ([`LimitsRefusal`]).
+
+use sismo_core::control::LimitsPreview;
+use sismo_core::signal::G;
+
+/// What can go wrong in a procedure. `Settings`, `Design` and `Refused` are the
+/// user's to fix (bad settings or files, a request the table cannot meet);
+/// `Table`, `Aborted` and `Io` come from the table or the machine; `Internal` is a
+/// numerical step that did not converge.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LabError {
+    /// A setting is out of range.
+    #[error("{0}")]
+    Settings(String),
+    /// A design file is malformed or inconsistent.
+    #[error("design: {0}")]
+    Design(String),
+    /// The request cannot be met on this table (limits, identifiability).
+    #[error("{0}")]
+    Refused(String),
+    /// The table misbehaved (the twin diverged).
+    #[error("{0}")]
+    Table(String),
+    /// A real-time test ended in a controlled abort.
+    #[error("{0}")]
+    Aborted(String),
+    /// Reading or writing a file failed.
+    #[error("{0}")]
+    Io(String),
+    /// A numerical step failed (no convergence).
+    #[error("internal: {0}")]
+    Internal(String),
+    /// A file's content is not what it must be (the message names the file, and
+    /// the line and column or the field).
+    #[error("{0}")]
+    Input(String),
+    /// A setting outside what it allows, by the library's name for it (`peak`,
+    /// `time_scale`); a front end names its own flag for it.
+    #[error("{name} must lie in {allowed}, got {value}")]
+    Setting {
+        /// The setting.
+        name: &'static str,
+        /// What it allows.
+        allowed: String,
+        /// What it was given.
+        value: String,
+    },
+    /// A reference the rig cannot play, with the scale that would fit.
+    #[error("{0}")]
+    Limits(Box<LimitsRefusal>),
+    /// A core computation refused or failed; `context` says which.
+    #[error("{context}: {source}")]
+    Core {
+        /// What was being computed.
+        context: String,
+        /// The core's error.
+        #[source]
+        source: sismo_core::Error,
+    },
+}
+
+impl LabError {
+    /// True when the user can fix it (exit code 2 in the CLI).
+    pub fn is_user_error(&self) -> bool {
+        match self {
+            LabError::Settings(_)
+            | LabError::Design(_)
+            | LabError::Refused(_)
+            | LabError::Io(_)
+            | LabError::Input(_)
+            | LabError::Setting { .. }
+            | LabError::Limits(_) => true,
+            LabError::Core { source, .. } => source.is_user_error(),
+            LabError::Table(_) | LabError::Aborted(_) | LabError::Internal(_) => false,
+        }
+    }
+}
+
+/// A reference the rig cannot play: what it asks, which limits it goes beyond and
+/// by how much to scale it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LimitsRefusal {
+    /// The reference.
+    pub description: String,
+    /// The most demanding preview.
+    pub preview: LimitsPreview,
+    /// Each limit it goes beyond, with the factor: `(name, factor > 1)`.
+    pub beyond: Vec<(&'static str, f64)>,
+    /// The peak acceleration that would fit, g (1 % inside the scale to fit).
+    pub fitting_peak_g: f64,
+}
+
+impl LimitsRefusal {
+    /// The refusal in words, with `how` the way to ask for a smaller peak (the
+    /// CLI says `--peak`, a program its own).
+    pub fn message(&self, how: &str) -> String {
+        let pv = &self.preview;
+        let beyond: Vec<String> = self
+            .beyond
+            .iter()
+            .map(|(n, f)| format!("{n} {f:.2}×"))
+            .collect();
+        format!(
+            "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
+             scale it by {:.3} or less (for example {how} {:.3}) or time-compress a record",
+            self.description,
+            pv.binding,
+            pv.peak_disp_m * 1e3,
+            pv.peak_vel_m_s,
+            pv.peak_accel_m_s2 / G,
+            beyond.join(", "),
+            pv.scale_to_fit,
+            self.fitting_peak_g
+        )
+    }
+}
+
+impl std::fmt::Display for LimitsRefusal {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message("a peak of (g)"))
+    }
+}
