@@ -2,6 +2,9 @@
 //! Sismo reads (records, test recordings, drives, FRFs), and the writer of its own.
 
 use crate::LabError;
+use sismo_core::C64;
+use sismo_core::spectral::FrfEstimate;
+use sismo_rt::offline::RunRecord;
 use std::path::Path;
 
 type Result<T> = std::result::Result<T, LabError>;
@@ -231,4 +234,87 @@ mod fuzz {
             check(text.into_bytes())?;
         }
     }
+}
+
+fn db(h: C64) -> f64 {
+    20.0 * h.norm().max(1e-300).log10()
+}
+
+/// Writes the FRF estimate (and, if given, a model's response at the same bins).
+pub fn write_frf_csv(path: &Path, est: &FrfEstimate, model: Option<&[C64]>) -> Result<()> {
+    let mut header = vec![
+        "freq_hz",
+        "h1_re",
+        "h1_im",
+        "h1_mag_db",
+        "h1_phase_deg",
+        "h2_re",
+        "h2_im",
+        "coherence",
+        "h1_random_error",
+    ];
+    if model.is_some() {
+        header.extend(["model_re", "model_im", "model_mag_db", "model_phase_deg"]);
+    }
+    let err = est.random_error();
+    let rows = (0..est.freqs.len()).map(|k| {
+        let h = est.h1[k];
+        let mut r = vec![
+            est.freqs[k],
+            h.re,
+            h.im,
+            db(h),
+            h.arg().to_degrees(),
+            est.h2[k].re,
+            est.h2[k].im,
+            est.coherence[k],
+            err[k],
+        ];
+        if let Some(m) = model {
+            r.extend([m[k].re, m[k].im, db(m[k]), m[k].arg().to_degrees()]);
+        }
+        r
+    });
+    write_csv(path, &header, rows)
+}
+
+/// Writes a run's record as Sismo's run CSV (one row per tick: time, the
+/// references, the measured and true motion, the command, the spool and the
+/// chamber pressures; SI units, named in each column).
+pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
+    write_csv(
+        path,
+        &[
+            "time_s",
+            "reference_m_s2",
+            "shaped_reference_m_s2",
+            "accel_measured_m_s2",
+            "accel_table_m_s2",
+            "disp_measured_m",
+            "disp_table_m",
+            "vel_table_m_per_s",
+            "disp_reference_m",
+            "valve_command",
+            "spool",
+            "pressure_a_pa",
+            "pressure_b_pa",
+        ],
+        (0..rec.t.len()).map(|k| {
+            vec![
+                rec.t[k],
+                rec.reference[k],
+                rec.shaped[k],
+                rec.accel[k],
+                rec.table_accel[k],
+                rec.disp[k],
+                rec.table_disp[k],
+                rec.table_vel[k],
+                rec.x_ref[k],
+                rec.command[k],
+                rec.spool[k],
+                rec.pa[k],
+                rec.pb[k],
+            ]
+        }),
+    )
 }

@@ -10,11 +10,14 @@ use crate::LabError;
 use crate::controllers::{ControllerKind, available};
 use crate::iterate::{IterateSettings, iterate};
 use crate::procedure::{DesignOutcome, RunOutcome, compare, design};
-use crate::reference::Reference;
+use crate::reference::{Reference, ReferenceSpec, build, check_against};
 use crate::settings::DesignSettings;
 use crate::summary::RunSummary;
 use crate::table::TwinTable;
+use serde::{Deserialize, Serialize};
+use sismo_core::plant::{Linearisation, linearise};
 use sismo_rt::offline::RunRecord;
+use std::time::Instant;
 
 /// The experiment's design step: the design procedure on the twin (`progress`
 /// hears each step).
@@ -166,4 +169,162 @@ pub fn run_and_compare(
         convergence,
         skipped,
     })
+}
+
+/// What the experiment is asked: the design's settings, the two references and
+/// the seed of the sensors' noise in every run.
+#[derive(Debug, Clone)]
+pub struct ExperimentSpec {
+    /// The design procedure's settings.
+    pub settings: DesignSettings,
+    /// The random reference (the paper's first test).
+    pub random: ReferenceSpec,
+    /// The earthquake record (the paper's second test).
+    pub earthquake: ReferenceSpec,
+    /// Seed of the sensors' noise in every run.
+    pub noise_seed: u64,
+}
+
+/// The paper's two checks, as this experiment came out.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Checks {
+    /// The feedforward inverse tracks better than TVC alone on both references.
+    pub ffinv_beats_tvc_on_both: bool,
+    /// What the disturbance observer adds to the feedforward inverse, per reference.
+    pub dob_effect: Vec<DobEffect>,
+}
+
+/// The observer's effect on one reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DobEffect {
+    /// `random` or `earthquake`.
+    pub reference: String,
+    /// RMS index of the feedforward inverse alone (fraction; none when not run).
+    pub ffinv: Option<f64>,
+    /// RMS index with the observer (fraction; none when not run).
+    pub proposed: Option<f64>,
+    /// The observer lowered the index.
+    pub dob_helps: bool,
+}
+
+/// One step's wall-clock time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// The step.
+    pub step: String,
+    /// How long it took, s.
+    pub seconds: f64,
+}
+
+/// Everything the experiment gave, for a front end to draw and write.
+#[derive(Debug, Clone)]
+pub struct ExperimentOutcome {
+    /// The design step's outcome (design, tuning, identification, friction).
+    pub design: DesignOutcome,
+    /// The twin's linearisation at rest (no Coulomb friction), for the loop figures.
+    pub linearisation: Linearisation,
+    /// The random reference as played.
+    pub random: Reference,
+    /// The earthquake reference as played.
+    pub earthquake: Reference,
+    /// Every run: the random reference's first, then the earthquake's; on each,
+    /// the controllers in [`ControllerKind::ALL`]'s order, then the iterated drive.
+    pub runs: Vec<ExperimentRun>,
+    /// The drive iterations' progress, random first.
+    pub convergence: Vec<Convergence>,
+    /// The paper's checks.
+    pub checks: Checks,
+    /// The design's notes, the controllers left out and every limit a run went
+    /// beyond.
+    pub notes: Vec<String>,
+    /// The steps' times.
+    pub timings: Vec<Timing>,
+}
+
+impl ExperimentOutcome {
+    /// The RMS index of `controller` on `reference`, if it ran and scored.
+    pub fn index_of(&self, reference: &str, controller: &str) -> Option<f64> {
+        self.runs
+            .iter()
+            .find(|r| r.reference == reference && r.controller == controller)
+            .and_then(|r| r.summary.rms_index)
+    }
+}
+
+/// The founding paper's experiment as one call: the design on `table`, the two
+/// references built and checked against the rig's limits through every
+/// generator a controller uses, every controller on both, and `precision`'s drive
+/// iterated on both. `progress` hears each step.
+pub fn experiment(
+    table: &mut TwinTable,
+    spec: &ExperimentSpec,
+    progress: &mut dyn FnMut(&str),
+) -> Result<ExperimentOutcome, LabError> {
+    let mut timings = Vec::new();
+    let mut timed = |step: &str, start: Instant| {
+        timings.push(Timing {
+            step: step.to_string(),
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    };
+    let start = Instant::now();
+    let outcome = design_step(table, &spec.settings, progress)?;
+    timed("1–3 tune, identify, design", start);
+    let params = &table.params;
+    let fs = params.simulation.sample_rate_hz;
+    let linearisation = linearise(params, 0.0, 0.0, false).map_err(|source| LabError::Core {
+        context: "linearising the twin".into(),
+        source,
+    })?;
+    let start = Instant::now();
+    progress("run and compare");
+    let d = &outcome.design;
+    // Every controller must fit: the TVC's generator and the generator-inverting
+    // feedforwards' effective one.
+    let generators = [spec.settings.gsig, d.generator_inverse.effective()];
+    let random = build(&spec.random, fs)?;
+    check_against(&params.limits, fs, &random, &generators)?;
+    let earthquake = build(&spec.earthquake, fs)?;
+    check_against(&params.limits, fs, &earthquake, &generators)?;
+    let comparison = run_and_compare(table, &outcome, &random, &earthquake, spec.noise_seed)?;
+    let mut runs = comparison.runs;
+    runs.sort_by_key(|r| r.reference != "random");
+    let mut notes = d.notes.clone();
+    notes.extend(comparison.skipped);
+    for r in &runs {
+        for e in &r.summary.limits_exceeded {
+            notes.push(format!("{} / {}: {e}", r.reference, r.controller));
+        }
+    }
+    timed("4 run and compare", start);
+    let mut out = ExperimentOutcome {
+        design: outcome,
+        linearisation,
+        random,
+        earthquake,
+        runs,
+        convergence: comparison.convergence,
+        checks: Checks {
+            ffinv_beats_tvc_on_both: false,
+            dob_effect: Vec::new(),
+        },
+        notes,
+        timings,
+    };
+    let lower = |a: Option<f64>, b: Option<f64>| matches!((a, b), (Some(a), Some(b)) if a < b);
+    out.checks = Checks {
+        ffinv_beats_tvc_on_both: ["random", "earthquake"]
+            .iter()
+            .all(|r| lower(out.index_of(r, "ffinv"), out.index_of(r, "tvc"))),
+        dob_effect: ["random", "earthquake"]
+            .iter()
+            .map(|r| DobEffect {
+                reference: r.to_string(),
+                ffinv: out.index_of(r, "ffinv"),
+                proposed: out.index_of(r, "proposed"),
+                dob_helps: lower(out.index_of(r, "proposed"), out.index_of(r, "ffinv")),
+            })
+            .collect(),
+    };
+    Ok(out)
 }

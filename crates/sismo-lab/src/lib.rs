@@ -29,6 +29,7 @@
 pub mod columns;
 pub mod controllers;
 pub mod design;
+pub mod documents;
 pub mod error;
 pub mod experiment;
 pub mod iterate;

@@ -7,6 +7,7 @@
 //! captions, links to every file). Every function takes the data to draw and a
 //! path; none runs a procedure.
 
+pub mod experiment;
 pub mod figures;
 pub mod html;
 
@@ -24,4 +25,32 @@ pub enum FigureError {
         /// What the system said.
         message: String,
     },
+}
+
+/// A report that could not be made: a figure, a document, or the data behind it.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A figure could not be drawn or written.
+    #[error(transparent)]
+    Figure(#[from] FigureError),
+    /// Writing a document failed, or the library refused.
+    #[error(transparent)]
+    Lab(#[from] sismo_lab::LabError),
+    /// A model computation for a figure failed.
+    #[error(transparent)]
+    Core(#[from] sismo_core::Error),
+    /// A document could not be serialised.
+    #[error("serialising a document: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+impl ReportError {
+    /// True when the user can fix it (a folder that cannot be written, a refusal).
+    pub fn is_user_error(&self) -> bool {
+        match self {
+            ReportError::Lab(e) => e.is_user_error(),
+            ReportError::Core(e) => e.is_user_error(),
+            ReportError::Figure(_) | ReportError::Json(_) => false,
+        }
+    }
 }

@@ -5,7 +5,7 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, WelchPlan, Window};
-use sismo_lab::columns::{read_columns, write_csv};
+use sismo_lab::columns::read_columns;
 use std::path::{Path, PathBuf};
 
 /// Where the test record is and how to estimate its FRF.
@@ -157,44 +157,7 @@ impl FrfArgs {
     }
 }
 
-fn db(h: C64) -> f64 {
-    20.0 * h.norm().max(1e-300).log10()
-}
-
 /// Writes the FRF estimate (and, if given, a model's response at the same bins).
 pub fn write_frf_csv(path: &Path, est: &FrfEstimate, model: Option<&[C64]>) -> Result<()> {
-    let mut header = vec![
-        "freq_hz",
-        "h1_re",
-        "h1_im",
-        "h1_mag_db",
-        "h1_phase_deg",
-        "h2_re",
-        "h2_im",
-        "coherence",
-        "h1_random_error",
-    ];
-    if model.is_some() {
-        header.extend(["model_re", "model_im", "model_mag_db", "model_phase_deg"]);
-    }
-    let err = est.random_error();
-    let rows = (0..est.freqs.len()).map(|k| {
-        let h = est.h1[k];
-        let mut r = vec![
-            est.freqs[k],
-            h.re,
-            h.im,
-            db(h),
-            h.arg().to_degrees(),
-            est.h2[k].re,
-            est.h2[k].im,
-            est.coherence[k],
-            err[k],
-        ];
-        if let Some(m) = model {
-            r.extend([m[k].re, m[k].im, db(m[k]), m[k].arg().to_degrees()]);
-        }
-        r
-    });
-    Ok(write_csv(path, &header, rows)?)
+    Ok(sismo_lab::columns::write_frf_csv(path, est, model)?)
 }

@@ -66,6 +66,8 @@ pub fn exit_code(e: &anyhow::Error) -> u8 {
                 .is_some_and(|e| e.is_user_error())
             || c.downcast_ref::<sismo_lab::LabError>()
                 .is_some_and(|e| e.is_user_error())
+            || c.downcast_ref::<sismo_report::ReportError>()
+                .is_some_and(|e| e.is_user_error())
     });
     if is_user { 2 } else { 1 }
 }

@@ -8,7 +8,6 @@ use crate::reference_io::{RefArgs, Reference};
 use anyhow::Result;
 use sismo_core::control::{Gsig, LimitsPreview};
 use sismo_core::plant::RigParams;
-use sismo_lab::columns::write_csv;
 use sismo_lab::controllers::ControllerKind;
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignOutcome, DesignSettings};
@@ -77,41 +76,7 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
 
 /// Writes run.csv.
 pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
-    Ok(write_csv(
-        path,
-        &[
-            "time_s",
-            "reference_m_s2",
-            "shaped_reference_m_s2",
-            "accel_measured_m_s2",
-            "accel_table_m_s2",
-            "disp_measured_m",
-            "disp_table_m",
-            "vel_table_m_per_s",
-            "disp_reference_m",
-            "valve_command",
-            "spool",
-            "pressure_a_pa",
-            "pressure_b_pa",
-        ],
-        (0..rec.t.len()).map(|k| {
-            vec![
-                rec.t[k],
-                rec.reference[k],
-                rec.shaped[k],
-                rec.accel[k],
-                rec.table_accel[k],
-                rec.disp[k],
-                rec.table_disp[k],
-                rec.table_vel[k],
-                rec.x_ref[k],
-                rec.command[k],
-                rec.spool[k],
-                rec.pa[k],
-                rec.pb[k],
-            ]
-        }),
-    )?)
+    Ok(sismo_lab::columns::write_run_csv(path, rec)?)
 }
 
 /// The rig to run on: `--rig`, else the design's own twin, else the embedded default.

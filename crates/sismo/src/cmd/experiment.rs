@@ -3,29 +3,21 @@
 
 use crate::cli::args::{parse_gsig, parse_tune};
 use crate::cli::error::{lab, user};
-use crate::cli::prepare::rig_description;
-use crate::cli::prepare::{checked_reference, prepare_out_dir, write_run_csv};
-use crate::model_io::write_text;
+use crate::cli::prepare::{prepare_out_dir, rig_description, write_run_csv};
 use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use serde_json::{Value, json};
 use sismo_core::C64;
 use sismo_core::control::QFilter;
-use sismo_core::control::TvcGains;
-use sismo_core::control::tvc_tune::TvcLoopModel;
-use sismo_core::plant::linearise;
-use sismo_lab::controllers::ControllerKind;
-use sismo_lab::experiment::{design_step, run_and_compare};
+use sismo_lab::columns::write_frf_csv;
+use sismo_lab::experiment::{ExperimentOutcome, ExperimentRun, ExperimentSpec, experiment};
 use sismo_lab::procedure::DesignSettings;
 use sismo_lab::rig_file::load_rig;
-use sismo_lab::summary::RunSummary;
 use sismo_lab::table::TwinTable;
-use sismo_report::figures::{self as plots, BodeCurve, Line};
-use sismo_report::html::{self as html, Figure, esc, rig_summary};
-use std::path::{Path, PathBuf};
+use sismo_report::experiment::{ReportSettings, write_report};
+use sismo_report::html;
+use std::path::PathBuf;
 use std::time::Instant;
-
 /// Reproduce the founding paper's experiment (§4) on the digital twin.
 ///
 /// 1. tune TVC (automatic, with the analytic eq. 6–7 gains beside it);
@@ -104,51 +96,8 @@ fn timestamp() -> String {
     format!("{y:04}{m:02}{d:02}-{hh:02}{mm:02}{ss:02}")
 }
 
-struct Step {
-    name: &'static str,
-    start: Instant,
-}
-
-impl Step {
-    fn new(name: &'static str) -> Self {
-        eprintln!("[{name}] ...");
-        Step {
-            name,
-            start: Instant::now(),
-        }
-    }
-    fn done(self, timings: &mut Vec<(String, f64)>) {
-        let s = self.start.elapsed().as_secs_f64();
-        eprintln!("[{}] done in {:.2} s", self.name, s);
-        timings.push((self.name.to_string(), s));
-    }
-}
-
-/// One controller's run on one reference.
-struct RunResult {
-    reference: &'static str,
-    controller: String,
-    rec: sismo_rt::offline::RunRecord,
-    lead: usize,
-    summary: RunSummary,
-}
-
-/// The paper's published figures, for the report.
-fn paper_numbers() -> Value {
-    json!({
-        "tvc_gains_paper_units": {"kfd": 22.5, "kfa": 0.025, "kfv": 0.0, "krd": 1.0, "krv": 0.84, "kra": 0.00053},
-        "oil_column_hz": 32.0,
-        "tvc_bandwidth_hz": 60.0,
-        "eq25_nmp_zeros": [[7.337, 0.0], [1.0395, 2.0714], [1.0395, -2.0714]],
-        "rms_index": {
-            "random": {"tvc": 1.4492, "ffinv": 0.9087, "proposed": 0.7212},
-            "earthquake": {"tvc": 1.0037, "ffinv": 0.5924, "proposed": 0.4082},
-        },
-        "earthquake_record": "1987 Baja California, duration compressed by half (ours: El Centro 1940, same treatment)",
-    })
-}
-
-fn table_row(r: &RunResult) -> String {
+/// The console's table row of one run.
+fn table_row(r: &ExperimentRun) -> String {
     let s = &r.summary;
     let pct = |v: Option<f64>| {
         v.map(|v| format!("{:>8.2}", 100.0 * v))
@@ -170,13 +119,78 @@ fn table_row(r: &RunResult) -> String {
     )
 }
 
+impl Args {
+    /// The options as the library's experiment.
+    fn spec(&self) -> Result<ExperimentSpec> {
+        if !(self.peak.is_finite() && self.peak > 0.0 && self.peak <= 5.0) {
+            return Err(user(format!(
+                "--peak must lie in (0, 5] g, got {}",
+                self.peak
+            )));
+        }
+        let settings = DesignSettings {
+            seed: self.seed,
+            gsig: parse_gsig(&self.gsig)?,
+            tune: parse_tune(&self.tvc)?,
+            ident_duration_s: if self.quick { 40.0 } else { 120.0 },
+            q: QFilter::BandPass {
+                fb_hz: self.fb,
+                xi: 0.7,
+                hp_hz: self.hp,
+            },
+            ..DesignSettings::default()
+        };
+        let random = self.random_args();
+        let record = RefArgs {
+            reference: self.reference.clone(),
+            time_scale: self.time_scale,
+            ..random.clone()
+        };
+        Ok(ExperimentSpec {
+            settings,
+            random: random.spec()?,
+            earthquake: record.spec()?,
+            noise_seed: self.noise_seed,
+        })
+    }
+
+    /// The random reference: the same options `sismo run` takes.
+    fn random_args(&self) -> RefArgs {
+        RefArgs {
+            reference: "random".into(),
+            band: "2,45".into(),
+            peak: Some(self.peak),
+            rms: None,
+            duration: self.duration(),
+            frequency: 10.0,
+            time_scale: 1.0,
+            seed: self.seed,
+        }
+    }
+
+    /// Length of the random reference, s.
+    fn duration(&self) -> f64 {
+        if self.quick { 5.0 } else { 10.0 }
+    }
+
+    /// How to replay one run with `sismo run`.
+    fn reproduce(&self) -> String {
+        format!(
+            "sismo run --design design.json --controller C --reference {} --time-scale {} --peak {} --noise-seed {} (and --reference random --band 2,45 --duration {} --seed {} --peak {})",
+            self.reference,
+            self.time_scale,
+            self.peak,
+            self.noise_seed,
+            self.duration(),
+            self.seed,
+            self.peak
+        )
+    }
+}
+
 pub fn run(a: Args) -> Result<()> {
     let t_all = Instant::now();
-    let gsig = parse_gsig(&a.gsig)?;
-    let mode = parse_tune(&a.tvc)?;
-    if !(a.peak.is_finite() && a.peak > 0.0 && a.peak <= 5.0) {
-        return Err(user(format!("--peak must lie in (0, 5] g, got {}", a.peak)));
-    }
+    let spec = a.spec()?;
     let out = a
         .out
         .clone()
@@ -184,709 +198,74 @@ pub fn run(a: Args) -> Result<()> {
     crate::cli::prepare::refuse_earlier_results(&out, a.force)?;
     prepare_out_dir(&out)?;
     let runs_dir = out.join("runs");
-    let fig_dir = out.join("figures");
     if !a.no_run_csv {
         prepare_out_dir(&runs_dir)?;
     }
-    prepare_out_dir(&fig_dir)?;
+    prepare_out_dir(&out.join("figures"))?;
     let params = load_rig(a.rig.as_deref())?;
     let rig_desc = rig_description(a.rig.as_deref());
-    let fs = params.simulation.sample_rate_hz;
-    let mut timings = Vec::new();
-    // The design's figures, and the results' (shown first in the report).
-    let mut design_figs: Vec<Figure> = Vec::new();
-    let mut result_figs: Vec<Figure> = Vec::new();
-    let fig = |png: &Path, title: &str, caption: String| Figure {
-        png: png.strip_prefix(&out).unwrap_or(png).display().to_string(),
-        title: title.to_string(),
-        caption,
-    };
-
-    // 1–3. The design: the library's procedure on the twin.
-    let step = Step::new("1–3 tune, identify, design");
-    let settings = DesignSettings {
-        seed: a.seed,
-        gsig,
-        tune: mode,
-        ident_duration_s: if a.quick { 40.0 } else { 120.0 },
-        q: QFilter::BandPass {
-            fb_hz: a.fb,
-            xi: 0.7,
-            hp_hz: a.hp,
-        },
-        ..DesignSettings::default()
-    };
     let mut table = TwinTable {
         params: params.clone(),
         description: rig_desc.clone(),
     };
-    let outcome =
-        design_step(&mut table, &settings, &mut |s: &str| eprintln!("  {s}")).map_err(lab)?;
-    let d = &outcome.design;
+    let outcome = experiment(&mut table, &spec, &mut |s: &str| eprintln!("[{s}]")).map_err(lab)?;
+    for r in [&outcome.random, &outcome.earthquake] {
+        for n in &r.notes {
+            eprintln!("note: {n}");
+        }
+    }
+    eprintln!("[write]");
+    let d = &outcome.design.design;
     d.save(&out.join("design.json")).map_err(lab)?;
-    let tvc = outcome.tuned.config;
-    let tune = &outcome.tuned.report;
-    step.done(&mut timings);
-
-    let step = Step::new("figures of the design");
-    let lin = linearise(&params, 0.0, 0.0, false)?;
-    let loop_model = TvcLoopModel::new(&params, &lin, gsig, tvc.velocity_crossover_hz)?;
-    let no_kfa = TvcGains {
-        kfa: 0.0,
-        ..tvc.gains
-    };
-    let no_ff = TvcGains {
-        krv: 0.0,
-        kra: 0.0,
-        ..tvc.gains
-    };
-    let f_model = loop_model.freqs.clone();
-    let d_with = loop_model.displacement_loop(&tvc.gains);
-    let d_without = loop_model.displacement_loop(&no_kfa);
-    let a_with = loop_model.accel_response(&tvc.gains);
-    let a_without = loop_model.accel_response(&no_ff);
-    let sel = |h: &[C64]| -> (Vec<f64>, Vec<C64>) {
-        f_model
-            .iter()
-            .zip(h)
-            .filter(|(f, _)| **f >= 0.5 && **f <= 300.0)
-            .map(|(f, v)| (*f, *v))
-            .unzip()
-    };
-    let (f1, dw) = sel(&d_with);
-    let (_, dwo) = sel(&d_without);
-    // A closed loop that is unstable has no frequency response: it is left out, and
-    // the caption says so.
-    let displacement_only_stable = loop_model.is_stable(&no_kfa);
-    let mut curves6 = vec![BodeCurve {
-        name: "TVC (displacement + acceleration feedback)",
-        freqs: &f1,
-        h: &dw,
-    }];
-    if displacement_only_stable {
-        curves6.push(BodeCurve {
-            name: "displacement feedback only (Kfa = 0)",
-            freqs: &f1,
-            h: &dwo,
-        });
-    }
-    let p = plots::bode(
-        &fig_dir.join("fig6_displacement_frf"),
-        "displacement loop x/x_c (model of the twin)",
-        &curves6,
-    )?;
-    design_figs.push(fig(
-        &p[0],
-        "Displacement loop x/x_c with and without acceleration feedback (the paper's Fig. 6)",
-        if displacement_only_stable {
-            format!(
-                "From the twin's linearised model with the tuned gains (Kfd {:.1} 1/m, Kfa {:.5} s²/m). \
-                 The acceleration feedback damps the oil-column resonance at {:.1} Hz.",
-                tvc.gains.kfd, tvc.gains.kfa, lin.omega_h / (2.0 * std::f64::consts::PI)
-            )
-        } else {
-            format!(
-                "From the twin's linearised model with the tuned gains (Kfd {:.1} 1/m, Kfa {:.5} s²/m). \
-                 With displacement feedback only (Kfa = 0) the loop is unstable at this Kfd, so it has no \
-                 frequency response and is not drawn: the acceleration feedback is what makes this gain usable \
-                 (oil column at {:.1} Hz).",
-                tvc.gains.kfd, tvc.gains.kfa, lin.omega_h / (2.0 * std::f64::consts::PI)
-            )
-        },
-    ));
-    let (_, aw) = sel(&a_with);
-    let (_, awo) = sel(&a_without);
-    let p = plots::bode(
-        &fig_dir.join("fig7_acceleration_frf"),
-        "acceleration a/a_ref (model of the twin)",
-        &[
-            BodeCurve {
-                name: "TVC with feedforward",
-                freqs: &f1,
-                h: &aw,
-            },
-            BodeCurve {
-                name: "without feedforward (Krv = Kra = 0)",
-                freqs: &f1,
-                h: &awo,
-            },
-        ],
-    )?;
-    design_figs.push(fig(
-        &p[0],
-        "Acceleration a/a_ref with and without the TVC feedforward (the paper's Fig. 7)",
-        format!(
-            "From the twin's linearised model. The feedforward (Krv {:.5} s, Kra {:.3e} s²) widens the \
-             modelled acceleration bandwidth to {:.1} Hz.",
-            tvc.gains.krv, tvc.gains.kra, tune.accel_bandwidth_hz
-        ),
-    ));
-    let id = &outcome.identified;
-    let est = &id.frf;
-    let fit66 = &id.fit66;
-    let band: Vec<usize> = (0..est.freqs.len())
-        .filter(|&k| est.freqs[k] >= 1.0 && est.freqs[k] <= 100.0_f64.min(0.45 * fs))
-        .collect();
-    let fb: Vec<f64> = band.iter().map(|&k| est.freqs[k]).collect();
-    let hb: Vec<C64> = band.iter().map(|&k| est.h1[k]).collect();
-    let m66: Vec<C64> = fb.iter().map(|&f| fit66.model.eval_hz(f)).collect();
-    let mut curves = vec![
-        BodeCurve {
-            name: "measured H1",
-            freqs: &fb,
-            h: &hb,
-        },
-        BodeCurve {
-            name: "fitted (6,6)",
-            freqs: &fb,
-            h: &m66,
-        },
-    ];
-    let md: Vec<C64> = match &id.fit_delay {
-        Some(b) => fb.iter().map(|&f| b.model.eval_hz(f)).collect(),
-        None => Vec::new(),
-    };
-    let dname = id
-        .fit_delay
-        .as_ref()
-        .map(|b| {
-            format!(
-                "fitted (3,6) with {} sample{} of delay",
-                b.model.delay,
-                if b.model.delay == 1 { "" } else { "s" }
-            )
-        })
-        .unwrap_or_default();
-    if id.fit_delay.is_some() {
-        curves.push(BodeCurve {
-            name: &dname,
-            freqs: &fb,
-            h: &md,
-        });
-    }
-    let p = plots::bode(
-        &fig_dir.join("fig8_identification"),
-        "identified TVC-controlled table (a_meas / a_g)",
-        &curves,
-    )?;
-    design_figs.push(fig(
-        &p[0],
-        "Identification of the TVC-controlled table (the paper's Fig. 8)",
-        format!(
-            "H1 estimate from the identification run and the fitted (6,6) model: FRF error {:.2} % rms \
-             over the fit band; non-minimum-phase zeros {}. The estimate is in identification_frf.csv.",
-            100.0 * fit66.rms_rel_error,
-            if fit66.nmp_zeros.is_empty() {
-                "none".to_string()
-            } else {
-                fit66
-                    .nmp_zeros
-                    .iter()
-                    .map(|z| format!("{:.3}{:+.3}j", z.re, z.im))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            }
-        ),
-    ));
-    crate::frf_io::write_frf_csv(
-        &out.join("identification_frf.csv"),
-        est,
-        Some(
-            &est.freqs
-                .iter()
-                .map(|&f| fit66.model.eval_hz(f))
-                .collect::<Vec<_>>(),
-        ),
-    )?;
-    let model = d.model().map_err(lab)?;
-    let zmetc = d.inverse("zmetc").map_err(lab)?;
-    let ideal: Vec<C64> = fb.iter().map(|&f| 1.0 / fit66.model.eval_hz(f)).collect();
-    let inv_h: Vec<C64> = fb
+    let id = &outcome.design.identified;
+    let model: Vec<C64> = id
+        .frf
+        .freqs
         .iter()
-        .map(|&f| zmetc.eval(model.domain.point(f)))
+        .map(|&f| id.fit66.model.eval_hz(f))
         .collect();
-    let t_h: Vec<C64> = fb
-        .iter()
-        .map(|&f| zmetc.eval(model.domain.point(f)) * fit66.model.eval_hz(f))
-        .collect();
-    let p = plots::bode(
-        &fig_dir.join("fig9_inverse"),
-        "ZMETC inverse against the ideal inverse 1/P",
-        &[
-            BodeCurve {
-                name: "ideal 1/P (unstable)",
-                freqs: &fb,
-                h: &ideal,
-            },
-            BodeCurve {
-                name: "ZMETC inverse",
-                freqs: &fb,
-                h: &inv_h,
-            },
-            BodeCurve {
-                name: "tracking T = P·C",
-                freqs: &fb,
-                h: &t_h,
-            },
-        ],
-    )?;
-    let zm_lag = d
-        .inverses
-        .iter()
-        .find(|i| i.name == "zmetc")
-        .map(|i| i.residual_lag_samples)
-        .unwrap_or(f64::NAN);
-    design_figs.push(fig(
-        &p[0],
-        "ZMETC inverse against the ideal inverse 1/P, and the tracking function (the paper's Fig. 9)",
-        format!(
-            "The ideal inverse (wide, light) is unstable: the model has non-minimum-phase zeros. ZMETC keeps \
-             its magnitude exactly (the curves coincide in the upper panel) and gives up phase; the tracking \
-             function P·C is flat in magnitude with a residual lag of {} samples.",
-            if zm_lag.is_finite() { format!("{zm_lag:.2}") } else { "–".into() }
-        ),
-    ));
-    if let Some(fr) = &outcome.friction {
-        let fit = &fr.file.fit;
-        let (v, f) = fr.measured(fs);
-        // The Stribeck region and the viscous slope: ±8 Stribeck velocities.
-        let window = 8.0 * fit.model.stribeck_velocity_m_per_s;
-        let skip = fs as usize;
-        let (pv, pf): (Vec<f64>, Vec<f64>) = v
-            .iter()
-            .zip(&f)
-            .skip(skip)
-            .filter(|(v, _)| v.abs() <= window)
-            .map(|(v, f)| (1e3 * v, *f))
-            .unzip();
-        let lv: Vec<f64> = (-400..=400).map(|k| window * k as f64 / 400.0).collect();
-        let lf: Vec<f64> = lv.iter().map(|&v| fit.model.force(v)).collect();
-        let lv_mm: Vec<f64> = lv.iter().map(|v| 1e3 * v).collect();
-        let p = plots::points_and_lines(
-            &fig_dir.join("fig16_friction"),
-            "friction identified on the friction test",
-            "velocity (mm/s)",
-            "friction force A·(pa − pb) − m·a (N)",
-            &Line {
-                name: "measured",
-                x: &pv,
-                y: &pf,
-            },
-            &[Line {
-                name: "fitted Coulomb + Stribeck + viscous",
-                x: &lv_mm,
-                y: &lf,
-            }],
-        )?;
-        design_figs.push(fig(
-            &p[0],
-            "Friction identified on the friction test",
-            format!(
-                "Friction force A·(pa − pb) − m·a against velocity on the slow friction test, and the fitted law: \
-                 Coulomb {:.0} N, static {:.0} N, Stribeck velocity {:.1} mm/s, viscous {:.0} N·s/m. Only the \
-                 piston area comes from the rig file.",
-                fit.model.coulomb_n,
-                fit.model.static_n,
-                1e3 * fit.model.stribeck_velocity_m_per_s,
-                fit.model.viscous_n_s_per_m
-            ),
-        ));
-    }
-    step.done(&mut timings);
-
-    // 4. Run and compare: the same references and noise seed as `sismo run` gets
-    // from these options.
-    let step = Step::new("4 run and compare");
-    let dur = if a.quick { 5.0 } else { 10.0 };
-    let random_args = RefArgs {
-        reference: "random".into(),
-        band: "2,45".into(),
-        peak: Some(a.peak),
-        rms: None,
-        duration: dur,
-        frequency: 10.0,
-        time_scale: 1.0,
-        seed: a.seed,
-    };
-    let record_args = RefArgs {
-        reference: a.reference.clone(),
-        time_scale: a.time_scale,
-        ..random_args.clone()
-    };
-    // Every controller must fit: the TVC's generator and the generator-inverting
-    // feedforwards' effective one.
-    let generators = [gsig, d.generator_inverse.effective()];
-    let (r_random, _) = checked_reference(&params, &random_args, &generators)?;
-    let (r_eq, _) = checked_reference(&params, &record_args, &generators)?;
-    let offered = sismo_lab::controllers::available(d);
-    let comparison =
-        run_and_compare(&table, &outcome, &r_random, &r_eq, a.noise_seed).map_err(lab)?;
-    let skipped = comparison.skipped;
-    let mut results: Vec<RunResult> = Vec::new();
-    for run in comparison.runs {
-        if !a.no_run_csv {
+    write_frf_csv(&out.join("identification_frf.csv"), &id.frf, Some(&model)).map_err(lab)?;
+    if !a.no_run_csv {
+        for run in &outcome.runs {
             write_run_csv(
                 &runs_dir.join(format!("{}-{}.csv", run.reference, run.controller)),
                 &run.record,
             )?;
         }
-        results.push(RunResult {
-            reference: run.reference,
-            controller: run.controller,
-            lead: run.record.lead,
-            rec: run.record,
-            summary: run.summary,
-        });
     }
-    // Drive iteration of precision on both references (3 iterations), beside the
-    // runs without iteration; its convergence as a figure.
-    let conv: Vec<(&str, Vec<f64>, Vec<f64>)> = comparison
-        .convergence
-        .iter()
-        .map(|c| {
-            let pct = |v: &[f64]| v.iter().map(|x| 100.0 * x).collect::<Vec<f64>>();
-            (c.reference, pct(&c.sensed), pct(&c.true_index))
-        })
-        .collect();
-    if offered.contains(&ControllerKind::Precision) {
-        let xs: Vec<Vec<f64>> = conv
-            .iter()
-            .map(|(_, s, _)| (0..s.len()).map(|k| k as f64).collect())
-            .collect();
-        let names: Vec<(String, String)> = conv
-            .iter()
-            .map(|(r, _, _)| (format!("{r}: sensed"), format!("{r}: true (platform)")))
-            .collect();
-        let mut lines = Vec::new();
-        for (i, (_, s, t)) in conv.iter().enumerate() {
-            lines.push(Line {
-                name: &names[i].0,
-                x: &xs[i],
-                y: s,
-            });
-            lines.push(Line {
-                name: &names[i].1,
-                x: &xs[i],
-                y: t,
-            });
-        }
-        let p = plots::lines(
-            &fig_dir.join("fig17_iteration"),
-            "drive iteration of precision",
-            "iteration",
-            "RMS index (eq. 27), %",
-            &lines,
-        )?;
-        let last = |v: &Vec<f64>| v.last().copied().unwrap_or(f64::NAN);
-        result_figs.push(fig(
-            &p[0],
-            "Drive iteration of precision",
-            format!(
-                "The RMS index per iteration (0 = precision without iteration), against the sensed reference \
-                 (what the iteration can see) and on the platform (the twin's truth). {}",
-                conv.iter()
-                    .map(|(r, sn, t)| format!(
-                        "{r}: {:.2} % → {:.2} % sensed, {:.2} % → {:.2} % on the platform.",
-                        sn.first().copied().unwrap_or(f64::NAN),
-                        last(sn),
-                        t.first().copied().unwrap_or(f64::NAN),
-                        last(t)
-                    ))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            ),
-        ));
-    }
-    // Each reference's rows together, the iterated one after the others.
-    results.sort_by_key(|r| r.reference != "random");
-    // Time histories: one second around the reference's peak, for the paper's three
-    // controllers, the best of the others and the iterated drive.
-    let shown = |rname: &str| -> Vec<&RunResult> {
-        let of = |c: &str| {
-            results
-                .iter()
-                .find(|r| r.reference == rname && r.controller == c)
-        };
-        let mut v: Vec<&RunResult> = ["tvc", "ffinv", "proposed"]
-            .iter()
-            .filter_map(|c| of(c))
-            .collect();
-        let best_other = results
-            .iter()
-            .filter(|r| {
-                r.reference == rname
-                    && !["tvc", "ffinv", "proposed"].contains(&r.controller.as_str())
-                    && !r.controller.starts_with("precision-it")
-            })
-            .min_by(|x, y| {
-                let k = |r: &RunResult| r.summary.rms_index.unwrap_or(f64::INFINITY);
-                k(x).total_cmp(&k(y))
-            });
-        v.extend(best_other);
-        v.extend(
-            results
-                .iter()
-                .filter(|r| r.reference == rname && r.controller.starts_with("precision-it")),
-        );
-        v
+    let settings = ReportSettings {
+        rig_description: rig_desc.clone(),
+        quick: a.quick,
+        seed: a.seed,
+        noise_seed: a.noise_seed,
+        reproduce: a.reproduce(),
+        run_csvs: !a.no_run_csv,
     };
-    let pct_of = |v: Option<f64>| {
-        v.map(|x| format!("{:.2} %", 100.0 * x))
-            .unwrap_or_else(|| "–".into())
-    };
-    for rname in ["random", "earthquake"] {
-        let group = shown(rname);
-        if group.is_empty() {
-            continue;
-        }
-        let g0 = group[0];
-        let (w0, w1) = html::peak_window(&g0.rec.reference[g0.lead..], fs);
-        let cut =
-            |rr: &RunResult, v: &[f64]| -> Vec<f64> { v[rr.lead + w0..rr.lead + w1].to_vec() };
-        let t: Vec<f64> = (w0..w1).map(|k| k as f64 / fs).collect();
-        let refw = cut(g0, &g0.rec.reference);
-        let ys: Vec<(String, Vec<f64>)> = group
-            .iter()
-            .map(|rr| (rr.controller.clone(), cut(rr, &rr.rec.accel)))
-            .collect();
-        let errs: Vec<(String, Vec<f64>)> = ys
-            .iter()
-            .map(|(n, y)| (n.clone(), y.iter().zip(&refw).map(|(a, b)| a - b).collect()))
-            .collect();
-        let mut lines_v = vec![Line {
-            name: "reference",
-            x: &t,
-            y: &refw,
-        }];
-        for (n, y) in &ys {
-            lines_v.push(Line { name: n, x: &t, y });
-        }
-        let lines_e: Vec<Line> = errs
-            .iter()
-            .map(|(n, e)| Line {
-                name: n,
-                x: &t,
-                y: e,
-            })
-            .collect();
-        let (fig_a, fig_e, paper_a, paper_e) = if rname == "random" {
-            ("fig10_random", "fig11_random_error", "Fig. 10", "Fig. 11")
-        } else {
-            (
-                "fig12_earthquake",
-                "fig13_earthquake_error",
-                "Fig. 12",
-                "Fig. 13",
-            )
-        };
-        let indices = group
-            .iter()
-            .map(|rr| format!("{} {}", rr.controller, pct_of(rr.summary.rms_index)))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let window = format!("{:.2}–{:.2} s", w0 as f64 / fs, w1 as f64 / fs);
-        for (stem, what, ylabel, curves, paper_fig) in [
-            (
-                fig_a,
-                "reference and measured acceleration",
-                "acceleration (m/s²)",
-                &lines_v,
-                paper_a,
-            ),
-            (
-                fig_e,
-                "tracking error (measured − reference)",
-                "error (m/s²)",
-                &lines_e,
-                paper_e,
-            ),
-        ] {
-            let p = plots::lines(
-                &fig_dir.join(stem),
-                &format!("{rname}: {what}, {window}"),
-                "time (s)",
-                ylabel,
-                curves,
-            )?;
-            result_figs.push(fig(
-                &p[0],
-                &format!("{rname}: {what} around the reference's peak (the paper's {paper_fig})"),
-                format!(
-                    "One second around the peak of the reference ({window}), measured acceleration; the paper's three \
-                     controllers, the best of the others and the iterated drive. RMS index over the whole record \
-                     (eq. 27, measured): {indices}."
-                ),
-            ));
-        }
-    }
-    // The spectra labs judge a test by: the earthquake's 5 %-damped response
-    // spectrum and the random test's PSD, reference against measured.
-    for (rname, stem, what, ylabel) in [
-        (
-            "earthquake",
-            "fig14_earthquake_srs",
-            "5 %-damped acceleration response spectrum",
-            "peak absolute acceleration (m/s²)",
-        ),
-        (
-            "random",
-            "fig15_random_psd",
-            "acceleration PSD",
-            "PSD ((m/s²)²/Hz)",
-        ),
-    ] {
-        let mut curves: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-        let mut scores = Vec::new();
-        for rr in shown(rname) {
-            let (r, y) = (&rr.rec.reference[rr.lead..], &rr.rec.accel[rr.lead..]);
-            let pair = if rname == "earthquake" {
-                sismo_core::metrics::srs_pair(r, y, fs)
-            } else {
-                sismo_core::metrics::psd_pair(r, y, fs)
-            };
-            if let Some((f, a, b)) = pair {
-                if curves.is_empty() {
-                    curves.push(("reference".into(), f.clone(), a));
-                }
-                curves.push((rr.controller.clone(), f, b));
-                let m = &rr.summary.metrics;
-                let score = if rname == "earthquake" {
-                    m.srs_within_10pct
-                } else {
-                    m.psd_within_3db
-                };
-                scores.push(format!("{} {}", rr.controller, pct_of(score)));
-            }
-        }
-        if curves.is_empty() {
-            continue;
-        }
-        let lines_s: Vec<Line> = curves
-            .iter()
-            .map(|(n, f, v)| Line {
-                name: n,
-                x: f,
-                y: v,
-            })
-            .collect();
-        let p = plots::spectra(
-            &fig_dir.join(stem),
-            &format!("{rname}: {what}"),
-            ylabel,
-            &lines_s,
-        )?;
-        let (title, caption) = if rname == "earthquake" {
-            (
-                "earthquake: 5 %-damped acceleration response spectrum",
-                format!(
-                    "Peak absolute acceleration of 5 %-damped oscillators (1/12 octave) driven by the reference \
-                     (thick) and by each measured acceleration. Ordinates within ±10 % of the reference's: {}.",
-                    scores.join(", ")
-                ),
-            )
-        } else {
-            (
-                "random: acceleration power spectral density",
-                format!(
-                    "Welch PSD of the reference (thick) and of each measured acceleration. PSD lines in the \
-                     reference's band within ±3 dB: {}.",
-                    scores.join(", ")
-                ),
-            )
-        };
-        result_figs.push(fig(&p[0], title, caption));
-    }
-    // The time histories first, then the spectra, then the iteration.
-    result_figs.sort_by_key(|f| {
-        f.png
-            .trim_start_matches("figures/fig")
-            .split('_')
-            .next()
-            .and_then(|n| n.parse::<u32>().ok())
-            .unwrap_or(u32::MAX)
-    });
-    step.done(&mut timings);
-
-    // 5. Report.
-    let step = Step::new("5 report");
-    let runs_json: Vec<Value> = results
-        .iter()
-        .map(|r| -> Result<Value> {
-            let mut v = serde_json::to_value(&r.summary)?;
-            v["reference"] = json!(r.reference);
-            v["controller"] = json!(r.controller);
-            if !a.no_run_csv {
-                v["csv"] = json!(format!("runs/{}-{}.csv", r.reference, r.controller));
-            }
-            Ok(v)
-        })
-        .collect::<Result<_>>()?;
-    let paper = paper_numbers();
-    let index_of = |rname: &str, c: &str| {
-        results
-            .iter()
-            .find(|r| r.reference == rname && r.controller == c)
-            .and_then(|r| r.summary.rms_index)
-    };
-    let ffinv_beats_tvc = ["random", "earthquake"]
-        .iter()
-        .all(|r| matches!((index_of(r, "ffinv"), index_of(r, "tvc")), (Some(a), Some(b)) if a < b));
-    let dob_effect: Vec<Value> = ["random", "earthquake"]
-        .iter()
-        .map(|r| {
-            json!({"reference": r, "ffinv": index_of(r, "ffinv"), "proposed": index_of(r, "proposed"),
-                   "dob_helps": matches!((index_of(r, "proposed"), index_of(r, "ffinv")), (Some(a), Some(b)) if a < b)})
-        })
-        .collect();
-    let mut notes = d.notes.clone();
-    notes.extend(skipped);
-    for r in &results {
-        for e in &r.summary.limits_exceeded {
-            notes.push(format!("{} / {}: {e}", r.reference, r.controller));
-        }
-    }
-    let report = json!({
-        "sismo_version": env!("CARGO_PKG_VERSION"),
-        "rig": rig_desc,
-        "quick": a.quick,
-        "seed": a.seed,
-        "noise_seed": a.noise_seed,
-        "references": {"random": r_random.description, "earthquake": r_eq.description},
-        "reproduce": format!(
-            "sismo run --design design.json --controller C --reference {} --time-scale {} --peak {} --noise-seed {} (and --reference random --band 2,45 --duration {dur} --seed {} --peak {})",
-            a.reference, a.time_scale, a.peak, a.noise_seed, a.seed, a.peak
-        ),
-        "linearisation": {"omega_h_hz": lin.omega_h / (2.0 * std::f64::consts::PI), "xi_h": lin.xi_h, "kv": lin.kv},
-        "design": d,
-        "runs": runs_json,
-        "checks": {"ffinv_beats_tvc_on_both": ffinv_beats_tvc, "dob_effect": dob_effect},
-        "notes": notes,
-        "paper": paper,
-        "figures": result_figs.iter().chain(&design_figs).enumerate()
-            .map(|(i, f)| json!({"number": i + 1, "title": f.title, "caption": f.caption, "png": f.png, "svg": f.png.replace(".png", ".svg")}))
-            .collect::<Vec<_>>(),
-        "timings_s": timings.iter().map(|(n, s)| json!({"step": n, "seconds": s})).collect::<Vec<_>>(),
-    });
-    write_text(
-        &out.join("report.json"),
-        &serde_json::to_string_pretty(&report)?,
-    )?;
-    write_html(
-        &out,
-        &report,
-        &results,
-        &result_figs,
-        &design_figs,
-        &rig_summary(&params, &rig_desc),
-    )?;
-    step.done(&mut timings);
-
-    // Console summary.
+    write_report(&out, &outcome, &params, &settings)?;
+    print_summary(&a, &outcome, &rig_desc, t_all.elapsed().as_secs_f64());
+    let (files, bytes) = html::folder_size(&out);
     println!(
-        "Sismo experiment on {} ({:.2} s)",
-        rig_desc,
-        t_all.elapsed().as_secs_f64()
+        "wrote {}/report.html, report.json, design.json, figures/*.png|svg{} ({files} files, {}{})",
+        out.display(),
+        if a.no_run_csv { "" } else { ", runs/*.csv" },
+        html::size(bytes),
+        if a.no_run_csv {
+            ""
+        } else {
+            "; --no-run-csv leaves the run CSVs out"
+        }
     );
+    Ok(())
+}
+
+/// The console's summary: the tuned loop, the model, the inverse and observer,
+/// the table of every run, the paper's numbers and the notes.
+fn print_summary(a: &Args, outcome: &ExperimentOutcome, rig_desc: &str, seconds: f64) {
+    let d = &outcome.design.design;
+    let tvc = outcome.design.tuned.config;
+    let tune = &outcome.design.tuned.report;
+    let fit66 = &outcome.design.identified.fit66;
+    println!("Sismo experiment on {rig_desc} ({seconds:.2} s)");
     println!(
         "TVC: Kfd {:.1} 1/m, Kfa {:.5} s²/m, Krv {:.5} s, Kra {:.3e} s²; modelled acceleration bandwidth {:.1} Hz",
         tvc.gains.kfd, tvc.gains.kfa, tvc.gains.krv, tvc.gains.kra, tune.accel_bandwidth_hz
@@ -916,445 +295,13 @@ pub fn run(a: Args) -> Result<()> {
         "RMS index (eq. 27), %:   measured     true  in-band  lag-free  shift     peak   SRS±10%   PSD±3dB"
     );
     println!("reference   controller");
-    for r in &results {
+    for r in &outcome.runs {
         println!("{}", table_row(r));
     }
     println!(
         "paper: random TVC 144.92, ffinv 90.87, proposed 72.12; earthquake TVC 100.37, ffinv 59.24, proposed 40.82"
     );
-    for n in &notes {
+    for n in &outcome.notes {
         println!("note: {n}");
     }
-    let (files, bytes) = html::folder_size(&out);
-    println!(
-        "wrote {}/report.html, report.json, design.json, figures/*.png|svg{} ({files} files, {}{})",
-        out.display(),
-        if a.no_run_csv { "" } else { ", runs/*.csv" },
-        html::size(bytes),
-        if a.no_run_csv {
-            ""
-        } else {
-            "; --no-run-csv leaves the run CSVs out"
-        }
-    );
-    Ok(())
-}
-
-/// A number of a JSON value with `digits` decimals, "–" when missing.
-fn num(v: &Value, digits: usize) -> String {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .map(|x| format!("{x:.digits$}"))
-        .unwrap_or_else(|| "–".into())
-}
-
-/// A fraction as a percentage, "–" when missing.
-fn pct(v: &Value) -> String {
-    v.as_f64()
-        .filter(|x| x.is_finite())
-        .map(|x| format!("{:.2}", 100.0 * x))
-        .unwrap_or_else(|| "–".into())
-}
-
-/// The design as readable tables with units (the whole design is in design.json).
-fn design_tables(d: &Value) -> String {
-    let g = &d["tvc"]["gains"];
-    let t = &d["tvc"]["tuning"];
-    let m = &d["model"];
-    let zeros: Vec<String> = m["nmp_zeros"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .map(|z| {
-                    format!(
-                        "{}{:+.3}j",
-                        num(&z[0], 3),
-                        z[1].as_f64().unwrap_or(f64::NAN)
-                    )
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let row = |k: &str, v: String, u: &str| vec![esc(k), v, esc(u)];
-    let mut tvc = vec![
-        row("Kfd (displacement feedback)", num(&g["kfd"], 2), "1/m"),
-        row("Kfv (velocity feedback)", num(&g["kfv"], 5), "s/m"),
-        row("Kfa (acceleration feedback)", num(&g["kfa"], 6), "s²/m"),
-        row("Krd (displacement feedforward)", num(&g["krd"], 3), "–"),
-        row("Krv (velocity feedforward)", num(&g["krv"], 6), "s"),
-        row(
-            "Kra (acceleration feedforward)",
-            g["kra"]
-                .as_f64()
-                .map(|x| format!("{x:.3e}"))
-                .unwrap_or_else(|| "–".into()),
-            "s²",
-        ),
-        row("tuning", esc(t["method"].as_str().unwrap_or("–")), ""),
-        row("modulus margin", num(&t["modulus_margin"], 3), "–"),
-        row(
-            "modelled acceleration bandwidth",
-            num(&t["accel_bandwidth_hz"], 1),
-            "Hz",
-        ),
-        row(
-            "modelled displacement bandwidth",
-            num(&t["displacement_bandwidth_hz"], 1),
-            "Hz",
-        ),
-    ];
-    tvc.push(row(
-        "generator inverse corner",
-        num(&d["generator_inverse"]["corner_hz"], 2),
-        "Hz",
-    ));
-    let mut out = String::from("<h3>Three-variable control</h3>");
-    out += &html::table(&["quantity", "value", "unit"], &tvc, 1);
-    out += "<h3>Identified model and inverses</h3>";
-    let mut model = vec![
-        row(
-            "orders (numerator, denominator)",
-            format!("{}", m["orders"]).replace(['[', ']'], ""),
-            "",
-        ),
-        row(
-            "fit band",
-            format!(
-                "{}–{}",
-                num(&m["band_used_hz"][0], 1),
-                num(&m["band_used_hz"][1], 1)
-            ),
-            "Hz",
-        ),
-        row("FRF error (rms, relative)", pct(&m["rms_rel_error"]), "%"),
-        row(
-            "non-minimum-phase zeros",
-            if zeros.is_empty() {
-                "none".into()
-            } else {
-                zeros.join(", ")
-            },
-            "z-plane",
-        ),
-    ];
-    if !d["model_with_delay"].is_null() {
-        model.push(row(
-            "model with delay: FRF error",
-            pct(&d["model_with_delay"]["rms_rel_error"]),
-            "%",
-        ));
-    }
-    out += &html::table(&["quantity", "value", "unit"], &model, 1);
-    let inv: Vec<Vec<String>> = d["inverses"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .map(|i| {
-            vec![
-                esc(i["name"].as_str().unwrap_or("")),
-                i["preview"].to_string(),
-                num(&i["residual_lag_samples"], 3),
-                num(&i["max_gain_error_db"], 3),
-                num(&i["max_phase_error_deg"], 2),
-            ]
-        })
-        .collect();
-    out += "<p></p>";
-    out += &html::table(
-        &[
-            "inverse",
-            "preview (samples)",
-            "residual lag (samples)",
-            "max gain error (dB)",
-            "max phase error (°)",
-        ],
-        &inv,
-        1,
-    );
-    let obs: Vec<Vec<String>> = d["observers"]
-        .as_array()
-        .into_iter()
-        .flatten()
-        .map(|o| {
-            vec![
-                esc(o["inverse"].as_str().unwrap_or("")),
-                esc(o["q"]["kind"].as_str().unwrap_or("")),
-                num(&o["q"]["fb_hz"], 1),
-                o["q_delay"].to_string(),
-                format!(
-                    "{} at {} Hz",
-                    num(&o["small_gain"], 3),
-                    num(&o["small_gain_at_hz"], 1)
-                ),
-                if o["passes"].as_bool().unwrap_or(false) {
-                    "robustly stable".into()
-                } else {
-                    "refused".into()
-                },
-            ]
-        })
-        .collect();
-    if !obs.is_empty() {
-        out += "<h3>Disturbance observers</h3>";
-        out += &html::table(
-            &[
-                "on inverse",
-                "Q",
-                "f_b (Hz)",
-                "q (samples)",
-                "small-gain figure (eq. 24)",
-                "verdict",
-            ],
-            &obs,
-            2,
-        );
-    }
-    let f = &d["friction"];
-    if !f.is_null() {
-        let fm = &f["fit"]["model"];
-        out += "<h3>Friction (identified on the table)</h3>";
-        out += &html::table(
-            &["quantity", "value", "unit"],
-            &[
-                row("Coulomb", num(&fm["coulomb_n"], 1), "N"),
-                row("static", num(&fm["static_n"], 1), "N"),
-                row(
-                    "Stribeck velocity",
-                    fm["stribeck_velocity_m_per_s"]
-                        .as_f64()
-                        .map(|v| format!("{:.2}", 1e3 * v))
-                        .unwrap_or_else(|| "–".into()),
-                    "mm/s",
-                ),
-                row("viscous", num(&fm["viscous_n_s_per_m"], 0), "N·s/m"),
-                row("moving mass (fitted)", num(&f["fit"]["mass_kg"], 1), "kg"),
-                row(
-                    "piston area (rig file)",
-                    num(
-                        &(f["piston_area_m2"]
-                            .as_f64()
-                            .map(|a| json!(1e4 * a))
-                            .unwrap_or(Value::Null)),
-                        1,
-                    ),
-                    "cm²",
-                ),
-                row(
-                    "fit residual (rms)",
-                    num(&f["fit"]["residual_rms_n"], 1),
-                    "N",
-                ),
-            ],
-            1,
-        );
-    }
-    let pr = &d["precision"];
-    if !pr.is_null() {
-        out += &format!(
-            "<h3>precision: the feedforward chosen on evidence</h3><p class=\"small\">Validation test: {}. \
-             Chosen: <b>{}</b> (lowest measured index).</p>",
-            esc(pr["validation"].as_str().unwrap_or("")),
-            esc(&format!(
-                "ffinv-{}{}",
-                pr["inverse"].as_str().unwrap_or(""),
-                if pr["friction"].as_bool().unwrap_or(false) {
-                    " with friction compensation"
-                } else {
-                    ""
-                }
-            ))
-        );
-        let best = pr["runs"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|r| r["rms_index"].as_f64())
-            .fold(f64::INFINITY, f64::min);
-        let rows: Vec<Vec<String>> = pr["runs"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .map(|r| {
-                let b = r["rms_index"].as_f64() == Some(best);
-                let cell = |s: String| if b { format!("<b>{s}</b>") } else { s };
-                vec![
-                    cell(esc(r["controller"].as_str().unwrap_or(""))),
-                    cell(pct(&r["rms_index"])),
-                    cell(pct(&r["rms_index_true"])),
-                ]
-            })
-            .collect();
-        out += &html::table(&["candidate", "measured (%)", "platform (%)"], &rows, 1);
-    }
-    if !d["sensing"].is_null() {
-        let sp = &d["sensing"]["path"];
-        out += &format!(
-            "<p class=\"small\">Sensing path (rig file): anti-alias filter {} Hz; rod–platform joint {} N/m, {} N·s/m; \
-             precision tracks the {}.</p>",
-            num(&sp["anti_alias_hz"], 0),
-            sp["joint"]["stiffness_n_per_m"]
-                .as_f64()
-                .map(|x| format!("{x:.3e}"))
-                .unwrap_or_else(|| "–".into()),
-            num(&sp["joint"]["damping_n_s_per_m"], 0),
-            esc(d["sensing"]["track"].as_str().unwrap_or("platform")),
-        );
-    }
-    out
-}
-
-/// Writes `out/report.html`: what was run, the results table, the results'
-/// figures, then the observer, the notes, the design and every file.
-fn write_html(
-    out: &Path,
-    report: &Value,
-    results: &[RunResult],
-    result_figs: &[Figure],
-    design_figs: &[Figure],
-    rig: &str,
-) -> Result<()> {
-    let paper = &report["paper"]["rms_index"];
-    // The lowest measured index of each reference is in bold.
-    let best = |rname: &str| {
-        results
-            .iter()
-            .filter(|r| r.reference == rname)
-            .filter_map(|r| r.summary.rms_index)
-            .fold(f64::INFINITY, f64::min)
-    };
-    let mut rows = Vec::new();
-    for r in results {
-        let s = serde_json::to_value(&r.summary)?;
-        let p = &paper[r.reference][r.controller.as_str()];
-        let csv = format!("runs/{}-{}.csv", r.reference, r.controller);
-        let name = if out.join(&csv).exists() {
-            format!("<a href=\"{}\">{}</a>", esc(&csv), esc(&r.controller))
-        } else {
-            esc(&r.controller)
-        };
-        let b = r.summary.rms_index == Some(best(r.reference));
-        let measured = if b {
-            format!("<b>{}</b>", pct(&s["rms_index"]))
-        } else {
-            pct(&s["rms_index"])
-        };
-        rows.push(vec![
-            r.reference.to_string(),
-            name,
-            measured,
-            pct(&s["rms_index_true_accel"]),
-            pct(&s["rms_index_in_band_60hz"]),
-            pct(&s["rms_index_delay_removed"]),
-            s["delay_samples"]
-                .as_i64()
-                .map(|v| v.to_string())
-                .unwrap_or_else(|| "–".into()),
-            pct(&s["metrics"]["peak_error"]),
-            pct(&s["metrics"]["srs_within_10pct"]),
-            pct(&s["metrics"]["psd_within_3db"]),
-            if p.is_null() { "–".into() } else { pct(p) },
-        ]);
-    }
-    let results_table = html::table(
-        &[
-            "reference",
-            "controller (run CSV)",
-            "measured",
-            "true",
-            "in band",
-            "lag-free",
-            "shift",
-            "peak",
-            "SRS ±10 %",
-            "PSD ±3 dB",
-            "paper",
-        ],
-        &rows,
-        2,
-    );
-    let notes: String = report["notes"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .filter_map(|n| n.as_str())
-                .map(|n| format!("<li>{}</li>", esc(n)))
-                .collect()
-        })
-        .unwrap_or_default();
-    let dob_words: String = report["checks"]["dob_effect"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .map(|e| {
-                    format!(
-                        "<li>{}: feedforward inverse {} %, with the observer {} % — the observer {}.</li>",
-                        esc(e["reference"].as_str().unwrap_or("")),
-                        pct(&e["ffinv"]),
-                        pct(&e["proposed"]),
-                        if e["dob_helps"].as_bool().unwrap_or(false) { "helps" } else { "does not help here" }
-                    )
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    let meta = html::header(&[
-        (
-            "seeds",
-            esc(&format!(
-                "design and random reference {}, sensor noise {}",
-                report["seed"], report["noise_seed"]
-            )),
-        ),
-        ("rig", esc(rig)),
-        (
-            "references",
-            esc(&format!(
-                "{}; {}",
-                report["references"]["random"].as_str().unwrap_or(""),
-                report["references"]["earthquake"].as_str().unwrap_or("")
-            )),
-        ),
-        (
-            "files",
-            format!(
-                "<a href=\"report.json\">report.json</a> (every number here), <a href=\"design.json\">design.json</a> \
-                 (replay with <code>sismo run --design design.json --controller C</code>), \
-                 <a href=\"identification_frf.csv\">identification_frf.csv</a>, {} and <a href=\"#files\">all the files</a>",
-                if out.join("runs").is_dir() {
-                    "every run's CSV (linked from the table)"
-                } else {
-                    "no run CSVs (--no-run-csv)"
-                }
-            ),
-        ),
-    ]);
-    let n_results = result_figs.len();
-    let body = format!(
-        r#"<h1>Sismo: the founding paper's experiment on the digital twin</h1>
-<p class="small">Tang, Zhu, Shen &amp; Li (2014), §4: three-variable control, identification of the TVC-controlled
-table, a ZMETC inverse and a disturbance observer, compared with Sismo's further controllers.</p>
-{meta}
-<h2>Tracking (RMS index, eq. 27, %)</h2>
-{results_table}
-<p class="small"><em>measured</em>: the paper's index on the measured acceleration (the lowest per reference in bold);
-<em>true</em>: on the twin's true platform acceleration; <em>in band</em>: 0–60 Hz; <em>lag-free</em>: after the best
-whole-sample shift (<em>shift</em>, positive when the table lags); <em>peak</em>: signed error of the peak;
-<em>SRS ±10 %</em>: share of 5 %-damped response-spectrum ordinates within ±10 %; <em>PSD ±3 dB</em>: share of PSD
-lines in the reference's band within ±3 dB. The paper's numbers come from another table and record (1987 Baja
-California): for comparison, not targets.</p>
-{result_figures}
-<h2>What the disturbance observer does here</h2><ul>{dob_words}</ul>
-<p class="small">The twin contains the disturbances the paper names: valve dead zone, joint clearance, friction.</p>
-<h2>Notes</h2><ul class="small">{notes}</ul>
-<h2>Design</h2>
-{design_figures}
-{design}"#,
-        result_figures = html::figures(result_figs, 1),
-        design_figures = html::figures(design_figs, n_results + 1),
-        design = design_tables(&report["design"]),
-    );
-    write_text(
-        &out.join("report.html"),
-        &html::page("Sismo experiment", &body, out),
-    )
 }
