@@ -133,6 +133,32 @@ impl Default for IterateSettings {
     }
 }
 
+impl IterateSettings {
+    /// Refuses a gain outside (0, 1.5], a start level outside (0, 1] and more
+    /// than 50 iterations.
+    pub fn validate(&self) -> Result<(), LabError> {
+        let setting = |name: &'static str, allowed: &str, value: String| LabError::Setting {
+            name,
+            allowed: allowed.into(),
+            value,
+        };
+        if !(self.gain.is_finite() && self.gain > 0.0 && self.gain <= 1.5) {
+            return Err(setting("gain", "(0, 1.5]", self.gain.to_string()));
+        }
+        if !(self.start_level.is_finite() && self.start_level > 0.0 && self.start_level <= 1.0) {
+            return Err(setting(
+                "start_level",
+                "(0, 1]",
+                self.start_level.to_string(),
+            ));
+        }
+        if self.iterations > 50 {
+            return Err(setting("iterations", "0–50", self.iterations.to_string()));
+        }
+        Ok(())
+    }
+}
+
 /// One played iteration.
 #[derive(Debug, Clone)]
 pub struct Iteration {
@@ -565,24 +591,7 @@ pub fn iterate(
             design.fs
         )));
     }
-    if !(s.gain.is_finite() && s.gain > 0.0 && s.gain <= 1.5) {
-        return Err(LabError::Settings(format!(
-            "the learning gain must lie in (0, 1.5], got {}",
-            s.gain
-        )));
-    }
-    if !(s.start_level.is_finite() && s.start_level > 0.0 && s.start_level <= 1.0) {
-        return Err(LabError::Settings(format!(
-            "the start level must lie in (0, 1], got {}",
-            s.start_level
-        )));
-    }
-    if s.iterations > 50 {
-        return Err(LabError::Settings(format!(
-            "at most 50 iterations, got {}",
-            s.iterations
-        )));
-    }
+    s.validate()?;
     let n = reference.len();
     if n < (2.0 * fs) as usize {
         return Err(LabError::Settings(format!(

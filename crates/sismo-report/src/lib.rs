@@ -10,6 +10,7 @@
 pub mod experiment;
 pub mod figures;
 pub mod html;
+pub mod iterate;
 
 /// A figure that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
