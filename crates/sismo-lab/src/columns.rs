@@ -179,63 +179,6 @@ pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f6
     Ok(())
 }
 
-#[cfg(test)]
-mod fuzz {
-    //! The CSV reader on arbitrary bytes and on mutated records (10,000 cases
-    //! each): never a panic; a refusal names the file; what is read is finite and
-    //! has the columns asked for.
-
-    use super::*;
-    use proptest::prelude::*;
-
-    fn check(text: Vec<u8>) -> std::result::Result<(), TestCaseError> {
-        let path = Path::new("rec.csv");
-        match columns_of(text, path, &["time_s", "accel_g"]) {
-            Ok(c) => {
-                prop_assert_eq!(c.data.len(), 2);
-                prop_assert_eq!(c.data[0].len(), c.data[1].len());
-                prop_assert!(c.data.iter().flatten().all(|v| v.is_finite()));
-            }
-            Err(e) => prop_assert!(e.to_string().contains("rec.csv"), "{e}"),
-        }
-        Ok(())
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig { cases: 10_000, ..ProptestConfig::default() })]
-
-        #[test]
-        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
-            check(bytes)?;
-        }
-
-        #[test]
-        fn mutated_records_are_refused_by_name_or_read_finite(
-            rows in proptest::collection::vec((-1e3f64..1e3, -2.0f64..2.0), 1..20),
-            cell in any::<usize>(),
-            rep in prop_oneof![Just("NaN"), Just("inf"), Just(""), Just("1e999"), Just("x"), Just("1,2"), Just("\"")],
-            sep in prop_oneof![Just("\n"), Just("\r\n"), Just("\r")],
-            bom in any::<bool>(),
-            header in prop_oneof![Just("time_s,accel_g"), Just("time_s,time_s"), Just("1,2"), Just("accel_g"), Just("")],
-        ) {
-            let mut cells: Vec<String> = rows.iter().flat_map(|(t, a)| [t.to_string(), a.to_string()]).collect();
-            let i = cell % cells.len();
-            if cell % 4 == 0 {
-                cells[i] = rep.to_string();
-            }
-            let body: Vec<String> = cells.chunks(2).map(|c| c.join(",")).collect();
-            let mut text = String::new();
-            if bom {
-                text.push('\u{feff}');
-            }
-            text.push_str(header);
-            text.push_str(sep);
-            text.push_str(&body.join(sep));
-            check(text.into_bytes())?;
-        }
-    }
-}
-
 fn db(h: C64) -> f64 {
     20.0 * h.norm().max(1e-300).log10()
 }
@@ -317,4 +260,61 @@ pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
             ]
         }),
     )
+}
+
+#[cfg(test)]
+mod fuzz {
+    //! The CSV reader on arbitrary bytes and on mutated records (10,000 cases
+    //! each): never a panic; a refusal names the file; what is read is finite and
+    //! has the columns asked for.
+
+    use super::*;
+    use proptest::prelude::*;
+
+    fn check(text: Vec<u8>) -> std::result::Result<(), TestCaseError> {
+        let path = Path::new("rec.csv");
+        match columns_of(text, path, &["time_s", "accel_g"]) {
+            Ok(c) => {
+                prop_assert_eq!(c.data.len(), 2);
+                prop_assert_eq!(c.data[0].len(), c.data[1].len());
+                prop_assert!(c.data.iter().flatten().all(|v| v.is_finite()));
+            }
+            Err(e) => prop_assert!(e.to_string().contains("rec.csv"), "{e}"),
+        }
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 10_000, ..ProptestConfig::default() })]
+
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+            check(bytes)?;
+        }
+
+        #[test]
+        fn mutated_records_are_refused_by_name_or_read_finite(
+            rows in proptest::collection::vec((-1e3f64..1e3, -2.0f64..2.0), 1..20),
+            cell in any::<usize>(),
+            rep in prop_oneof![Just("NaN"), Just("inf"), Just(""), Just("1e999"), Just("x"), Just("1,2"), Just("\"")],
+            sep in prop_oneof![Just("\n"), Just("\r\n"), Just("\r")],
+            bom in any::<bool>(),
+            header in prop_oneof![Just("time_s,accel_g"), Just("time_s,time_s"), Just("1,2"), Just("accel_g"), Just("")],
+        ) {
+            let mut cells: Vec<String> = rows.iter().flat_map(|(t, a)| [t.to_string(), a.to_string()]).collect();
+            let i = cell % cells.len();
+            if cell % 4 == 0 {
+                cells[i] = rep.to_string();
+            }
+            let body: Vec<String> = cells.chunks(2).map(|c| c.join(",")).collect();
+            let mut text = String::new();
+            if bom {
+                text.push('\u{feff}');
+            }
+            text.push_str(header);
+            text.push_str(sep);
+            text.push_str(&body.join(sep));
+            check(text.into_bytes())?;
+        }
+    }
 }

@@ -6,6 +6,7 @@ use crate::LabError;
 use crate::design::Design;
 use crate::experiment::{Checks, Timing};
 use crate::iterate::{IterateOutcome, IterateSettings, Iteration, NoiseFloor, Residual};
+use crate::study::{CaseResult, Variant};
 use crate::summary::LimitExcess;
 use crate::summary::RunSummary;
 use serde::{Deserialize, Serialize};
@@ -408,5 +409,474 @@ impl IterateSummary {
             sismo_version: env!("CARGO_PKG_VERSION").into(),
             summary: best.summary.clone(),
         }
+    }
+}
+
+/// `study.json` of `sismo study`: what was studied, each controller's spread
+/// over the variants, and every case.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyDocument {
+    /// The Sismo that wrote it.
+    pub sismo_version: String,
+    /// What was studied (the same in every shard of one study).
+    pub study: StudyHeader,
+    /// The shard (`K/N`) this document holds, none for a whole study.
+    pub shard: Option<String>,
+    /// Each controller on each reference over the variants it ran on.
+    pub summary: Vec<StudySummary>,
+    /// Every case, in the matrix's order.
+    pub cases: Vec<CaseRow>,
+}
+
+/// What a study studied.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyHeader {
+    /// The nominal rig, as described.
+    pub rig: String,
+    /// The design, as described.
+    pub design: String,
+    /// The controllers, by name.
+    pub controllers: Vec<String>,
+    /// The references, by the study's names.
+    pub references: Vec<NamedReference>,
+    /// The parameters a variant may change, and what each does.
+    pub parameters: Vec<ParameterDoc>,
+    /// The variants (0 is the nominal rig).
+    pub variants: Vec<Variant>,
+    /// Seed of the sensors' noise (a variant adds its number).
+    pub noise_seed: u64,
+    /// Cases of the whole study (every shard's).
+    pub cases: usize,
+    /// When a case counts as unstable.
+    pub unstable_when: UnstableWhen,
+}
+
+/// A reference of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NamedReference {
+    /// The study's name for it.
+    pub name: String,
+    /// What it is.
+    pub description: String,
+}
+
+/// A parameter a variant may change.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParameterDoc {
+    /// Its name in a study file.
+    pub name: String,
+    /// What it does to the nominal rig.
+    pub what: String,
+}
+
+/// The thresholds past which a case counts as unstable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnstableWhen {
+    /// The response's peak over the reference's.
+    pub peak_over_reference_peak: f64,
+    /// The RMS index (fraction).
+    pub rms_index_over: f64,
+}
+
+impl UnstableWhen {
+    /// The library's thresholds.
+    pub fn library() -> UnstableWhen {
+        UnstableWhen {
+            peak_over_reference_peak: crate::study::UNSTABLE_GROWTH,
+            rms_index_over: crate::study::UNSTABLE_INDEX,
+        }
+    }
+}
+
+/// The parameters a variant may change ([`crate::study::PARAMETERS`]).
+pub fn parameter_docs() -> Vec<ParameterDoc> {
+    crate::study::PARAMETERS
+        .iter()
+        .map(|(n, w)| ParameterDoc {
+            name: n.to_string(),
+            what: w.to_string(),
+        })
+        .collect()
+}
+
+/// One case of a study, as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CaseRow {
+    /// Its place in the matrix.
+    pub index: usize,
+    /// The variant's number.
+    pub variant: usize,
+    /// The reference's name.
+    pub reference: String,
+    /// The controller.
+    pub controller: String,
+    /// RMS index on the measured acceleration, fraction.
+    pub rms_index: Option<f64>,
+    /// RMS index on the platform's true acceleration, fraction.
+    pub rms_index_true: Option<f64>,
+    /// Signed error of the peak, fraction.
+    pub peak_error: Option<f64>,
+    /// Share of response-spectrum ordinates within ±10 %.
+    pub srs_within_10pct: Option<f64>,
+    /// Share of PSD lines within ±3 dB.
+    pub psd_within_3db: Option<f64>,
+    /// The limits the run went beyond, as sentences.
+    pub limits_exceeded: Vec<String>,
+    /// Why the case failed (diverged, unstable, refused), none when it ran.
+    pub failure: Option<String>,
+}
+
+impl CaseRow {
+    /// The row of `r`, `names` the references' names.
+    pub fn of(r: &CaseResult, names: &[String]) -> CaseRow {
+        let s = r.summary.as_ref();
+        CaseRow {
+            index: r.case.index,
+            variant: r.case.variant,
+            reference: names[r.case.reference].clone(),
+            controller: r.case.controller.name().to_string(),
+            rms_index: s.and_then(|s| s.rms_index),
+            rms_index_true: s.and_then(|s| s.rms_index_true_accel),
+            peak_error: s.and_then(|s| s.metrics.peak_error),
+            srs_within_10pct: s.and_then(|s| s.metrics.srs_within_10pct),
+            psd_within_3db: s.and_then(|s| s.metrics.psd_within_3db),
+            limits_exceeded: r.limits(),
+            failure: r.failure.clone(),
+        }
+    }
+}
+
+/// One controller on one reference over the variants it ran on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudySummary {
+    /// The reference's name.
+    pub reference: String,
+    /// The controller.
+    pub controller: String,
+    /// Cases (variants) it ran on.
+    pub cases: usize,
+    /// RMS index on the nominal rig, fraction.
+    pub nominal: Option<f64>,
+    /// The median RMS index of the cases that ran, fraction.
+    pub median: Option<f64>,
+    /// The worst RMS index, fraction.
+    pub worst: Option<f64>,
+    /// The variant of the worst.
+    pub worst_variant: Option<usize>,
+    /// The variants where it was unstable or failed, and what happened.
+    pub unstable_or_failed: Vec<VariantFailure>,
+    /// The variants where a limit was hit, and which.
+    pub limits_hit: Vec<VariantLimits>,
+}
+
+/// A variant on which a case failed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantFailure {
+    /// The variant.
+    pub variant: usize,
+    /// What happened.
+    pub what: String,
+}
+
+/// A variant on which a case went beyond a limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantLimits {
+    /// The variant.
+    pub variant: usize,
+    /// The limits, as sentences.
+    pub limits: Vec<String>,
+}
+
+/// Each controller's spread over the variants, reference by reference.
+pub fn summarise_study(study: &StudyHeader, cases: &[CaseRow]) -> Vec<StudySummary> {
+    let mut out = Vec::new();
+    for r in &study.references {
+        for c in &study.controllers {
+            let mine: Vec<&CaseRow> = cases
+                .iter()
+                .filter(|x| x.reference == r.name && x.controller == *c)
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let mut idx: Vec<(f64, usize)> = mine
+                .iter()
+                .filter(|x| x.failure.is_none())
+                .filter_map(|x| Some((x.rms_index?, x.variant)))
+                .collect();
+            idx.sort_by(|a, b| a.0.total_cmp(&b.0));
+            out.push(StudySummary {
+                reference: r.name.clone(),
+                controller: c.clone(),
+                cases: mine.len(),
+                nominal: mine
+                    .iter()
+                    .find(|x| x.variant == 0)
+                    .and_then(|x| x.rms_index),
+                median: idx.get(idx.len() / 2).map(|v| v.0),
+                worst: idx.last().map(|v| v.0),
+                worst_variant: idx.last().map(|v| v.1),
+                unstable_or_failed: mine
+                    .iter()
+                    .filter_map(|x| {
+                        x.failure.as_ref().map(|f| VariantFailure {
+                            variant: x.variant,
+                            what: f.clone(),
+                        })
+                    })
+                    .collect(),
+                limits_hit: mine
+                    .iter()
+                    .filter(|x| !x.limits_exceeded.is_empty())
+                    .map(|x| VariantLimits {
+                        variant: x.variant,
+                        limits: x.limits_exceeded.clone(),
+                    })
+                    .collect(),
+            });
+        }
+    }
+    out
+}
+
+impl StudyDocument {
+    /// The document of `cases` of `study` (a shard's when `shard` is given).
+    pub fn new(study: StudyHeader, cases: Vec<CaseRow>, shard: Option<String>) -> StudyDocument {
+        StudyDocument {
+            sismo_version: env!("CARGO_PKG_VERSION").into(),
+            summary: summarise_study(&study, &cases),
+            study,
+            shard,
+            cases,
+        }
+    }
+
+    /// Reads a `study.json`; errors name the file.
+    pub fn read(path: &Path) -> Result<StudyDocument, LabError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LabError::Input(format!("cannot read {}: {e}", path.display())))?;
+        serde_json::from_str(&text).map_err(|e| {
+            LabError::Input(format!(
+                "{}: not a study.json of this Sismo ({e})",
+                path.display()
+            ))
+        })
+    }
+
+    /// The shards' cases joined into the study one run would have written;
+    /// refuses shards of different studies, and a case missing or given twice.
+    pub fn merge(shards: Vec<(String, StudyDocument)>) -> Result<StudyDocument, LabError> {
+        let mut study: Option<StudyHeader> = None;
+        let mut cases: Vec<CaseRow> = Vec::new();
+        for (name, doc) in shards {
+            match &study {
+                None => study = Some(doc.study),
+                Some(s) if *s != doc.study => {
+                    return Err(LabError::Input(format!(
+                        "{name} is a shard of another study (its rig, design, references, controllers or variants differ)"
+                    )));
+                }
+                Some(_) => {}
+            }
+            cases.extend(doc.cases);
+        }
+        let study = study.ok_or_else(|| LabError::Input("no shards given".into()))?;
+        cases.sort_by_key(|c| c.index);
+        for (i, c) in cases.iter().enumerate() {
+            if c.index != i {
+                return Err(LabError::Input(format!(
+                    "case {i} is {} (a shard is missing or given twice); merge every shard once",
+                    if c.index < i {
+                        "given twice"
+                    } else {
+                        "missing"
+                    }
+                )));
+            }
+        }
+        if cases.len() != study.cases {
+            return Err(LabError::Input(format!(
+                "{} of the study's {} cases; a shard is missing",
+                cases.len(),
+                study.cases
+            )));
+        }
+        Ok(StudyDocument::new(study, cases, None))
+    }
+
+    /// `study.csv`: one row per case, the variant's parameters spelled out (an
+    /// empty cell where a variant keeps the nominal value or a figure is missing).
+    pub fn csv(&self) -> String {
+        let params: Vec<&str> = crate::study::PARAMETERS.iter().map(|(n, _)| *n).collect();
+        let mut csv = String::from("index,variant,reference,controller");
+        for p in &params {
+            csv.push(',');
+            csv.push_str(p);
+        }
+        csv.push_str(",rms_index,rms_index_true,peak_error,srs_within_10pct,psd_within_3db,limits_exceeded,failure\n");
+        let text = |s: &str| format!("\"{}\"", s.replace('"', "\"\""));
+        let num = |v: Option<f64>| v.map(json_number).unwrap_or_default();
+        for c in &self.cases {
+            let values = self.study.variants.get(c.variant).map(|x| &x.values);
+            csv.push_str(&format!(
+                "{},{},{},{}",
+                c.index,
+                c.variant,
+                text(&c.reference),
+                text(&c.controller)
+            ));
+            for p in &params {
+                csv.push(',');
+                csv.push_str(&num(values.and_then(|x| x.get(*p).copied())));
+            }
+            csv.push_str(&format!(
+                ",{},{},{},{},{},{},{}\n",
+                num(c.rms_index),
+                num(c.rms_index_true),
+                num(c.peak_error),
+                num(c.srs_within_10pct),
+                num(c.psd_within_3db),
+                text(&c.limits_exceeded.join("; ")),
+                c.failure.as_deref().map(text).unwrap_or_default(),
+            ));
+        }
+        csv.trim_end_matches('\n').to_string()
+    }
+}
+
+/// A number as JSON writes it (shortest round-trip form, `null` never: a
+/// non-finite number is left empty).
+fn json_number(x: f64) -> String {
+    serde_json::Number::from_f64(x)
+        .map(|n| n.to_string())
+        .unwrap_or_default()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header(cases: usize) -> StudyHeader {
+        StudyHeader {
+            rig: "twin".into(),
+            design: "design.json".into(),
+            controllers: vec!["tvc".into()],
+            references: vec![NamedReference {
+                name: "random".into(),
+                description: "random 2–45 Hz".into(),
+            }],
+            parameters: parameter_docs(),
+            variants: (0..cases)
+                .map(|id| Variant {
+                    id,
+                    values: if id == 0 {
+                        Default::default()
+                    } else {
+                        [("payload_kg".to_string(), 100.0 * id as f64)].into()
+                    },
+                })
+                .collect(),
+            noise_seed: 7,
+            cases,
+            unstable_when: UnstableWhen::library(),
+        }
+    }
+
+    fn row(index: usize, rms: Option<f64>, failure: Option<&str>) -> CaseRow {
+        CaseRow {
+            index,
+            variant: index,
+            reference: "random".into(),
+            controller: "tvc".into(),
+            rms_index: rms,
+            rms_index_true: None,
+            peak_error: Some(-0.25),
+            srs_within_10pct: None,
+            psd_within_3db: None,
+            limits_exceeded: if index == 2 {
+                vec!["velocity \"over\"".into()]
+            } else {
+                vec![]
+            },
+            failure: failure.map(String::from),
+        }
+    }
+
+    #[test]
+    fn shards_merge_into_the_whole_and_a_missing_or_doubled_case_is_refused() {
+        let rows: Vec<CaseRow> = vec![
+            row(0, Some(0.5), None),
+            row(1, Some(0.9), None),
+            row(2, None, Some("unstable")),
+        ];
+        let whole = StudyDocument::new(header(3), rows.clone(), None);
+        let a = StudyDocument::new(
+            header(3),
+            vec![rows[0].clone(), rows[2].clone()],
+            Some("1/2".into()),
+        );
+        let b = StudyDocument::new(header(3), vec![rows[1].clone()], Some("2/2".into()));
+        let merged =
+            StudyDocument::merge(vec![("a".into(), a.clone()), ("b".into(), b.clone())]).unwrap();
+        assert_eq!(merged, whole);
+        // The summary: nominal is variant 0, the worst of what ran, the failure named.
+        let s = &whole.summary[0];
+        assert_eq!(
+            (s.cases, s.nominal, s.worst, s.worst_variant),
+            (3, Some(0.5), Some(0.9), Some(1))
+        );
+        assert_eq!(
+            s.unstable_or_failed,
+            vec![VariantFailure {
+                variant: 2,
+                what: "unstable".into()
+            }]
+        );
+        assert_eq!(s.limits_hit.len(), 1);
+        let missing = StudyDocument::merge(vec![("a".into(), a.clone())]).unwrap_err();
+        assert!(
+            missing.to_string().contains("case 1 is missing"),
+            "{missing}"
+        );
+        let twice = StudyDocument::merge(vec![
+            ("a".into(), a.clone()),
+            ("a".into(), a.clone()),
+            ("b".into(), b),
+        ])
+        .unwrap_err();
+        assert!(twice.to_string().contains("given twice"), "{twice}");
+        let mut other = a.clone();
+        other.study.noise_seed = 8;
+        let e = StudyDocument::merge(vec![("a".into(), a), ("other".into(), other)]).unwrap_err();
+        assert!(
+            e.to_string().contains("other is a shard of another study"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_study_csv_spells_out_the_variants_and_leaves_missing_figures_empty() {
+        let doc = StudyDocument::new(
+            header(3),
+            vec![
+                row(0, Some(0.5), None),
+                row(1, Some(0.1), None),
+                row(2, None, Some("unstable")),
+            ],
+            None,
+        );
+        let csv = doc.csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 4);
+        assert!(lines[0].starts_with("index,variant,reference,controller,payload_kg,"));
+        assert_eq!(lines[1], "0,0,\"random\",\"tvc\",,,,,,,0.5,,-0.25,,,\"\",");
+        assert_eq!(
+            lines[2],
+            "1,1,\"random\",\"tvc\",100.0,,,,,,0.1,,-0.25,,,\"\","
+        );
+        assert_eq!(
+            lines[3],
+            "2,2,\"random\",\"tvc\",200.0,,,,,,,,-0.25,,,\"velocity \"\"over\"\"\",\"unstable\""
+        );
     }
 }

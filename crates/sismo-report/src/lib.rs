@@ -11,6 +11,7 @@ pub mod experiment;
 pub mod figures;
 pub mod html;
 pub mod iterate;
+pub mod study;
 
 /// A figure that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]

@@ -3,18 +3,19 @@
 use crate::cli::error::{lab, user};
 use crate::cli::prepare::{checked_reference, rig_for};
 use crate::cli::prepare::{design_on_twin, load_design};
-use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde::Deserialize;
-use serde_json::{Value, json};
 use sismo_lab::controllers::{ControllerKind, available, commanded_generator};
+use sismo_lab::documents::{
+    CaseRow, NamedReference, StudyDocument, StudyHeader, UnstableWhen, parameter_docs, write_json,
+    write_text,
+};
 use sismo_lab::procedure::DesignSettings;
 use sismo_lab::study::{
-    PARAMETERS, apply, default_ranges, draw_variants, grid_variants, matrix, run_cases,
+    Variant, apply, default_ranges, draw_variants, grid_variants, matrix, run_cases,
 };
-use sismo_report::figures::{self as plots, Line};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -173,23 +174,17 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((k, n))
 }
 
-pub fn run(a: Args) -> Result<()> {
-    if !a.merge.is_empty() {
-        return merge(&a.merge, &a.out);
-    }
-    let t0 = Instant::now();
-    let (file, dir) = match &a.study {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| user(format!("cannot read {}: {e}", p.display())))?;
-            let f: StudyFile =
-                toml::from_str(&text).map_err(|e| user(format!("{}: {e}", p.display())))?;
-            (f, p.parent().map(Path::to_path_buf).unwrap_or_default())
-        }
-        None => (default_study(), PathBuf::new()),
-    };
+/// What a study file (or the default study) asks: the controllers, the
+/// references and the variants, checked.
+struct Plan {
+    controllers: Vec<ControllerKind>,
+    refs: Vec<RefSpec>,
+    variants: Vec<Variant>,
+}
+
+/// The study's plan from its file and `--variants`.
+fn plan(file: &StudyFile, variants_asked: Option<usize>) -> Result<Plan> {
     let defaults = default_study();
-    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
     let controllers: Vec<ControllerKind> = file
         .controllers
         .clone()
@@ -216,7 +211,7 @@ pub fn run(a: Args) -> Result<()> {
             )));
         }
     }
-    let n = a.variants.or(file.variants).unwrap_or(16);
+    let n = variants_asked.or(file.variants).unwrap_or(16);
     if n > 10_000 {
         return Err(user(format!("--variants: at most 10000, got {n}")));
     }
@@ -242,6 +237,34 @@ pub fn run(a: Args) -> Result<()> {
             variants.len() - 1
         )));
     }
+    Ok(Plan {
+        controllers,
+        refs,
+        variants,
+    })
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if !a.merge.is_empty() {
+        return merge(&a.merge, &a.out);
+    }
+    let t0 = Instant::now();
+    let (file, dir) = match &a.study {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| user(format!("cannot read {}: {e}", p.display())))?;
+            let f: StudyFile =
+                toml::from_str(&text).map_err(|e| user(format!("{}: {e}", p.display())))?;
+            (f, p.parent().map(Path::to_path_buf).unwrap_or_default())
+        }
+        None => (default_study(), PathBuf::new()),
+    };
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?;
+    let Plan {
+        controllers,
+        refs,
+        variants,
+    } = plan(&file, a.variants)?;
     // The nominal rig and its design.
     let loaded = a.design.as_deref().map(load_design).transpose()?;
     let (nominal, rig_desc) = rig_for(a.rig.as_deref(), loaded.as_ref())?;
@@ -252,7 +275,7 @@ pub fn run(a: Args) -> Result<()> {
         .map_err(lab)?;
     let settings = DesignSettings::default();
     let mut references = Vec::new();
-    let mut ref_json = Vec::new();
+    let mut ref_docs = Vec::new();
     for r in &refs {
         let gens: Vec<_> = controllers
             .iter()
@@ -268,7 +291,10 @@ pub fn run(a: Args) -> Result<()> {
             .collect();
         let (built, _) = checked_reference(&nominal, &r.args(&dir), &gens)
             .map_err(|e| user(format!("study: reference '{}': {e}", r.name)))?;
-        ref_json.push(json!({"name": r.name, "description": built.description}));
+        ref_docs.push(NamedReference {
+            name: r.name.clone(),
+            description: built.description,
+        });
         references.push(built.values);
     }
     std::fs::create_dir_all(&a.out).map_err(|e| {
@@ -333,42 +359,25 @@ pub fn run(a: Args) -> Result<()> {
     )
     .map_err(lab)?;
     bar.finish_and_clear();
-    let study = json!({
-        "rig": rig_desc,
-        "design": design_desc,
-        "controllers": controllers.iter().map(|k| k.name()).collect::<Vec<_>>(),
-        "references": ref_json,
-        "parameters": PARAMETERS.iter().map(|(n, w)| json!({"name": n, "what": w})).collect::<Vec<_>>(),
-        "variants": variants,
-        "noise_seed": noise_seed,
-        "cases": total,
-        "unstable_when": {"peak_over_reference_peak": sismo_lab::study::UNSTABLE_GROWTH, "rms_index_over": sismo_lab::study::UNSTABLE_INDEX},
-    });
     let names: Vec<String> = refs.iter().map(|r| r.name.clone()).collect();
-    let case_json: Vec<Value> = results
-        .iter()
-        .map(|r| {
-            let s = r.summary.as_ref();
-            json!({
-                "index": r.case.index,
-                "variant": r.case.variant,
-                "reference": names[r.case.reference],
-                "controller": r.case.controller.name(),
-                "rms_index": s.and_then(|s| s.rms_index),
-                "rms_index_true": s.and_then(|s| s.rms_index_true_accel),
-                "peak_error": s.and_then(|s| s.metrics.peak_error),
-                "srs_within_10pct": s.and_then(|s| s.metrics.srs_within_10pct),
-                "psd_within_3db": s.and_then(|s| s.metrics.psd_within_3db),
-                "limits_exceeded": r.limits(),
-                "failure": r.failure,
-            })
-        })
-        .collect();
-    write_study(&a.out, &study, case_json, a.shard.as_deref())?;
+    let study = StudyHeader {
+        rig: rig_desc,
+        design: design_desc,
+        controllers: controllers.iter().map(|k| k.name().to_string()).collect(),
+        references: ref_docs,
+        parameters: parameter_docs(),
+        variants,
+        noise_seed,
+        cases: total,
+        unstable_when: UnstableWhen::library(),
+    };
+    let rows: Vec<CaseRow> = results.iter().map(|r| CaseRow::of(r, &names)).collect();
+    let n_variants = study.variants.len();
+    write_study(&a.out, &StudyDocument::new(study, rows, a.shard.clone()))?;
     println!(
         "{} of {total} cases ({} variants × {} references × {} controllers) in {:.1} s on {} threads; wrote {}/study.json, study.csv, study_*.png|svg",
         cases.len(),
-        variants.len(),
+        n_variants,
         references.len(),
         controllers.len(),
         t0.elapsed().as_secs_f64(),
@@ -382,185 +391,22 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// The summary of one controller on one reference over the variants it ran on.
-fn summarise(study: &Value, cases: &[Value]) -> Vec<Value> {
-    let mut out = Vec::new();
-    let controllers = study["controllers"].as_array().cloned().unwrap_or_default();
-    let references = study["references"].as_array().cloned().unwrap_or_default();
-    for r in &references {
-        for c in &controllers {
-            let mine: Vec<&Value> = cases
-                .iter()
-                .filter(|x| x["reference"] == r["name"] && x["controller"] == *c)
-                .collect();
-            if mine.is_empty() {
-                continue;
-            }
-            let mut idx: Vec<(f64, u64)> = mine
-                .iter()
-                .filter(|x| x["failure"].is_null())
-                .filter_map(|x| Some((x["rms_index"].as_f64()?, x["variant"].as_u64()?)))
-                .collect();
-            idx.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let nominal = mine
-                .iter()
-                .find(|x| x["variant"] == 0)
-                .and_then(|x| x["rms_index"].as_f64());
-            let failures: Vec<Value> = mine
-                .iter()
-                .filter(|x| !x["failure"].is_null())
-                .map(|x| json!({"variant": x["variant"], "what": x["failure"]}))
-                .collect();
-            let limits: Vec<Value> = mine
-                .iter()
-                .filter(|x| {
-                    x["limits_exceeded"]
-                        .as_array()
-                        .is_some_and(|l| !l.is_empty())
-                })
-                .map(|x| json!({"variant": x["variant"], "limits": x["limits_exceeded"]}))
-                .collect();
-            out.push(json!({
-                "reference": r["name"],
-                "controller": c,
-                "cases": mine.len(),
-                "nominal": nominal,
-                "median": idx.get(idx.len() / 2).map(|v| v.0),
-                "worst": idx.last().map(|v| v.0),
-                "worst_variant": idx.last().map(|v| v.1),
-                "unstable_or_failed": failures,
-                "limits_hit": limits,
-            }));
-        }
-    }
-    out
-}
-
-/// Writes study.json, study.csv and one figure per reference.
-fn write_study(out: &Path, study: &Value, cases: Vec<Value>, shard: Option<&str>) -> Result<()> {
-    let summary = summarise(study, &cases);
-    let doc = json!({
-        "sismo_version": env!("CARGO_PKG_VERSION"),
-        "study": study,
-        "shard": shard,
-        "summary": summary,
-        "cases": cases,
-    });
-    write_text(
-        &out.join("study.json"),
-        &serde_json::to_string_pretty(&doc)?,
-    )?;
-    // One row per case, the variant's parameters spelled out.
-    let params: Vec<&str> = PARAMETERS.iter().map(|(n, _)| *n).collect();
-    let variants = study["variants"].as_array().cloned().unwrap_or_default();
-    let mut csv = String::from("index,variant,reference,controller");
-    for p in &params {
-        csv.push(',');
-        csv.push_str(p);
-    }
-    csv.push_str(",rms_index,rms_index_true,peak_error,srs_within_10pct,psd_within_3db,limits_exceeded,failure\n");
-    let cell = |v: &Value| match v {
-        Value::Null => String::new(),
-        Value::String(s) => format!("\"{}\"", s.replace('"', "\"\"")),
-        other => other.to_string(),
-    };
-    for c in &cases {
-        let v = c["variant"].as_u64().unwrap_or(0) as usize;
-        let values = variants.get(v).map(|x| &x["values"]);
-        csv.push_str(&format!(
-            "{},{},{},{}",
-            c["index"],
-            v,
-            cell(&c["reference"]),
-            cell(&c["controller"])
-        ));
-        for p in &params {
-            csv.push(',');
-            csv.push_str(&values.map(|x| cell(&x[*p])).unwrap_or_default());
-        }
-        let limits: Vec<String> = c["limits_exceeded"]
-            .as_array()
-            .map(|l| {
-                l.iter()
-                    .filter_map(|x| x.as_str().map(String::from))
-                    .collect()
-            })
-            .unwrap_or_default();
-        csv.push_str(&format!(
-            ",{},{},{},{},{},{},{}\n",
-            cell(&c["rms_index"]),
-            cell(&c["rms_index_true"]),
-            cell(&c["peak_error"]),
-            cell(&c["srs_within_10pct"]),
-            cell(&c["psd_within_3db"]),
-            cell(&json!(limits.join("; "))),
-            cell(&c["failure"]),
-        ));
-    }
-    write_text(&out.join("study.csv"), csv.trim_end_matches('\n'))?;
-    // Each controller's index across the variants, one figure per reference.
-    for r in study["references"].as_array().into_iter().flatten() {
-        let name = r["name"].as_str().unwrap_or("reference");
-        let mut series: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
-        let left_out = cases
-            .iter()
-            .filter(|x| x["reference"] == r["name"] && !x["failure"].is_null())
-            .count();
-        for c in study["controllers"].as_array().into_iter().flatten() {
-            let (x, y): (Vec<f64>, Vec<f64>) = cases
-                .iter()
-                .filter(|x| {
-                    x["reference"] == r["name"] && x["controller"] == *c && x["failure"].is_null()
-                })
-                .filter_map(|x| Some((x["variant"].as_f64()?, 100.0 * x["rms_index"].as_f64()?)))
-                .unzip();
-            if !x.is_empty() {
-                series.push((c.as_str().unwrap_or("").to_string(), x, y));
-            }
-        }
-        if series.is_empty() {
-            continue;
-        }
-        let lines: Vec<Line> = series
-            .iter()
-            .map(|(n, x, y)| Line { name: n, x, y })
-            .collect();
-        let stem: String = name
-            .chars()
-            .map(|ch| {
-                if ch.is_ascii_alphanumeric() || ch == '-' {
-                    ch
-                } else {
-                    '_'
-                }
-            })
-            .collect();
-        plots::lines(
-            &out.join(format!("study_{stem}")),
-            &if left_out == 0 {
-                format!("{name}: RMS index on each rig variant (0 = nominal)")
-            } else {
-                format!(
-                    "{name}: RMS index per rig variant (0 = nominal; {left_out} unstable left out)"
-                )
-            },
-            "variant",
-            "RMS index (eq. 27, measured), %",
-            &lines,
-        )?;
-    }
+/// Writes study.json, study.csv and one figure per reference, and says each
+/// controller's spread and what broke.
+fn write_study(out: &Path, doc: &StudyDocument) -> Result<()> {
+    write_json(&out.join("study.json"), doc).map_err(lab)?;
+    write_text(&out.join("study.csv"), &doc.csv()).map_err(lab)?;
+    sismo_report::study::figures(out, doc)?;
     // What a reader needs at once: each controller's spread, and what broke.
-    let describe = |v: &Value| -> String {
-        let id = v.as_u64().unwrap_or(0) as usize;
-        let vals = variants
+    let describe = |id: usize| -> String {
+        let parts: Vec<String> = doc
+            .study
+            .variants
             .get(id)
-            .map(|x| x["values"].clone())
-            .unwrap_or(Value::Null);
-        let parts: Vec<String> = vals
-            .as_object()
-            .map(|m| {
-                m.iter()
-                    .map(|(k, x)| format!("{k} {:.3}", x.as_f64().unwrap_or(f64::NAN)))
+            .map(|x| {
+                x.values
+                    .iter()
+                    .map(|(k, x)| format!("{k} {x:.3}"))
                     .collect()
             })
             .unwrap_or_default();
@@ -570,35 +416,30 @@ fn write_study(out: &Path, study: &Value, cases: Vec<Value>, shard: Option<&str>
             format!("variant {id}: {}", parts.join(", "))
         }
     };
-    for s in &summary {
-        let p = |v: &Value| {
-            v.as_f64()
-                .map(|x| format!("{:.2} %", 100.0 * x))
-                .unwrap_or_else(|| "–".into())
-        };
+    let p = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    for s in &doc.summary {
         println!(
             "{} / {}: nominal {}, median {}, worst {} ({}){}{}",
-            s["reference"].as_str().unwrap_or(""),
-            s["controller"].as_str().unwrap_or(""),
-            p(&s["nominal"]),
-            p(&s["median"]),
-            p(&s["worst"]),
-            describe(&s["worst_variant"]),
-            match s["unstable_or_failed"].as_array().map(Vec::len) {
-                Some(0) | None => String::new(),
-                Some(n) => format!("; {n} unstable or failed"),
+            s.reference,
+            s.controller,
+            p(s.nominal),
+            p(s.median),
+            p(s.worst),
+            describe(s.worst_variant.unwrap_or(0)),
+            match s.unstable_or_failed.len() {
+                0 => String::new(),
+                n => format!("; {n} unstable or failed"),
             },
-            match s["limits_hit"].as_array().map(Vec::len) {
-                Some(0) | None => String::new(),
-                Some(n) => format!("; a limit hit on {n} variants"),
+            match s.limits_hit.len() {
+                0 => String::new(),
+                n => format!("; a limit hit on {n} variants"),
             },
         );
-        for f in s["unstable_or_failed"].as_array().into_iter().flatten() {
-            println!(
-                "    {} — {}",
-                describe(&f["variant"]),
-                f["what"].as_str().unwrap_or("")
-            );
+        for f in &s.unstable_or_failed {
+            println!("    {} — {}", describe(f.variant), f.what);
         }
     }
     Ok(())
@@ -606,54 +447,22 @@ fn write_study(out: &Path, study: &Value, cases: Vec<Value>, shard: Option<&str>
 
 /// `--merge`: the shards' cases joined into the study one run would have written.
 fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
-    let mut study: Option<Value> = None;
-    let mut cases: Vec<Value> = Vec::new();
-    for d in dirs {
-        let p = d.join("study.json");
-        let text = std::fs::read_to_string(&p)
-            .map_err(|e| user(format!("--merge: cannot read {}: {e}", p.display())))?;
-        let doc: Value = serde_json::from_str(&text)
-            .map_err(|e| user(format!("--merge: {}: {e}", p.display())))?;
-        match &study {
-            None => study = Some(doc["study"].clone()),
-            Some(s) if *s != doc["study"] => {
-                return Err(user(format!(
-                    "--merge: {} is a shard of another study (its rig, design, references, controllers or variants differ)",
-                    p.display()
-                )));
-            }
-            Some(_) => {}
-        }
-        cases.extend(doc["cases"].as_array().cloned().unwrap_or_default());
-    }
-    let study = study.ok_or_else(|| user("--merge: no folders given"))?;
-    cases.sort_by_key(|c| c["index"].as_u64().unwrap_or(u64::MAX));
-    let total = study["cases"].as_u64().unwrap_or(0) as usize;
-    for (i, c) in cases.iter().enumerate() {
-        if c["index"].as_u64() != Some(i as u64) {
-            return Err(user(format!(
-                "--merge: case {i} is {} (a shard is missing or given twice); merge every shard once",
-                if c["index"].as_u64().is_some_and(|x| (x as usize) < i) {
-                    "given twice"
-                } else {
-                    "missing"
-                }
-            )));
-        }
-    }
-    if cases.len() != total {
-        return Err(user(format!(
-            "--merge: {} of the study's {total} cases; a shard is missing",
-            cases.len()
-        )));
-    }
+    let shards = dirs
+        .iter()
+        .map(|d| {
+            let p = d.join("study.json");
+            StudyDocument::read(&p).map(|doc| (p.display().to_string(), doc))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| user(format!("--merge: {e}")))?;
+    let doc = StudyDocument::merge(shards).map_err(|e| user(format!("--merge: {e}")))?;
     std::fs::create_dir_all(out).map_err(|e| {
         user(format!(
             "cannot create output folder {}: {e}",
             out.display()
         ))
     })?;
-    write_study(out, &study, cases, None)?;
+    write_study(out, &doc)?;
     println!(
         "merged {} shards: wrote {}/study.json, study.csv, study_*.png|svg",
         dirs.len(),
