@@ -752,6 +752,230 @@ fn json_number(x: f64) -> String {
         .unwrap_or_default()
 }
 
+/// The limits preview of a reference, as a run's summary holds it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LimitsPreviewDoc {
+    /// Peak displacement the reference asks, m.
+    pub peak_disp_m: f64,
+    /// Peak velocity, m/s.
+    pub peak_vel_m_s: f64,
+    /// Peak acceleration, m/s².
+    pub peak_accel_m_s2: f64,
+    /// The scale that would make it fit every limit (1 or more when it fits).
+    pub scale_to_fit: f64,
+    /// The limit that binds.
+    pub binding: sismo_core::control::Limit,
+}
+
+impl LimitsPreviewDoc {
+    /// The document of `pv`.
+    pub fn of(pv: &sismo_core::control::LimitsPreview) -> LimitsPreviewDoc {
+        LimitsPreviewDoc {
+            peak_disp_m: pv.peak_disp_m,
+            peak_vel_m_s: pv.peak_vel_m_s,
+            peak_accel_m_s2: pv.peak_accel_m_s2,
+            scale_to_fit: pv.scale_to_fit,
+            binding: pv.binding,
+        }
+    }
+}
+
+/// `summary.json` of `sismo run`: the run's summary with what ran.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunDocument {
+    /// The controller.
+    pub controller: String,
+    /// The reference, as described.
+    pub reference: String,
+    /// The design, as described.
+    pub design: String,
+    /// The design's TVC.
+    pub tvc: crate::design::TvcFile,
+    /// What the reference asks of the table.
+    pub limits_preview: LimitsPreviewDoc,
+    /// The rig, as described.
+    pub rig: String,
+    /// Seed of the twin's sensor noise.
+    pub noise_seed: u64,
+    /// The sensing path's part of the measured index, when the controller tracks
+    /// the platform.
+    pub sensing: serde_json::Value,
+    /// The Sismo that wrote it.
+    pub sismo_version: String,
+    /// What the run scored.
+    #[serde(flatten)]
+    pub summary: RunSummary,
+}
+
+/// How the real-time loop waited for each deadline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WaitDoc {
+    /// `sleep` or `hybrid` (sleep, then spin).
+    pub mode: String,
+    /// Hybrid: the spin before each deadline, µs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_us: Option<f64>,
+    /// Hybrid: the timer slack asked, ns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timer_slack_ns: Option<u64>,
+}
+
+impl WaitDoc {
+    /// The document of `w`.
+    pub fn of(w: sismo_rt::timing::WaitMode) -> WaitDoc {
+        match w {
+            sismo_rt::timing::WaitMode::Sleep => WaitDoc {
+                mode: "sleep".into(),
+                spin_us: None,
+                timer_slack_ns: None,
+            },
+            sismo_rt::timing::WaitMode::Hybrid { spin } => WaitDoc {
+                mode: "hybrid".into(),
+                spin_us: Some(spin.as_secs_f64() * 1e6),
+                timer_slack_ns: Some(1),
+            },
+        }
+    }
+}
+
+/// Percentiles of a per-tick time, µs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p99_9: f64,
+    /// Largest.
+    pub max: f64,
+    /// Ticks that overran their period (lateness only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub overruns: Option<u64>,
+}
+
+/// What real-time set-up the system granted.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RealtimeDoc {
+    /// SCHED_FIFO granted.
+    pub fifo: bool,
+    /// Memory locked.
+    pub memory_locked: bool,
+    /// The CPU the loop was pinned to, if any.
+    pub pinned_cpu: Option<usize>,
+    /// What was asked and not granted.
+    pub warnings: Vec<String>,
+}
+
+/// The recorder's counts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RecorderDoc {
+    /// Rows written to run.csv.
+    pub written: u64,
+    /// Rows it could not take (its queue full).
+    pub dropped: u64,
+    /// Flushes to disk.
+    pub flushes: u64,
+}
+
+/// The UDP link's counts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinkDoc {
+    /// Every datagram carried a valid tag.
+    pub authenticated: bool,
+    /// Datagrams sent.
+    pub sent: u64,
+    /// Received.
+    pub received: u64,
+    /// Lost.
+    pub lost: u64,
+    /// Late.
+    pub late: u64,
+    /// Duplicates.
+    pub duplicate: u64,
+    /// Malformed.
+    pub malformed: u64,
+    /// From another session or sender.
+    pub foreign: u64,
+    /// Without a valid tag.
+    pub unauthenticated: u64,
+}
+
+/// `summary.json` of `sismo rt`: the run's summary with the loop's timing,
+/// the supervisor's verdict, the recorder's and the link's counts.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RtDocument {
+    /// The controller.
+    pub controller: String,
+    /// The design, as described.
+    pub design: String,
+    /// The reference, as described.
+    pub reference: String,
+    /// The I/O (`twin`, `udp://…`).
+    pub io: String,
+    /// Ticks played.
+    pub ticks: usize,
+    /// The controlled abort, with its tick and time, if the run was aborted.
+    pub aborted: Option<String>,
+    /// The abort's kind.
+    pub abort_cause: Option<String>,
+    /// The tick of the abort.
+    pub abort_tick: Option<usize>,
+    /// What a loop overrun did.
+    pub on_overrun: String,
+    /// How each tick waited.
+    pub wait: WaitDoc,
+    /// The supervisor's tracking-error envelope, if set (× the reference's RMS).
+    pub error_band: Option<f64>,
+    /// The sensing path's part of the measured index.
+    pub sensing: serde_json::Value,
+    /// Wake-up lateness against the deadlines, µs.
+    pub jitter_us: Percentiles,
+    /// Work per tick (controller, I/O, recording), µs.
+    pub work_us: Percentiles,
+    /// The real-time set-up granted.
+    pub realtime: RealtimeDoc,
+    /// The recorder's counts.
+    pub recorder: RecorderDoc,
+    /// The UDP link's counts (none on the twin).
+    pub link: Option<LinkDoc>,
+    /// Rows the recorder or the in-memory copy could not take.
+    pub rows_dropped: u64,
+    /// What the run scored.
+    #[serde(flatten)]
+    pub summary: RunSummary,
+}
+
+/// `meta.json` of `sismo rt`, written before the first tick: what is about to
+/// run, so that a recording is readable however the run ends.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RtMeta {
+    /// The Sismo that wrote it.
+    pub sismo_version: String,
+    /// When the run started, s since the Unix epoch.
+    pub start_unix_s: f64,
+    /// The I/O.
+    pub io: String,
+    /// The controller.
+    pub controller: String,
+    /// The design, as described.
+    pub design: String,
+    /// The reference, as described.
+    pub reference: String,
+    /// The rig, as described.
+    pub rig: String,
+    /// The rig's parameters (limits, sensor ranges, the twin's physics).
+    pub rig_params: sismo_core::plant::RigParams,
+    /// The design's TVC.
+    pub tvc: crate::design::TvcFile,
+    /// Sample rate, Hz.
+    pub fs: f64,
+    /// Ticks the controller leads the reference (preview).
+    pub pre_actuation_ticks: usize,
+    /// The columns of run.csv.
+    pub channels: Vec<String>,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -34,6 +34,7 @@ pub mod error;
 pub mod experiment;
 pub mod iterate;
 pub mod procedure;
+pub mod realtime;
 pub mod reference;
 pub mod rig_file;
 pub mod session;

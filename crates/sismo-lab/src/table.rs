@@ -3,13 +3,14 @@
 
 use crate::LabError;
 use crate::design::RigSource;
+use crate::realtime::{Played, RtPlay, play_realtime};
 use sismo_core::plant::{LimitParams, RigParams, Twin};
 use sismo_core::sensing::SensingPath;
 use sismo_rt::controller::Controller;
 use sismo_rt::io::Io;
 use sismo_rt::live::LiveView;
 use sismo_rt::offline::{RunRecord, run_twin};
-use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
+use sismo_rt::rt::RtConfig;
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::timing::WaitMode;
 use std::sync::Arc;
@@ -164,7 +165,6 @@ impl Table for RtTable<'_> {
             overruns: self.overruns,
             ..SafetyLimits::for_rig_at(&self.params, fs)
         };
-        let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
         let total = ctrl.ticks() as f64 / fs;
         let done = Arc::new(AtomicBool::new(false));
         let printer = self.progress.then(|| {
@@ -189,18 +189,18 @@ impl Table for RtTable<'_> {
             priority: 80,
             wait: self.wait,
         };
-        let report = match self.view.as_deref_mut() {
-            Some(view) => {
-                view.begin(what, fs, ctrl.ticks(), &limits);
-                let report = {
-                    let mut sink = Tee(&mut memory, view.sink());
-                    run(self.io, ctrl, cfg, &mut sink, limits, &self.stop)
-                };
-                view.end(&report.abort_text().unwrap_or_else(|| "completed".into()));
-                report
-            }
-            None => run(self.io, ctrl, cfg, &mut memory, limits, &self.stop),
-        };
+        let Played { report, memory } = play_realtime(
+            self.io,
+            ctrl,
+            what,
+            RtPlay {
+                cfg,
+                limits,
+                stop: &self.stop,
+            },
+            self.view.as_deref_mut().map(|v| v as &mut dyn LiveView),
+            None,
+        );
         done.store(true, Ordering::Relaxed);
         if let Some(h) = printer {
             let _ = h.join();

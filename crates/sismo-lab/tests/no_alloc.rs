@@ -2,6 +2,9 @@
 //! loop `sismo_rt::rt::run` itself — with the in-process twin and with the UDP
 //! boundary — not a copy of its body.
 //!
+//! The rows go through `sismo_lab::realtime::Sinks`, the fan-out of every real-time
+//! play.
+//!
 //! The checking allocator counts allocations made on this thread inside
 //! `assert_no_alloc`. `rt::run` allocates while it sets up (statistics, the
 //! real-time request), so its test compares a run of N ticks with one of 2N: any
@@ -15,7 +18,8 @@ use sismo_lab::controllers::{ControllerKind, available, build};
 use sismo_rt::controller::Controller;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::live::live_feed;
-use sismo_rt::rt::{MemorySink, RtConfig, Tee, run};
+use sismo_lab::realtime::Sinks;
+use sismo_rt::rt::{MemorySink, RtConfig, run};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::{Key, LinkBudget, TwinServer, UdpIo};
 use std::net::UdpSocket;
@@ -42,7 +46,13 @@ fn allocations_of_rt_run(
     // within the run and the rows past that are lost for the viewer, without an
     // allocation.
     let (mut live, feed) = live_feed(64);
-    let mut sink = Tee(&mut memory, &mut live);
+    // The fan-out every real-time play uses (memory, recorder, view), here with the
+    // memory and the view.
+    let mut sink = Sinks {
+        memory: &mut memory,
+        recorder: None,
+        view: Some(&mut live),
+    };
     let stop = AtomicBool::new(false);
     let cfg = RtConfig {
         period: Duration::from_secs_f64(1.0 / params.simulation.sample_rate_hz),

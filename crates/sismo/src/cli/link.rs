@@ -95,18 +95,6 @@ impl WaitArgs {
     }
 }
 
-/// The wait as summary.json reports it.
-pub fn wait_json(w: WaitMode) -> serde_json::Value {
-    match w {
-        WaitMode::Sleep => serde_json::json!({"mode": "sleep"}),
-        WaitMode::Hybrid { spin } => serde_json::json!({
-            "mode": "hybrid",
-            "spin_us": spin.as_secs_f64() * 1e6,
-            "timer_slack_ns": 1,
-        }),
-    }
-}
-
 /// A fresh session id for a UDP link: 64 bits from the operating system's random
 /// source (a rig refuses a session id it has served, so ids must not repeat).
 pub fn session_id() -> Result<u64> {

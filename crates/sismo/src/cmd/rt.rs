@@ -2,22 +2,22 @@
 
 use crate::cli::error::{lab, user};
 use crate::cli::link::parse_overruns;
-use crate::cli::link::{
-    Backend, DashboardArgs, WaitArgs, connect_udp, parse_io, stop_flag, wait_json,
-};
+use crate::cli::link::{Backend, DashboardArgs, WaitArgs, connect_udp, parse_io, stop_flag};
 use crate::cli::prepare::{PrepareArgs, Prepared, prepare, warn_limits};
-use crate::model_io::write_text;
 use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use serde_json::json;
 use sismo_core::plant::Twin;
 use sismo_lab::controllers::build_driven;
+use sismo_lab::documents::{
+    LinkDoc, Percentiles, RealtimeDoc, RecorderDoc, RtDocument, RtMeta, WaitDoc, write_json,
+};
+use sismo_lab::realtime::{Played, RtPlay, play_realtime};
 use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::live::LiveView;
 use sismo_rt::recorder::Recorder;
-use sismo_rt::rt::{CHANNELS, MemorySink, RtConfig, Tee, run};
+use sismo_rt::rt::{CHANNELS, RtConfig};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
 use sismo_rt::udp::UdpIo;
 use std::path::PathBuf;
@@ -161,24 +161,21 @@ pub fn run_cmd(a: Args) -> Result<()> {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
         .unwrap_or(0.0);
-    let meta = json!({
-        "sismo_version": env!("CARGO_PKG_VERSION"),
-        "start_unix_s": start,
-        "io": a.io,
-        "controller": kind.name(),
-        "design": design_desc,
-        "reference": reference.description,
-        "rig": rig_desc,
-        "rig_params": params,
-        "tvc": design.tvc,
-        "fs": fs,
-        "pre_actuation_ticks": ctrl.lead(),
-        "channels": CHANNELS,
-    });
-    write_text(
-        &a.out.join("meta.json"),
-        &serde_json::to_string_pretty(&meta)?,
-    )?;
+    let meta = RtMeta {
+        sismo_version: env!("CARGO_PKG_VERSION").into(),
+        start_unix_s: start,
+        io: a.io.clone(),
+        controller: kind.name().into(),
+        design: design_desc.clone(),
+        reference: reference.description.clone(),
+        rig: rig_desc.clone(),
+        rig_params: params.clone(),
+        tvc: design.tvc.clone(),
+        fs,
+        pre_actuation_ticks: ctrl.lead(),
+        channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
+    };
+    write_json(&a.out.join("meta.json"), &meta).map_err(lab)?;
     let mut rec = Recorder::start(
         &a.out.join("run.csv"),
         &CHANNELS,
@@ -191,7 +188,6 @@ pub fn run_cmd(a: Args) -> Result<()> {
         error_band: a.error_band,
         ..SafetyLimits::for_rig_at(&params, fs)
     };
-    let mut memory = MemorySink::with_capacity(limits.max_run_ticks(ctrl.ticks()));
     // Operator stop: SIGINT (Ctrl-C), SIGTERM or the dashboard's Stop sets the flag;
     // the loop aborts in a controlled way at the next tick.
     let stop = stop_flag()?;
@@ -211,30 +207,33 @@ pub fn run_cmd(a: Args) -> Result<()> {
         priority: 80,
         wait,
     };
-    let report = match dashboard.as_mut() {
-        Some(d) => {
-            d.begin(kind.name(), fs, ctrl.ticks(), &limits);
-            let report = {
-                let mut view = Tee(&mut memory, d.sink());
-                let mut sink = Tee(&mut rec, &mut view);
-                run(io, ctrl.as_mut(), cfg, &mut sink, limits, &stop)
-            };
-            d.end(&report.abort_text().unwrap_or_else(|| "completed".into()));
-            report
-        }
-        None => {
-            let mut sink = Tee(&mut rec, &mut memory);
-            run(io, ctrl.as_mut(), cfg, &mut sink, limits, &stop)
-        }
-    };
+    let Played { report, memory } = play_realtime(
+        io,
+        ctrl.as_mut(),
+        kind.name(),
+        RtPlay {
+            cfg,
+            limits,
+            stop: &stop,
+        },
+        dashboard.as_mut().map(|d| d as &mut dyn LiveView),
+        Some(&mut rec),
+    );
     let stats = rec.finish().map_err(|e| user(e.to_string()))?;
     let link = udp.as_mut().map(|u| {
         u.bye();
         let s = u.stats;
-        json!({"authenticated": u.keyed(), "sent": s.sent, "received": s.received,
-               "lost": s.lost, "late": s.late, "duplicate": s.duplicate,
-               "malformed": s.malformed, "foreign": s.foreign,
-               "unauthenticated": s.unauthenticated})
+        LinkDoc {
+            authenticated: u.keyed(),
+            sent: s.sent,
+            received: s.received,
+            lost: s.lost,
+            late: s.late,
+            duplicate: s.duplicate,
+            malformed: s.malformed,
+            foreign: s.foreign,
+            unauthenticated: s.unauthenticated,
+        }
     });
     for w in &report.setup.warnings {
         eprintln!("warning: {w}");
@@ -243,51 +242,51 @@ pub fn run_cmd(a: Args) -> Result<()> {
     let w = report.work;
     let tracking = summarise(&memory.to_record(ctrl.lead()), fs, &params.limits);
     warn_limits(&tracking);
-    let mut summary = serde_json::to_value(&tracking)?;
-    for (k, v) in [
-        ("controller", json!(kind.name())),
-        ("design", json!(design_desc)),
-        ("reference", json!(reference.description)),
-        ("io", json!(a.io)),
-        ("ticks", json!(report.ticks)),
-        ("aborted", json!(report.abort_text())),
-        ("abort_cause", json!(report.abort.map(|(c, _)| c.kind()))),
-        ("abort_tick", json!(report.abort.map(|(_, t)| t))),
-        ("on_overrun", json!(a.overruns.name())),
-        ("wait", wait_json(cfg.wait)),
-        ("error_band", json!(a.error_band)),
-        (
-            "sensing",
-            sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
-        ),
-        (
-            "jitter_us",
-            json!({"p50": j.p50_us, "p99": j.p99_us, "p99_9": j.p999_us, "max": j.max_us, "overruns": j.overruns}),
-        ),
-        (
-            "work_us",
-            json!({"p50": w.p50_us, "p99": w.p99_us, "p99_9": w.p999_us, "max": w.max_us}),
-        ),
-        (
-            "realtime",
-            json!({"fifo": report.setup.fifo, "memory_locked": report.setup.memory_locked,
-                      "pinned_cpu": report.setup.pinned_cpu, "warnings": report.setup.warnings}),
-        ),
-        (
-            "recorder",
-            json!({"written": stats.written, "dropped": stats.dropped, "flushes": stats.flushes}),
-        ),
-        ("link", json!(link)),
+    let summary = RtDocument {
+        controller: kind.name().into(),
+        design: design_desc,
+        reference: reference.description.clone(),
+        io: a.io.clone(),
+        ticks: report.ticks,
+        aborted: report.abort_text(),
+        abort_cause: report.abort.map(|(c, _)| c.kind().to_string()),
+        abort_tick: report.abort.map(|(_, t)| t),
+        on_overrun: a.overruns.name().into(),
+        wait: WaitDoc::of(cfg.wait),
+        error_band: a.error_band,
+        sensing: sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
+        jitter_us: Percentiles {
+            p50: j.p50_us,
+            p99: j.p99_us,
+            p99_9: j.p999_us,
+            max: j.max_us,
+            overruns: Some(j.overruns),
+        },
+        work_us: Percentiles {
+            p50: w.p50_us,
+            p99: w.p99_us,
+            p99_9: w.p999_us,
+            max: w.max_us,
+            overruns: None,
+        },
+        realtime: RealtimeDoc {
+            fifo: report.setup.fifo,
+            memory_locked: report.setup.memory_locked,
+            pinned_cpu: report.setup.pinned_cpu,
+            warnings: report.setup.warnings.clone(),
+        },
+        recorder: RecorderDoc {
+            written: stats.written,
+            dropped: stats.dropped,
+            flushes: stats.flushes,
+        },
+        link,
         // Rows the recorder or the in-memory copy (which the figures above come
         // from) could not take; the recorder's own count is under "recorder".
-        ("rows_dropped", json!(report.dropped)),
-    ] {
-        summary[k] = v;
-    }
-    write_text(
-        &a.out.join("summary.json"),
-        &serde_json::to_string_pretty(&summary)?,
-    )?;
+        rows_dropped: report.dropped,
+        summary: tracking.clone(),
+    };
+    write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
     println!(
         "{} ticks; wake-up lateness p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns; work p99 {:.1} µs",
         report.ticks, j.p50_us, j.p99_us, j.p999_us, j.max_us, j.overruns, w.p99_us

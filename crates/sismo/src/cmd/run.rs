@@ -4,11 +4,11 @@ use crate::cli::error::lab;
 use crate::cli::prepare::{
     PrepareArgs, Prepared, prepare, replayed_drive, warn_limits, write_run_csv,
 };
-use crate::model_io::write_text;
+
 use crate::reference_io::{G, RefArgs};
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use serde_json::json;
+use sismo_lab::documents::{LimitsPreviewDoc, RunDocument, write_json};
 use sismo_lab::procedure::run_driven;
 use sismo_lab::table::TwinTable;
 use std::path::PathBuf;
@@ -123,25 +123,21 @@ pub fn run(a: Args) -> Result<()> {
         a.noise_seed,
     )
     .map_err(lab)?;
-    let mut summary = serde_json::to_value(&out.summary)?;
-    summary["controller"] = json!(kind.name());
-    summary["reference"] = json!(reference.description);
-    summary["design"] = json!(design_desc);
-    summary["tvc"] = json!(design.tvc);
-    summary["limits_preview"] = json!({
-        "peak_disp_m": pv.peak_disp_m, "peak_vel_m_s": pv.peak_vel_m_s,
-        "peak_accel_m_s2": pv.peak_accel_m_s2, "scale_to_fit": pv.scale_to_fit, "binding": pv.binding,
-    });
     warn_limits(&out.summary);
-    summary["rig"] = json!(rig_desc);
-    summary["noise_seed"] = json!(a.noise_seed);
-    summary["sensing"] = sismo_lab::controllers::sensing_summary(&design, kind, &reference.values);
-    summary["sismo_version"] = json!(env!("CARGO_PKG_VERSION"));
+    let summary = RunDocument {
+        controller: kind.name().into(),
+        reference: reference.description.clone(),
+        design: design_desc,
+        tvc: design.tvc.clone(),
+        limits_preview: LimitsPreviewDoc::of(&pv),
+        rig: rig_desc,
+        noise_seed: a.noise_seed,
+        sensing: sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
+        sismo_version: env!("CARGO_PKG_VERSION").into(),
+        summary: out.summary.clone(),
+    };
     write_run_csv(&a.out.join("run.csv"), &out.record)?;
-    write_text(
-        &a.out.join("summary.json"),
-        &serde_json::to_string_pretty(&summary)?,
-    )?;
+    write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
     let pct = |v: Option<f64>| {
         v.map(|x| format!("{:.2} %", 100.0 * x))
             .unwrap_or_else(|| "–".into())
@@ -167,7 +163,7 @@ pub fn run(a: Args) -> Result<()> {
         pct(m.srs_within_10pct),
         pct(m.psd_within_3db)
     );
-    if let Some(f) = summary["sensing"]["floor"].as_f64() {
+    if let Some(f) = summary.sensing["floor"].as_f64() {
         println!(
             "sensing: {} tracks the platform; the sensing path alone (anti-alias lag, the joint) puts {:.2} % between platform and sensor on this reference, the measured index of a platform that tracked exactly",
             kind.name(),
