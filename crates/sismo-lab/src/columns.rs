@@ -262,6 +262,41 @@ pub fn write_run_csv(path: &Path, rec: &RunRecord) -> Result<()> {
     )
 }
 
+/// The bins of an FRF CSV (as [`write_frf_csv`] writes it: `freq_hz`, `h1_re`,
+/// `h1_im`, `coherence`) above 0 Hz whose coherence is at least
+/// `min_coherence`: frequencies (Hz) and H1. Refuses a file that reaches past
+/// `nyquist_hz` (sampled at another rate) or keeps no bin.
+pub fn read_coherent_frf(
+    path: &Path,
+    nyquist_hz: f64,
+    min_coherence: f64,
+) -> Result<(Vec<f64>, Vec<C64>)> {
+    let c = read_columns(path, &["freq_hz", "h1_re", "h1_im", "coherence"])?;
+    if let Some(f) = c.data[0].iter().find(|f| **f > nyquist_hz * (1.0 + 1e-9)) {
+        return Err(user(format!(
+            "{}: the FRF reaches {f} Hz but the model's Nyquist frequency is {nyquist_hz} Hz \
+             (fs {} Hz): the two were sampled at different rates",
+            path.display(),
+            2.0 * nyquist_hz
+        )));
+    }
+    let mut f = Vec::new();
+    let mut h = Vec::new();
+    for k in 0..c.data[0].len() {
+        if c.data[0][k] > 0.0 && c.data[3][k] >= min_coherence {
+            f.push(c.data[0][k]);
+            h.push(C64::new(c.data[1][k], c.data[2][k]));
+        }
+    }
+    if f.is_empty() {
+        return Err(user(format!(
+            "{}: no bin has coherence ≥ {min_coherence}; the FRF cannot bound the model error",
+            path.display()
+        )));
+    }
+    Ok((f, h))
+}
+
 #[cfg(test)]
 mod fuzz {
     //! The CSV reader on arbitrary bytes and on mutated records (10,000 cases

@@ -6,9 +6,8 @@ use crate::model_io::{read_plant, write_text};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
-use sismo_core::C64;
 use sismo_core::control::{DobConfig, DobDesign, QFilter};
-use sismo_lab::columns::read_columns;
+use sismo_lab::columns::read_coherent_frf;
 use std::path::PathBuf;
 
 /// Design the inverse-model disturbance observer d̂ = Q·(F·y − z^-q·u) of the
@@ -81,36 +80,11 @@ pub fn run(a: Args) -> Result<()> {
             a.min_coherence
         )));
     }
-    let measured = match &a.frf {
-        Some(p) => {
-            let c = read_columns(p, &["freq_hz", "h1_re", "h1_im", "coherence"])?;
-            let nyq = fs / 2.0;
-            if let Some(f) = c.data[0].iter().find(|f| **f > nyq * (1.0 + 1e-9)) {
-                return Err(user(format!(
-                    "{}: the FRF reaches {f} Hz but the model's Nyquist frequency is {nyq} Hz \
-                     (fs {fs} Hz): the two were sampled at different rates",
-                    p.display()
-                )));
-            }
-            let mut f = Vec::new();
-            let mut h = Vec::new();
-            for k in 0..c.data[0].len() {
-                if c.data[0][k] > 0.0 && c.data[3][k] >= a.min_coherence {
-                    f.push(c.data[0][k]);
-                    h.push(C64::new(c.data[1][k], c.data[2][k]));
-                }
-            }
-            if f.is_empty() {
-                return Err(user(format!(
-                    "{}: no bin has coherence ≥ {}; the FRF cannot bound the model error",
-                    p.display(),
-                    a.min_coherence
-                )));
-            }
-            Some((f, h))
-        }
-        None => None,
-    };
+    let measured = a
+        .frf
+        .as_deref()
+        .map(|p| read_coherent_frf(p, fs / 2.0, a.min_coherence))
+        .transpose()?;
     let inv = build_inverse(&model, &a.method, a.preview)?;
     let d = DobDesign::new(
         &model,

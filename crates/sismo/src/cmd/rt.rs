@@ -5,20 +5,26 @@ use crate::cli::link::parse_overruns;
 use crate::cli::link::{Backend, DashboardArgs, WaitArgs, connect_udp, parse_io, stop_flag};
 use crate::cli::prepare::{PrepareArgs, Prepared, prepare, warn_limits};
 use crate::reference_io::RefArgs;
+use crate::reference_io::Reference;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::plant::Twin;
+use sismo_lab::controllers::ControllerKind;
 use sismo_lab::controllers::build_driven;
+use sismo_lab::design::Design;
 use sismo_lab::documents::{
     LinkDoc, Percentiles, RealtimeDoc, RecorderDoc, RtDocument, RtMeta, WaitDoc, write_json,
 };
 use sismo_lab::realtime::{Played, RtPlay, play_realtime};
+use sismo_lab::summary::RunSummary;
 use sismo_lab::summary::summarise;
 use sismo_rt::io::{Io, TwinIo};
 use sismo_rt::live::LiveView;
 use sismo_rt::recorder::Recorder;
-use sismo_rt::rt::{CHANNELS, RtConfig};
+use sismo_rt::recorder::RecorderStats;
+use sismo_rt::rt::{CHANNELS, RtConfig, RtReport};
 use sismo_rt::safety::{OverrunPolicy, SafetyLimits};
+use sismo_rt::timing::WaitMode;
 use sismo_rt::udp::UdpIo;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -84,7 +90,7 @@ pub struct Args {
     /// exceeds F times the reference's RMS over the same time plus 0.02 g (a run gone
     /// wrong while every absolute limit still holds). Off by default; TVC alone
     /// scores about 1.0 on a random test, the feedforwards 0.1–0.5.
-    #[arg(long, value_name = "F")]
+    #[arg(long, value_name = "F", value_parser = parse_error_band)]
     error_band: Option<f64>,
     #[command(flatten)]
     dashboard: DashboardArgs,
@@ -96,6 +102,14 @@ pub struct Args {
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+}
+
+/// `--error-band F` with F in (0, 100].
+fn parse_error_band(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(f) if f.is_finite() && f > 0.0 && f <= 100.0 => Ok(f),
+        _ => Err(format!("must be a number in (0, 100], got '{s}'")),
+    }
 }
 
 pub fn run_cmd(a: Args) -> Result<()> {
@@ -122,11 +136,6 @@ pub fn run_cmd(a: Args) -> Result<()> {
     })?;
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
-    if let Some(f) = a.error_band
-        && !(f.is_finite() && f > 0.0 && f <= 100.0)
-    {
-        return Err(user(format!("--error-band must lie in (0, 100], got {f}")));
-    }
     let drive = crate::cli::prepare::replayed_drive(
         a.drive.as_deref(),
         &design,
@@ -220,41 +229,68 @@ pub fn run_cmd(a: Args) -> Result<()> {
         Some(&mut rec),
     );
     let stats = rec.finish().map_err(|e| user(e.to_string()))?;
-    let link = udp.as_mut().map(|u| {
-        u.bye();
-        let s = u.stats;
-        LinkDoc {
-            authenticated: u.keyed(),
-            sent: s.sent,
-            received: s.received,
-            lost: s.lost,
-            late: s.late,
-            duplicate: s.duplicate,
-            malformed: s.malformed,
-            foreign: s.foreign,
-            unauthenticated: s.unauthenticated,
-        }
-    });
+    let link = udp.as_mut().map(link_doc);
     for w in &report.setup.warnings {
         eprintln!("warning: {w}");
     }
-    let j = report.jitter;
-    let w = report.work;
     let tracking = summarise(&memory.to_record(ctrl.lead()), fs, &params.limits);
     warn_limits(&tracking);
-    let summary = RtDocument {
-        controller: kind.name().into(),
-        design: design_desc,
-        reference: reference.description.clone(),
+    let summary = rt_document(
+        &a,
+        &report,
+        RtRun {
+            kind,
+            design: &design,
+            design_desc,
+            reference: &reference,
+            wait: cfg.wait,
+            recorder: stats,
+            link,
+            tracking: tracking.clone(),
+        },
+    );
+    write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
+    print_outcome(&report, &tracking, kind);
+    if let Some(d) = &dashboard {
+        d.finish();
+    }
+    if let Some(why) = report.abort_text() {
+        // A controlled abort: the record and the summary are complete; exit code 1.
+        return Err(anyhow::anyhow!("controlled abort: {why}"));
+    }
+    Ok(())
+}
+
+/// What one real-time run was, for its summary.
+struct RtRun<'a> {
+    kind: ControllerKind,
+    design: &'a Design,
+    design_desc: String,
+    reference: &'a Reference,
+    wait: WaitMode,
+    recorder: RecorderStats,
+    link: Option<LinkDoc>,
+    tracking: RunSummary,
+}
+
+/// summary.json of the run: the tracking, the loop's timing, the supervisor's
+/// verdict, the recorder's and the link's counts.
+fn rt_document(a: &Args, report: &RtReport, r: RtRun<'_>) -> RtDocument {
+    let j = report.jitter;
+    let w = report.work;
+    RtDocument {
+        controller: r.kind.name().into(),
+        design: r.design_desc,
+        reference: r.reference.description.clone(),
         io: a.io.clone(),
         ticks: report.ticks,
         aborted: report.abort_text(),
         abort_cause: report.abort.map(|(c, _)| c.kind().to_string()),
         abort_tick: report.abort.map(|(_, t)| t),
         on_overrun: a.overruns.name().into(),
-        wait: WaitDoc::of(cfg.wait),
+        wait: WaitDoc::of(r.wait),
         error_band: a.error_band,
-        sensing: sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
+        sensing: sismo_lab::controllers::sensing_summary(r.design, r.kind, &r.reference.values),
         jitter_us: Percentiles {
             p50: j.p50_us,
             p99: j.p99_us,
@@ -276,17 +312,38 @@ pub fn run_cmd(a: Args) -> Result<()> {
             warnings: report.setup.warnings.clone(),
         },
         recorder: RecorderDoc {
-            written: stats.written,
-            dropped: stats.dropped,
-            flushes: stats.flushes,
+            written: r.recorder.written,
+            dropped: r.recorder.dropped,
+            flushes: r.recorder.flushes,
         },
-        link,
+        link: r.link,
         // Rows the recorder or the in-memory copy (which the figures above come
         // from) could not take; the recorder's own count is under "recorder".
         rows_dropped: report.dropped,
-        summary: tracking.clone(),
-    };
-    write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
+        summary: r.tracking,
+    }
+}
+
+/// Says goodbye to the rig and returns the link's counts.
+fn link_doc(u: &mut UdpIo) -> LinkDoc {
+    u.bye();
+    let s = u.stats;
+    LinkDoc {
+        authenticated: u.keyed(),
+        sent: s.sent,
+        received: s.received,
+        lost: s.lost,
+        late: s.late,
+        duplicate: s.duplicate,
+        malformed: s.malformed,
+        foreign: s.foreign,
+        unauthenticated: s.unauthenticated,
+    }
+}
+
+/// The console's two lines: the loop's timing and the tracking.
+fn print_outcome(report: &RtReport, tracking: &RunSummary, kind: ControllerKind) {
+    let (j, w) = (report.jitter, report.work);
     println!(
         "{} ticks; wake-up lateness p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns; work p99 {:.1} µs",
         report.ticks, j.p50_us, j.p99_us, j.p999_us, j.max_us, j.overruns, w.p99_us
@@ -301,12 +358,4 @@ pub fn run_cmd(a: Args) -> Result<()> {
         pct(tracking.rms_index),
         pct(tracking.rms_index_true_accel)
     );
-    if let Some(d) = &dashboard {
-        d.finish();
-    }
-    if let Some(why) = report.abort_text() {
-        // A controlled abort: the record and the summary are complete; exit code 1.
-        return Err(anyhow::anyhow!("controlled abort: {why}"));
-    }
-    Ok(())
 }
