@@ -90,3 +90,32 @@ mod fuzz {
         }
     }
 }
+
+/// Reads the session key of a UDP link from its file: refused when others may
+/// read it (a key anyone can read lets them drive the table), when it is larger
+/// than a key file, or when its text is not a key (one line of 64 hex digits).
+/// Messages start with the path.
+pub fn load_key(path: &Path) -> Result<sismo_rt::udp::Key> {
+    let shown = path.display();
+    let bad = |m: String| LabError::Input(m);
+    let meta = std::fs::metadata(path).map_err(|e| bad(format!("{shown}: cannot read it: {e}")))?;
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        let mode = meta.permissions().mode() & 0o777;
+        if mode & 0o077 != 0 {
+            return Err(bad(format!(
+                "{shown}: others may read it (mode {mode:03o}); a key anyone \
+                 can read lets them drive the table: chmod 600 {shown}"
+            )));
+        }
+    }
+    if meta.len() > 4096 {
+        return Err(bad(format!(
+            "{shown}: {} bytes is not a key file (one line of 64 hex digits)",
+            meta.len()
+        )));
+    }
+    let text =
+        std::fs::read_to_string(path).map_err(|e| bad(format!("{shown}: cannot read it: {e}")))?;
+    sismo_rt::udp::Key::parse(&text).map_err(|e| bad(format!("{shown}: {e}")))
+}

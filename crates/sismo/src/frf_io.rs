@@ -1,11 +1,12 @@
 //! Shared FRF estimation arguments and the FRF CSV file.
 
-use crate::cli::error::user;
+use crate::cli::error::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
-use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, WelchPlan, Window};
-use sismo_lab::columns::read_columns;
+use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, Window};
+use sismo_lab::LabError;
+use sismo_lab::frf::estimate_record;
 use std::path::{Path, PathBuf};
 
 /// Where the test record is and how to estimate its FRF.
@@ -92,68 +93,21 @@ impl FrfArgs {
     /// Reads the record and estimates H1, H2 and coherence.
     pub fn estimate(&self) -> Result<FrfEstimate> {
         let cfg = self.welch()?;
-        let cols = read_columns(&self.input, &[&self.input_col, &self.output_col])?;
-        let (u, y) = (&cols.data[0], &cols.data[1]);
-        let n = u.len();
-        if n < cfg.nperseg {
-            return Err(user(format!(
-                "{}: the record has {n} samples ({:.2} s) but one segment needs {} ({:.2} s); \
-                 lower --nperseg or record longer",
-                self.input.display(),
-                n as f64 / self.fs,
-                cfg.nperseg,
-                cfg.nperseg as f64 / self.fs
-            )));
-        }
-        let segs = cfg.segments(n);
-        if segs < 2 {
-            return Err(user(format!(
-                "{}: only {segs} segment fits in {n} samples, so coherence is meaningless; \
-                 lower --nperseg (at least 10 averages are advisable)",
-                self.input.display()
-            )));
-        }
-        if segs < 10 {
+        let e =
+            estimate_record(&self.input, &self.input_col, &self.output_col, cfg).map_err(|e| {
+                match e {
+                    LabError::Input(m) => user(m.replace("the segment length", "--nperseg")),
+                    other => lab(other),
+                }
+            })?;
+        if e.averages < 10 {
             eprintln!(
-                "warning: only {segs} averages; H1 and coherence are noisy below about 10 \
-                 (lower --nperseg or record longer)"
+                "warning: only {} averages; H1 and coherence are noisy below about 10 \
+                 (lower --nperseg or record longer)",
+                e.averages
             );
         }
-        // A channel that does not move, or one whose power overflows, gives no FRF.
-        for (name, x) in [(&self.input_col, u), (&self.output_col, y)] {
-            let m = x.iter().sum::<f64>() / n as f64;
-            let var = x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64;
-            if !var.is_finite() {
-                return Err(user(format!(
-                    "{}: column '{name}' has values too large to square ({:.3e}); rescale the record",
-                    self.input.display(),
-                    x.iter().fold(0.0f64, |a, v| a.max(v.abs()))
-                )));
-            }
-            if var <= 0.0 {
-                return Err(user(format!(
-                    "{}: column '{name}' is constant: there is no excitation or response to estimate an FRF from",
-                    self.input.display()
-                )));
-            }
-        }
-        let mut plan = WelchPlan::new(cfg)?;
-        let est = plan.cross_spectra(u, y)?.frf(self.fs);
-        let bad = (0..est.freqs.len()).find(|&k| {
-            !(est.h1[k].re.is_finite()
-                && est.h1[k].im.is_finite()
-                && est.h2[k].re.is_finite()
-                && est.h2[k].im.is_finite()
-                && est.coherence[k].is_finite())
-        });
-        if let Some(k) = bad {
-            return Err(user(format!(
-                "{}: the FRF is not finite at {:.3} Hz (a sample far beyond the others, or an input without power there); repair the record",
-                self.input.display(),
-                est.freqs[k]
-            )));
-        }
-        Ok(est)
+        Ok(e.estimate)
     }
 }
 

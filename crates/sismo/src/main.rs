@@ -34,7 +34,6 @@ mod cli;
 mod cmd;
 mod fit_io;
 mod frf_io;
-mod model_io;
 mod reference_io;
 
 use clap::{Parser, Subcommand};

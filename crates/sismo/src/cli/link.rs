@@ -160,31 +160,9 @@ impl LinkArgs {
     }
 }
 
-/// Reads a key file (`--key-file`): refused when others may read it, or when its
-/// text is not a key.
+/// Reads a key file (`--key-file`; see [`sismo_lab::rig_file::load_key`]).
 pub fn load_key(path: &Path) -> Result<Key> {
-    let shown = path.display();
-    let meta = std::fs::metadata(path)
-        .map_err(|e| user(format!("--key-file {shown}: cannot read it: {e}")))?;
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        let mode = meta.permissions().mode() & 0o777;
-        if mode & 0o077 != 0 {
-            return Err(user(format!(
-                "--key-file {shown}: others may read it (mode {mode:03o}); a key anyone \
-                 can read lets them drive the table: chmod 600 {shown}"
-            )));
-        }
-    }
-    if meta.len() > 4096 {
-        return Err(user(format!(
-            "--key-file {shown}: {} bytes is not a key file (one line of 64 hex digits)",
-            meta.len()
-        )));
-    }
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| user(format!("--key-file {shown}: cannot read it: {e}")))?;
-    Key::parse(&text).map_err(|e| user(format!("--key-file {shown}: {e}")))
+    sismo_lab::rig_file::load_key(path).map_err(|e| user(format!("--key-file {e}")))
 }
 
 /// Opens a UDP link to a rig with the budget of `link`, authenticated when it

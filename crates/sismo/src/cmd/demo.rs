@@ -8,7 +8,6 @@
 use crate::cli::error::user;
 use crate::fit_io::{FitArgs, fit_and_report};
 use crate::frf_io::{FrfArgs, write_frf_csv};
-use crate::model_io::write_identified;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
@@ -16,6 +15,7 @@ use sismo_core::filter::{SosCoeffs, SosFilter};
 use sismo_core::paper;
 use sismo_core::signal::{Gaussian, band_limited_noise};
 use sismo_lab::columns::write_csv;
+use sismo_lab::model_io::write_identified;
 use std::path::PathBuf;
 
 const G: f64 = 9.80665;

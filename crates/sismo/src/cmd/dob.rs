@@ -2,12 +2,13 @@
 
 use crate::cli::args::build_inverse;
 use crate::cli::error::user;
-use crate::model_io::{read_plant, write_text};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
 use sismo_core::control::{DobConfig, DobDesign, QFilter};
 use sismo_lab::columns::read_coherent_frf;
+use sismo_lab::documents::write_text;
+use sismo_lab::model_io::read_plant;
 use std::path::PathBuf;
 
 /// Design the inverse-model disturbance observer d̂ = Q·(F·y − z^-q·u) of the

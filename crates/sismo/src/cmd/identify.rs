@@ -3,11 +3,11 @@
 use crate::cli::error::user;
 use crate::fit_io::{FitArgs, fit_and_report};
 use crate::frf_io::{FrfArgs, write_frf_csv};
-use crate::model_io::write_identified;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
 use sismo_core::ident::FitReport;
+use sismo_lab::model_io::write_identified;
 use std::path::PathBuf;
 
 /// Identify a discrete transfer function from a test record.

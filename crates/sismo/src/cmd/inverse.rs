@@ -2,7 +2,6 @@
 
 use crate::cli::args::build_inverse;
 use crate::cli::error::user;
-use crate::model_io::{read_plant, write_text};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use serde_json::json;
@@ -10,6 +9,8 @@ use sismo_core::control::FeedforwardInverse;
 use sismo_core::inverse::StableInverse;
 use sismo_core::poly::{poly_from_roots, polymul};
 use sismo_lab::columns::{read_columns, write_csv};
+use sismo_lab::documents::write_text;
+use sismo_lab::model_io::read_plant;
 use std::path::PathBuf;
 
 /// Design a stable inverse of a model (ZMETC, ZPETC, NPZ-ignore or exact with

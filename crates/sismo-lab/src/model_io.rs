@@ -1,12 +1,18 @@
-//! Model JSON files: the identified model with its fit diagnostics.
+//! Model JSON files: the identified model with its fit diagnostics written, and
+//! a model file read back and checked (as a model, or as a plant).
 
-use crate::cli::error::user;
-use anyhow::Result;
+use crate::LabError;
 use serde::Serialize;
 use sismo_core::C64;
 use sismo_core::ident::FitReport;
 use sismo_core::model_file::ModelFile;
 use std::path::Path;
+
+type Result<T> = std::result::Result<T, LabError>;
+
+fn user(msg: String) -> LabError {
+    LabError::Input(msg)
+}
 
 #[derive(Serialize)]
 struct Stage {
@@ -55,7 +61,10 @@ fn pairs(v: &[C64]) -> Vec<[f64; 2]> {
 /// then zeros/poles/gain and the fit diagnostics.
 pub fn write_identified(path: &Path, r: &FitReport, averages: usize) -> Result<()> {
     let tf = r.model.to_tf();
-    let mf = ModelFile::from_tf(&tf)?;
+    let mf = ModelFile::from_tf(&tf).map_err(|source| LabError::Core {
+        context: format!("writing the model {}", path.display()),
+        source,
+    })?;
     let zpk = r.model.to_zpk();
     let s = |e: &sismo_core::ident::StageErrors| Stage {
         max_rel_error: e.max_rel,
@@ -88,18 +97,7 @@ pub fn write_identified(path: &Path, r: &FitReport, averages: usize) -> Result<(
             cond_estimate: r.cond_estimate,
         },
     };
-    let text = serde_json::to_string_pretty(&out)?;
-    write_text(path, &text)
-}
-
-/// Writes a text file, creating parent folders; errors name the path.
-pub fn write_text(path: &Path, text: &str) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| user(format!("cannot create folder {}: {e}", dir.display())))?;
-    }
-    std::fs::write(path, format!("{text}\n"))
-        .map_err(|e| user(format!("cannot write {}: {e}", path.display())))
+    crate::documents::write_json(path, &out)
 }
 
 /// Reads and validates a model file (fields beyond fs/num/den/delay/preview are
