@@ -42,6 +42,7 @@ pub mod rig_file;
 pub mod session;
 pub mod settings;
 pub mod study;
+pub mod study_file;
 pub mod summary;
 pub mod table;
 pub mod tuning;

@@ -116,6 +116,36 @@ pub struct ReferenceSpec {
     pub time_scale: f64,
 }
 
+impl Shape {
+    /// The shape a name asks for (`random`, `multisine`, `sine`, `sweep`, or a
+    /// record: see [`Record::from_name`]), with the band (random, multisine and
+    /// sweep), the frequency (sine) and the seed (random) it takes.
+    pub fn named(name: &str, band_hz: (f64, f64), frequency_hz: f64, seed: u64) -> Shape {
+        match name {
+            "random" => Shape::Random { band_hz, seed },
+            "multisine" => Shape::Multisine { band_hz },
+            "sine" => Shape::Sine { frequency_hz },
+            "sweep" => Shape::Sweep { band_hz },
+            other => Shape::Record(Record::from_name(other)),
+        }
+    }
+}
+
+/// A band `LO,HI` in Hz with 0 ≤ LO < HI, as a study file or a command line
+/// writes it.
+pub fn parse_band(s: &str) -> Option<(f64, f64)> {
+    let p: Vec<&str> = s.split(',').map(str::trim).collect();
+    let parse = |v: &str| v.parse::<f64>().ok().filter(|x| x.is_finite());
+    match (
+        p.len(),
+        p.first().and_then(|v| parse(v)),
+        p.get(1).and_then(|v| parse(v)),
+    ) {
+        (2, Some(a), Some(b)) if a >= 0.0 && b > a => Some((a, b)),
+        _ => None,
+    }
+}
+
 impl ReferenceSpec {
     /// `shape` with the defaults: its own level, 10 s, time scale 1.
     pub fn new(shape: Shape) -> ReferenceSpec {

@@ -1,12 +1,12 @@
 //! The model fit's options (`--orders`, `--band`, `--weight` …) and its short
 //! report, shared by `sismo identify` and `sismo demo`.
 
-use crate::cli::args::parse_pair;
+use crate::cli::args::{WeightArg, parse_pair};
 use crate::cli::error::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
-use sismo_core::ident::{FitOptions, FitReport, FrfData, Weighting, fit_frf};
+use sismo_core::ident::{FitOptions, FitReport, FrfData, fit_frf};
 use sismo_core::spectral::FrfEstimate;
 
 /// How to fit.
@@ -24,8 +24,8 @@ pub struct FitArgs {
     pub band: Option<String>,
     /// Bin weighting: relative (1/|H|², log-like error), coherence (n·γ²/(1−γ²)),
     /// both, or none.
-    #[arg(long, value_name = "KIND", default_value = "both")]
-    pub weight: String,
+    #[arg(long, value_name = "KIND", value_enum, default_value_t = WeightArg::Both)]
+    pub weight: WeightArg,
     /// Ignore bins whose coherence is below this.
     #[arg(long, value_name = "GAMMA2", default_value_t = 0.5)]
     pub min_coherence: f64,
@@ -77,29 +77,7 @@ impl FitArgs {
             }
             o.band_hz = Some((lo, hi));
         }
-        o.weighting = match self.weight.as_str() {
-            "both" => Weighting {
-                relative: true,
-                coherence: true,
-            },
-            "relative" => Weighting {
-                relative: true,
-                coherence: false,
-            },
-            "coherence" => Weighting {
-                relative: false,
-                coherence: true,
-            },
-            "none" => Weighting {
-                relative: false,
-                coherence: false,
-            },
-            other => {
-                return Err(user(format!(
-                    "--weight '{other}' is unknown; use both, relative, coherence or none"
-                )));
-            }
-        };
+        o.weighting = self.weight.into();
         if !(0.0..=1.0).contains(&self.min_coherence) {
             return Err(user(format!(
                 "--min-coherence must lie in [0, 1], got {}",

@@ -1,10 +1,11 @@
 //! Shared FRF estimation arguments and the FRF CSV file.
 
+use crate::cli::args::{DetrendArg, WindowArg};
 use crate::cli::error::{lab, user};
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::C64;
-use sismo_core::spectral::{Detrend, FrfEstimate, WelchConfig, Window};
+use sismo_core::spectral::{FrfEstimate, WelchConfig};
 use sismo_lab::LabError;
 use sismo_lab::frf::estimate_record;
 use std::path::{Path, PathBuf};
@@ -32,11 +33,11 @@ pub struct FrfArgs {
     #[arg(long, value_name = "FRACTION", default_value_t = 0.5)]
     pub overlap: f64,
     /// Analysis window: hann, rect (for whole periods of a periodic excitation) or flattop.
-    #[arg(long, value_name = "NAME", default_value = "hann")]
-    pub window: String,
+    #[arg(long, value_name = "NAME", value_enum, default_value_t = WindowArg::Hann)]
+    pub window: WindowArg,
     /// Per-segment detrending: constant (mean removed), linear or none.
-    #[arg(long, value_name = "KIND", default_value = "constant")]
-    pub detrend: String,
+    #[arg(long, value_name = "KIND", value_enum, default_value_t = DetrendArg::Constant)]
+    pub detrend: DetrendArg,
 }
 
 impl FrfArgs {
@@ -66,27 +67,11 @@ impl FrfArgs {
                 self.nperseg
             )));
         }
-        let window = Window::parse(&self.window).ok_or_else(|| {
-            user(format!(
-                "--window '{}' is unknown; use hann, rect or flattop",
-                self.window
-            ))
-        })?;
-        let detrend = match self.detrend.as_str() {
-            "constant" | "mean" => Detrend::Constant,
-            "linear" => Detrend::Linear,
-            "none" => Detrend::None,
-            other => {
-                return Err(user(format!(
-                    "--detrend '{other}' is unknown; use constant, linear or none"
-                )));
-            }
-        };
         let mut cfg = WelchConfig::new(self.fs, self.nperseg);
         cfg.noverlap = ((self.nperseg as f64) * self.overlap).round() as usize;
         cfg.noverlap = cfg.noverlap.min(self.nperseg - 1);
-        cfg.window = window;
-        cfg.detrend = detrend;
+        cfg.window = self.window.into();
+        cfg.detrend = self.detrend.into();
         Ok(cfg)
     }
 

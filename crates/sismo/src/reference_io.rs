@@ -1,11 +1,11 @@
 //! The reference options of the command line (`--reference`, `--band`, `--peak` …)
 //! as a [`ReferenceSpec`] of the library, which builds it.
 
-use crate::cli::error::{lab, user};
+use crate::cli::error::user;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::signal::Level;
-use sismo_lab::reference::{Record, ReferenceSpec, Shape, build};
+use sismo_lab::reference::{ReferenceSpec, Shape, parse_band};
 
 /// g, for the edges only.
 pub use sismo_core::signal::G;
@@ -46,18 +46,11 @@ pub struct RefArgs {
 }
 
 fn band(s: &str) -> Result<(f64, f64)> {
-    let p: Vec<&str> = s.split(',').map(str::trim).collect();
-    let parse = |v: &str| v.parse::<f64>().ok().filter(|x| x.is_finite());
-    match (
-        p.len(),
-        p.first().and_then(|v| parse(v)),
-        p.get(1).and_then(|v| parse(v)),
-    ) {
-        (2, Some(a), Some(b)) if a >= 0.0 && b > a => Ok((a, b)),
-        _ => Err(user(format!(
+    parse_band(s).ok_or_else(|| {
+        user(format!(
             "--band takes LO,HI in Hz with 0 ≤ LO < HI, got '{s}'"
-        ))),
-    }
+        ))
+    })
 }
 
 impl RefArgs {
@@ -68,37 +61,17 @@ impl RefArgs {
             (None, Some(r)) => Some(Level::Rms(r * G)),
             (None, None) => None,
         };
-        let shape = match self.reference.as_str() {
-            "random" => Shape::Random {
-                band_hz: band(&self.band)?,
-                seed: self.seed,
-            },
-            "multisine" => Shape::Multisine {
-                band_hz: band(&self.band)?,
-            },
-            "sine" => Shape::Sine {
-                frequency_hz: self.frequency,
-            },
-            "sweep" => Shape::Sweep {
-                band_hz: band(&self.band)?,
-            },
-            other => Shape::Record(Record::from_name(other)),
+        // Only the shapes with a band parse it: a sine or a record ignores --band.
+        let band_hz = match self.reference.as_str() {
+            "random" | "multisine" | "sweep" => band(&self.band)?,
+            _ => (0.0, 0.0),
         };
+        let shape = Shape::named(&self.reference, band_hz, self.frequency, self.seed);
         Ok(ReferenceSpec {
             shape,
             level,
             duration_s: self.duration,
             time_scale: self.time_scale,
         })
-    }
-
-    /// Builds the reference at `fs` Hz, in m/s²; what the reader assumed is said on
-    /// stderr.
-    pub fn build(&self, fs: f64) -> Result<Reference> {
-        let r = build(&self.spec()?, fs).map_err(lab)?;
-        for n in &r.notes {
-            eprintln!("note: {n}");
-        }
-        Ok(r)
     }
 }

@@ -212,7 +212,7 @@ fn bad_input_is_refused_with_exit_code_2() {
     run(id(&["--orders", "6", "--out", "m.json"]), "--orders");
     run(
         id(&["--window", "kaiser", "--out", "m.json"]),
-        "--window 'kaiser'",
+        "invalid value 'kaiser' for '--window",
     );
     run(id(&["--overlap", "1.5", "--out", "m.json"]), "--overlap");
     assert!(

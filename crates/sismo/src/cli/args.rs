@@ -95,3 +95,77 @@ pub fn build_inverse(model: &Zpk, method: &str, preview: Option<usize>) -> Resul
         _ => inv.with_extra_preview(preview.unwrap_or(0)),
     })
 }
+
+/// `--window`: the analysis window of a spectral estimate.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WindowArg {
+    /// Periodic Hann (the default for random excitation).
+    #[value(alias = "hanning")]
+    Hann,
+    /// Rectangular, for whole periods of a periodic excitation.
+    #[value(aliases = ["rectangular", "boxcar"])]
+    Rect,
+    /// Flat-top: accurate amplitudes of sinusoids.
+    #[value(alias = "flat-top")]
+    Flattop,
+}
+
+impl From<WindowArg> for sismo_core::spectral::Window {
+    fn from(w: WindowArg) -> Self {
+        match w {
+            WindowArg::Hann => Self::Hann,
+            WindowArg::Rect => Self::Rectangular,
+            WindowArg::Flattop => Self::FlatTop,
+        }
+    }
+}
+
+/// `--detrend`: what each segment loses before its FFT.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DetrendArg {
+    /// Its mean.
+    #[value(alias = "mean")]
+    Constant,
+    /// Its least-squares line.
+    Linear,
+    /// Nothing.
+    None,
+}
+
+impl From<DetrendArg> for sismo_core::spectral::Detrend {
+    fn from(d: DetrendArg) -> Self {
+        match d {
+            DetrendArg::Constant => Self::Constant,
+            DetrendArg::Linear => Self::Linear,
+            DetrendArg::None => Self::None,
+        }
+    }
+}
+
+/// `--weight`: how the fit weights each bin.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WeightArg {
+    /// Relative and coherence weighting together.
+    Both,
+    /// 1/|H|²: a log-like error.
+    Relative,
+    /// n·γ²/(1−γ²): the estimate's own confidence.
+    Coherence,
+    /// Every bin alike.
+    None,
+}
+
+impl From<WeightArg> for sismo_core::ident::Weighting {
+    fn from(w: WeightArg) -> Self {
+        let (relative, coherence) = match w {
+            WeightArg::Both => (true, true),
+            WeightArg::Relative => (true, false),
+            WeightArg::Coherence => (false, true),
+            WeightArg::None => (false, false),
+        };
+        Self {
+            relative,
+            coherence,
+        }
+    }
+}

@@ -6,30 +6,15 @@ use crate::cli::args::{parse_gsig, parse_tune};
 use crate::cli::error::{lab, user};
 use crate::reference_io::{RefArgs, Reference};
 use anyhow::Result;
-use sismo_core::control::{Gsig, LimitsPreview};
+use sismo_core::control::LimitsPreview;
 use sismo_core::plant::RigParams;
 use sismo_lab::controllers::ControllerKind;
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignOutcome, DesignSettings};
-use sismo_lab::reference::check_against;
 use sismo_lab::session::{self, DesignSource, RigChoice, RunRequest};
 use sismo_lab::summary::RunSummary;
 use sismo_rt::offline::RunRecord;
 use std::path::Path;
-
-/// Builds the reference at the rig's rate and checks it against the rig's stroke,
-/// velocity and acceleration limits through each generator of `generators`
-/// ([`sismo_lab::reference::check_against`]). Returns the most demanding preview.
-pub fn checked_reference(
-    params: &RigParams,
-    args: &RefArgs,
-    generators: &[Gsig],
-) -> Result<(Reference, LimitsPreview)> {
-    let fs = params.simulation.sample_rate_hz;
-    let reference = args.build(fs)?;
-    let pv = check_against(&params.limits, fs, &reference, generators).map_err(lab)?;
-    Ok((reference, pv))
-}
 
 /// Checks that `dir` can be written, before any work.
 /// Refuses an output folder that already holds an earlier run's results (its

@@ -5,6 +5,7 @@
 //! then runs exactly what `sismo identify` runs on a real record and compares the
 //! result with the truth it knows.
 
+use crate::cli::args::{DetrendArg, WeightArg, WindowArg};
 use crate::cli::error::user;
 use crate::fit_io::{FitArgs, fit_and_report};
 use crate::frf_io::{FrfArgs, write_frf_csv};
@@ -87,8 +88,8 @@ pub fn run(a: Args) -> Result<()> {
         output_col: "accel_m_s2".into(),
         nperseg: 2048,
         overlap: 0.5,
-        window: "hann".into(),
-        detrend: "constant".into(),
+        window: WindowArg::Hann,
+        detrend: DetrendArg::Constant,
     };
     let est = frf.estimate()?;
     println!("3. complex curve fit, (6,6) over 2–100 Hz");
@@ -96,7 +97,7 @@ pub fn run(a: Args) -> Result<()> {
         orders: "6,6".into(),
         delay: 0,
         band: Some("2,100".into()),
-        weight: "both".into(),
+        weight: WeightArg::Both,
         min_coherence: 0.5,
         sk_iter: 20,
         refine_iter: 30,

@@ -1,22 +1,19 @@
 //! `sismo study`: a controller's robustness before the table moves.
 
 use crate::cli::error::{lab, user};
-use crate::cli::prepare::{checked_reference, rig_for};
+use crate::cli::prepare::rig_for;
 use crate::cli::prepare::{design_on_twin, load_design};
-use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use serde::Deserialize;
-use sismo_lab::controllers::{ControllerKind, available, commanded_generator};
+use sismo_lab::controllers::{available, commanded_generator};
 use sismo_lab::documents::{
     CaseRow, NamedReference, StudyDocument, StudyHeader, UnstableWhen, parameter_docs, write_json,
     write_text,
 };
 use sismo_lab::procedure::DesignSettings;
-use sismo_lab::study::{
-    Variant, apply, default_ranges, draw_variants, grid_variants, matrix, run_cases,
-};
-use std::collections::BTreeMap;
+use sismo_lab::reference::{build, check_against};
+use sismo_lab::study::{apply, matrix, run_cases};
+use sismo_lab::study_file::{StudyFile, StudyPlan};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -82,84 +79,6 @@ pub struct Args {
     out: PathBuf,
 }
 
-/// A study file.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StudyFile {
-    controllers: Option<Vec<String>>,
-    variants: Option<usize>,
-    seed: Option<u64>,
-    noise_seed: Option<u64>,
-    #[serde(default)]
-    reference: Vec<RefSpec>,
-    ranges: Option<BTreeMap<String, [f64; 2]>>,
-    grid: Option<BTreeMap<String, Vec<f64>>>,
-}
-
-/// A reference of a study file: a name and `sismo run`'s options.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RefSpec {
-    name: String,
-    reference: String,
-    band: Option<String>,
-    peak: Option<f64>,
-    rms: Option<f64>,
-    duration: Option<f64>,
-    frequency: Option<f64>,
-    time_scale: Option<f64>,
-    seed: Option<u64>,
-}
-
-impl RefSpec {
-    /// `sismo run`'s options, a file found beside the study file.
-    fn args(&self, dir: &Path) -> RefArgs {
-        let beside = dir.join(&self.reference);
-        RefArgs {
-            reference: if beside.is_file() {
-                beside.display().to_string()
-            } else {
-                self.reference.clone()
-            },
-            band: self.band.clone().unwrap_or_else(|| "2,45".into()),
-            peak: self.peak,
-            rms: self.rms,
-            duration: self.duration.unwrap_or(10.0),
-            frequency: self.frequency.unwrap_or(10.0),
-            time_scale: self.time_scale.unwrap_or(1.0),
-            seed: self.seed.unwrap_or(1),
-        }
-    }
-}
-
-/// The default study's references and ranges.
-fn default_study() -> StudyFile {
-    let r = |name: &str, reference: &str, time_scale: f64| RefSpec {
-        name: name.into(),
-        reference: reference.into(),
-        band: Some("2,45".into()),
-        peak: Some(0.5),
-        rms: None,
-        duration: Some(10.0),
-        frequency: None,
-        time_scale: Some(time_scale),
-        seed: Some(1),
-    };
-    StudyFile {
-        controllers: Some(
-            ["tvc", "ffinv", "proposed", "precision"]
-                .map(String::from)
-                .to_vec(),
-        ),
-        variants: Some(16),
-        seed: Some(1),
-        noise_seed: Some(7),
-        reference: vec![r("random", "random", 1.0), r("elcentro", "elcentro", 0.5)],
-        ranges: Some(default_ranges()),
-        grid: None,
-    }
-}
-
 /// `K/N` with 1 ≤ K ≤ N.
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
     let bad = || user(format!("--shard '{s}': give K/N with 1 ≤ K ≤ N, e.g. 2/8"));
@@ -174,97 +93,22 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
     Ok((k, n))
 }
 
-/// What a study file (or the default study) asks: the controllers, the
-/// references and the variants, checked.
-struct Plan {
-    controllers: Vec<ControllerKind>,
-    refs: Vec<RefSpec>,
-    variants: Vec<Variant>,
-}
-
-/// The study's plan from its file and `--variants`.
-fn plan(file: &StudyFile, variants_asked: Option<usize>) -> Result<Plan> {
-    let defaults = default_study();
-    let controllers: Vec<ControllerKind> = file
-        .controllers
-        .clone()
-        .or(defaults.controllers)
-        .unwrap_or_default()
-        .iter()
-        .map(|c| {
-            ControllerKind::parse(c).map_err(|e| user(format!("study: controller '{c}': {e}")))
-        })
-        .collect::<Result<_>>()?;
-    if controllers.is_empty() {
-        return Err(user("study: no controllers"));
-    }
-    let refs = if file.reference.is_empty() {
-        defaults.reference
-    } else {
-        file.reference.clone()
-    };
-    for (i, r) in refs.iter().enumerate() {
-        if refs[..i].iter().any(|o| o.name == r.name) || r.name.is_empty() {
-            return Err(user(format!(
-                "study: the reference name '{}' is empty or given twice; name each [[reference]] once",
-                r.name
-            )));
-        }
-    }
-    let n = variants_asked.or(file.variants).unwrap_or(16);
-    if n > 10_000 {
-        return Err(user(format!("--variants: at most 10000, got {n}")));
-    }
-    let variants = match (&file.ranges, &file.grid) {
-        (Some(_), Some(_)) => {
-            return Err(user("study: give [ranges] or [grid], not both"));
-        }
-        (_, Some(g)) => grid_variants(g).map_err(lab)?,
-        (Some(r), None) => draw_variants(r, n, file.seed.unwrap_or(1)).map_err(lab)?,
-        (None, None) => draw_variants(
-            defaults
-                .ranges
-                .as_ref()
-                .expect("the default study has ranges"),
-            n,
-            file.seed.unwrap_or(1),
-        )
-        .map_err(lab)?,
-    };
-    if variants.len() > 10_001 {
-        return Err(user(format!(
-            "study: the grid makes {} variants; at most 10000",
-            variants.len() - 1
-        )));
-    }
-    Ok(Plan {
-        controllers,
-        refs,
-        variants,
-    })
-}
-
 pub fn run(a: Args) -> Result<()> {
     if !a.merge.is_empty() {
         return merge(&a.merge, &a.out);
     }
     let t0 = Instant::now();
     let (file, dir) = match &a.study {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| user(format!("cannot read {}: {e}", p.display())))?;
-            let f: StudyFile =
-                toml::from_str(&text).map_err(|e| user(format!("{}: {e}", p.display())))?;
-            (f, p.parent().map(Path::to_path_buf).unwrap_or_default())
-        }
-        None => (default_study(), PathBuf::new()),
+        Some(p) => StudyFile::read(p).map_err(lab)?,
+        None => (StudyFile::default_study(), PathBuf::new()),
     };
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let Plan {
+    let StudyPlan {
         controllers,
-        refs,
+        references: refs,
         variants,
-    } = plan(&file, a.variants)?;
+        noise_seed,
+    } = file.plan(a.variants).map_err(lab)?;
     // The nominal rig and its design.
     let loaded = a.design.as_deref().map(load_design).transpose()?;
     let (nominal, rig_desc) = rig_for(a.rig.as_deref(), loaded.as_ref())?;
@@ -289,8 +133,15 @@ pub fn run(a: Args) -> Result<()> {
                 )
             })
             .collect();
-        let (built, _) = checked_reference(&nominal, &r.args(&dir), &gens)
-            .map_err(|e| user(format!("study: reference '{}': {e}", r.name)))?;
+        let fs = nominal.simulation.sample_rate_hz;
+        let built = r
+            .spec(&dir)
+            .and_then(|spec| build(&spec, fs))
+            .and_then(|b| check_against(&nominal.limits, fs, &b, &gens).map(|_| b))
+            .map_err(|e| user(format!("study: reference '{}': {}", r.name, lab(e))))?;
+        for n in &built.notes {
+            eprintln!("note: {n}");
+        }
         ref_docs.push(NamedReference {
             name: r.name.clone(),
             description: built.description,
@@ -338,7 +189,6 @@ pub fn run(a: Args) -> Result<()> {
         Some((k, n)) => all.into_iter().filter(|c| c.index % n == k - 1).collect(),
         None => all,
     };
-    let noise_seed = file.noise_seed.unwrap_or(7);
     let bar = indicatif::ProgressBar::new(cases.len() as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -480,19 +330,6 @@ mod tests {
         assert_eq!(parse_shard("2/8").unwrap(), (2, 8));
         for bad in ["0/4", "5/4", "a/b", "3"] {
             assert!(parse_shard(bad).is_err(), "{bad}");
-        }
-    }
-
-    #[test]
-    fn the_default_study_names_only_known_parameters() {
-        let d = default_study();
-        let v = draw_variants(d.ranges.as_ref().unwrap(), 3, 1).unwrap();
-        assert_eq!(v.len(), 4);
-        assert!(v[0].values.is_empty());
-        for (k, [lo, hi]) in d.ranges.unwrap() {
-            for x in &v[1..] {
-                assert!((lo..=hi).contains(&x.values[&k]), "{k}");
-            }
         }
     }
 }

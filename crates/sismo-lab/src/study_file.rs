@@ -1,0 +1,283 @@
+//! A study file (TOML) and the plan it makes: which controllers, which
+//! references, which rig variants — checked before anything runs. Without a
+//! file, [`StudyFile::default_study`] is the study `sismo study` runs.
+//!
+//! Keys: `controllers = ["tvc", …]`, `variants = N`, `seed = S`, `noise_seed = S`,
+//! `[[reference]]` tables (`name`, and `reference`, `band`, `peak` (g), `rms` (g),
+//! `duration` (s), `frequency` (Hz), `time_scale`, `seed`; a record file is found
+//! beside the study file), and either `[ranges]` (parameter = [lo, hi], drawn) or
+//! `[grid]` (parameter = [v1, v2, …], every combination).
+
+use crate::LabError;
+use crate::controllers::ControllerKind;
+use crate::reference::{ReferenceSpec, Shape, parse_band};
+use crate::study::{Variant, default_ranges, draw_variants, grid_variants};
+use serde::Deserialize;
+use sismo_core::signal::{G, Level};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Most variants a study draws or a grid makes, beside the nominal rig.
+pub const MAX_VARIANTS: usize = 10_000;
+
+/// A study file.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyFile {
+    /// The controllers, by name [default: tvc, ffinv, proposed, precision].
+    pub controllers: Option<Vec<String>>,
+    /// Variants drawn over the ranges [default: 16].
+    pub variants: Option<usize>,
+    /// Seed of the draw [default: 1].
+    pub seed: Option<u64>,
+    /// Seed of the sensors' noise [default: 7].
+    pub noise_seed: Option<u64>,
+    /// The references [default: random 2–45 Hz and El Centro ×0.5, 0.5 g].
+    #[serde(default)]
+    pub reference: Vec<StudyReference>,
+    /// Parameter = [lo, hi]: variants drawn uniformly.
+    pub ranges: Option<BTreeMap<String, [f64; 2]>>,
+    /// Parameter = [v1, v2, …]: every combination.
+    pub grid: Option<BTreeMap<String, Vec<f64>>>,
+}
+
+/// A reference of a study file: a name and a reference's options.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyReference {
+    /// The study's name for it (figures and rows are named after it).
+    pub name: String,
+    /// random, multisine, sine, sweep, elcentro, northridge or a record file.
+    pub reference: String,
+    /// `LO,HI` in Hz [default: 2,45].
+    pub band: Option<String>,
+    /// Peak, g.
+    pub peak: Option<f64>,
+    /// RMS, g.
+    pub rms: Option<f64>,
+    /// Length of a synthetic reference, s [default: 10].
+    pub duration: Option<f64>,
+    /// Frequency of a sine, Hz [default: 10].
+    pub frequency: Option<f64>,
+    /// Time scale of a record [default: 1].
+    pub time_scale: Option<f64>,
+    /// Seed of a random reference [default: 1].
+    pub seed: Option<u64>,
+}
+
+impl StudyReference {
+    /// The reference to build, a record file found beside the study file (in
+    /// `dir`) before the working folder.
+    pub fn spec(&self, dir: &Path) -> Result<ReferenceSpec, LabError> {
+        let beside = dir.join(&self.reference);
+        let name = if beside.is_file() {
+            beside.display().to_string()
+        } else {
+            self.reference.clone()
+        };
+        let band = self.band.as_deref().unwrap_or("2,45");
+        let band_hz = parse_band(band).ok_or_else(|| LabError::Setting {
+            name: "band",
+            allowed: "LO,HI in Hz with 0 ≤ LO < HI".into(),
+            value: band.into(),
+        })?;
+        Ok(ReferenceSpec {
+            shape: Shape::named(
+                &name,
+                band_hz,
+                self.frequency.unwrap_or(10.0),
+                self.seed.unwrap_or(1),
+            ),
+            level: match (self.peak, self.rms) {
+                (Some(p), _) => Some(Level::Peak(p * G)),
+                (None, Some(r)) => Some(Level::Rms(r * G)),
+                (None, None) => None,
+            },
+            duration_s: self.duration.unwrap_or(10.0),
+            time_scale: self.time_scale.unwrap_or(1.0),
+        })
+    }
+}
+
+/// What a study asks, checked: the controllers, the references and the variants
+/// (variant 0 the nominal rig).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyPlan {
+    /// The controllers.
+    pub controllers: Vec<ControllerKind>,
+    /// The references, each named once.
+    pub references: Vec<StudyReference>,
+    /// The variants.
+    pub variants: Vec<Variant>,
+    /// Seed of the sensors' noise.
+    pub noise_seed: u64,
+}
+
+impl StudyFile {
+    /// Reads a study file; returns it and the folder it is in. Errors name the
+    /// file, and the line and key that is wrong.
+    pub fn read(path: &Path) -> Result<(StudyFile, PathBuf), LabError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| LabError::Input(format!("cannot read {}: {e}", path.display())))?;
+        let f: StudyFile = toml::from_str(&text)
+            .map_err(|e| LabError::Input(format!("{}: {e}", path.display())))?;
+        Ok((f, path.parent().map(Path::to_path_buf).unwrap_or_default()))
+    }
+
+    /// The default study: tvc, ffinv, proposed and precision; random 2–45 Hz
+    /// 0.5 g 10 s and El Centro ×0.5 at 0.5 g; 16 variants drawn (seed 1) over
+    /// [`default_ranges`]; noise seed 7.
+    pub fn default_study() -> StudyFile {
+        let r = |name: &str, reference: &str, time_scale: f64| StudyReference {
+            name: name.into(),
+            reference: reference.into(),
+            band: Some("2,45".into()),
+            peak: Some(0.5),
+            rms: None,
+            duration: Some(10.0),
+            frequency: None,
+            time_scale: Some(time_scale),
+            seed: Some(1),
+        };
+        StudyFile {
+            controllers: Some(
+                ["tvc", "ffinv", "proposed", "precision"]
+                    .map(String::from)
+                    .to_vec(),
+            ),
+            variants: Some(16),
+            seed: Some(1),
+            noise_seed: Some(7),
+            reference: vec![r("random", "random", 1.0), r("elcentro", "elcentro", 0.5)],
+            ranges: Some(default_ranges()),
+            grid: None,
+        }
+    }
+
+    /// The plan: what the file leaves out from the default study, `variants`
+    /// (if given) in place of the file's count. Refuses an unknown controller,
+    /// none at all, a reference name empty or given twice, ranges and a grid
+    /// together, and more than [`MAX_VARIANTS`] variants.
+    pub fn plan(&self, variants: Option<usize>) -> Result<StudyPlan, LabError> {
+        let defaults = StudyFile::default_study();
+        let controllers: Vec<ControllerKind> = self
+            .controllers
+            .clone()
+            .or(defaults.controllers)
+            .unwrap_or_default()
+            .iter()
+            .map(|c| {
+                ControllerKind::parse(c)
+                    .map_err(|e| LabError::Settings(format!("study: controller '{c}': {e}")))
+            })
+            .collect::<Result<_, _>>()?;
+        if controllers.is_empty() {
+            return Err(LabError::Settings("study: no controllers".into()));
+        }
+        let references = if self.reference.is_empty() {
+            defaults.reference
+        } else {
+            self.reference.clone()
+        };
+        for (i, r) in references.iter().enumerate() {
+            if references[..i].iter().any(|o| o.name == r.name) || r.name.is_empty() {
+                return Err(LabError::Settings(format!(
+                    "study: the reference name '{}' is empty or given twice; name each [[reference]] once",
+                    r.name
+                )));
+            }
+        }
+        let n = variants.or(self.variants).unwrap_or(16);
+        if n > MAX_VARIANTS {
+            return Err(LabError::Setting {
+                name: "variants",
+                allowed: format!("0–{MAX_VARIANTS}"),
+                value: n.to_string(),
+            });
+        }
+        let seed = self.seed.unwrap_or(1);
+        let variants = match (&self.ranges, &self.grid) {
+            (Some(_), Some(_)) => {
+                return Err(LabError::Settings(
+                    "study: give [ranges] or [grid], not both".into(),
+                ));
+            }
+            (_, Some(g)) => grid_variants(g)?,
+            (Some(r), None) => draw_variants(r, n, seed)?,
+            (None, None) => draw_variants(&default_ranges(), n, seed)?,
+        };
+        if variants.len() > MAX_VARIANTS + 1 {
+            return Err(LabError::Settings(format!(
+                "study: the grid makes {} variants; at most {MAX_VARIANTS}",
+                variants.len() - 1
+            )));
+        }
+        Ok(StudyPlan {
+            controllers,
+            references,
+            variants,
+            noise_seed: self.noise_seed.unwrap_or(7),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_study_names_only_known_parameters() {
+        let d = StudyFile::default_study();
+        let plan = d.plan(Some(3)).unwrap();
+        assert_eq!(plan.variants.len(), 4);
+        assert!(plan.variants[0].values.is_empty());
+        for (k, [lo, hi]) in d.ranges.unwrap() {
+            for x in &plan.variants[1..] {
+                assert!((lo..=hi).contains(&x.values[&k]), "{k}");
+            }
+        }
+        assert_eq!(plan.controllers.len(), 4);
+        assert_eq!(plan.noise_seed, 7);
+    }
+
+    #[test]
+    fn a_plan_refuses_what_cannot_run() {
+        let file = |text: &str| -> StudyFile { toml::from_str(text).unwrap() };
+        let refused = |f: StudyFile, n: Option<usize>| f.plan(n).unwrap_err().to_string();
+        assert!(refused(file("controllers = []"), None).contains("no controllers"));
+        assert!(refused(file("controllers = [\"fast\"]"), None).contains("controller 'fast'"));
+        assert!(
+            refused(StudyFile::default(), Some(10_001)).contains("variants must lie in 0–10000")
+        );
+        let twice = "[[reference]]\nname = \"a\"\nreference = \"random\"\n[[reference]]\nname = \"a\"\nreference = \"sine\"\n";
+        assert!(refused(file(twice), None).contains("given twice"));
+        let both = "[ranges]\npayload_kg = [0, 1]\n[grid]\npayload_kg = [0, 1]\n";
+        assert!(refused(file(both), None).contains("not both"));
+        // A grid makes every combination, beside the nominal rig.
+        let grid = file("[grid]\npayload_kg = [0, 100, 200]\nfriction_scale = [1, 2]\n");
+        assert_eq!(grid.plan(None).unwrap().variants.len(), 7);
+    }
+
+    #[test]
+    fn a_study_reference_is_the_reference_its_options_describe() {
+        let r: StudyReference =
+            toml::from_str("name = \"s\"\nreference = \"sweep\"\nband = \"1,20\"\npeak = 0.2\n")
+                .unwrap();
+        let spec = r.spec(Path::new("")).unwrap();
+        assert_eq!(
+            spec.shape,
+            Shape::Sweep {
+                band_hz: (1.0, 20.0)
+            }
+        );
+        assert_eq!(spec.level, Some(Level::Peak(0.2 * G)));
+        let bad: StudyReference =
+            toml::from_str("name = \"s\"\nreference = \"random\"\nband = \"20,1\"\n").unwrap();
+        assert!(
+            bad.spec(Path::new(""))
+                .unwrap_err()
+                .to_string()
+                .contains("band must lie in")
+        );
+    }
+}
