@@ -293,6 +293,28 @@ pub fn identify_friction(
     identified: &Identified,
     s: &DesignSettings,
 ) -> Result<Result<FrictionIdentified, String>, LabError> {
+    match friction_test(table, tvc, s)? {
+        Ok(t) => friction_from_test(t, table.fs(), identified, s),
+        Err(why) => Ok(Err(why)),
+    }
+}
+
+/// The friction test played and its law fitted: what needs the table but not
+/// the identification (so it may run beside it).
+pub struct FrictionTest {
+    record: RunRecord,
+    test: String,
+    area: f64,
+    law: sismo_core::friction::FrictionFit,
+}
+
+/// Plays the friction test on `table` and fits the friction law to it;
+/// `Ok(Err(why))` when the table cannot give one.
+pub fn friction_test(
+    table: &mut dyn Table,
+    tvc: &TvcConfig,
+    s: &DesignSettings,
+) -> Result<Result<FrictionTest, String>, LabError> {
     let fs = table.fs();
     let lim = table.limits();
     if !(s.friction_duration_s.is_finite() && (10.0..=600.0).contains(&s.friction_duration_s)) {
@@ -353,6 +375,28 @@ pub fn identify_friction(
             )));
         }
     };
+    Ok(Ok(FrictionTest {
+        record,
+        test,
+        area,
+        law,
+    }))
+}
+
+/// The friction path on the identification record, the model with friction
+/// conditioned out and its inverses, from a friction test.
+fn friction_from_test(
+    t: FrictionTest,
+    fs: f64,
+    identified: &Identified,
+    s: &DesignSettings,
+) -> Result<Result<FrictionIdentified, String>, LabError> {
+    let FrictionTest {
+        record,
+        test,
+        area,
+        law,
+    } = t;
     // The friction path on the identification record.
     let rec = &identified.record;
     let v = velocity_from_displacement(
@@ -554,6 +598,29 @@ pub struct DesignOutcome {
     pub friction: Option<FrictionIdentified>,
 }
 
+/// Identifies the TVC-controlled table, refuses an unstable model, and designs
+/// the inverses and the observers.
+fn identify_and_invert(
+    table: &mut dyn Table,
+    cfg: &TvcConfig,
+    s: &DesignSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Identified, Zpk, Inverses), LabError> {
+    progress("identify the TVC-controlled table");
+    let identified = identify(table, cfg, s)?;
+    let model = identified.fit66.model.to_zpk();
+    if !model.is_stable() {
+        return Err(LabError::Refused(
+            "the identified (6,6) model is unstable; the TVC loop of this table is not identifiable as is \
+             (check the identification level and the TVC gains)"
+                .into(),
+        ));
+    }
+    progress("design the inverses and the observers");
+    let inv = design_inverses(&model, cfg.gsig, &identified.frf_full, s)?;
+    Ok((identified, model, inv))
+}
+
 /// The whole procedure: tune, identify, design. `progress` is told each step.
 pub fn design(
     table: &mut dyn Table,
@@ -568,18 +635,22 @@ pub fn design(
         .map_err(|e| LabError::Design(format!("{e}")))?;
     progress("tune TVC");
     let tuned = tune(table, s)?;
-    progress("identify the TVC-controlled table");
-    let identified = identify(table, &tuned.config, s)?;
-    let model = identified.fit66.model.to_zpk();
-    if !model.is_stable() {
-        return Err(LabError::Refused(
-            "the identified (6,6) model is unstable; the TVC loop of this table is not identifiable as is \
-             (check the identification level and the TVC gains)"
-                .into(),
-        ));
-    }
-    progress("design the inverses and the observers");
-    let inv = design_inverses(&model, tuned.config.gsig, &identified.frf_full, s)?;
+    // On an offline twin the friction test (a test of its own, and a fit) runs
+    // beside the identification and the inverses' design: it needs neither.
+    let early_twin = (s.friction_duration_s > 0.0)
+        .then(|| table.offline_twin())
+        .flatten();
+    let cfg = tuned.config;
+    let (designed, early) = std::thread::scope(|sc| {
+        let early = early_twin.map(|mut twin| sc.spawn(move || friction_test(&mut twin, &cfg, s)));
+        let designed = identify_and_invert(table, &cfg, s, progress);
+        let early = early.map(|h| {
+            h.join()
+                .map_err(|_| LabError::Internal("the friction test's thread panicked".into()))
+        });
+        (designed, early)
+    });
+    let (identified, model, inv) = designed?;
     let fs = table.fs();
     let mut design = Design {
         format: FORMAT.into(),
@@ -614,7 +685,15 @@ pub fn design(
     let mut friction = None;
     if s.friction_duration_s > 0.0 {
         progress("identify friction");
-        match identify_friction(table, &tuned.config, &identified, s)? {
+        let test = match early {
+            Some(played) => played??,
+            None => friction_test(table, &tuned.config, s)?,
+        };
+        let found = match test {
+            Ok(t) => friction_from_test(t, table.fs(), &identified, s)?,
+            Err(why) => Err(why),
+        };
+        match found {
             Ok(f) => {
                 let m = &f.file.fit.model;
                 design.notes.push(format!(

@@ -260,6 +260,10 @@ fn the_stop_rules_end_the_iteration() {
             start_level: 1.5,
             ..IterateSettings::default()
         },
+        IterateSettings {
+            iterations: 51,
+            ..IterateSettings::default()
+        },
     ] {
         let e = iterate(
             &mut table(),
@@ -269,7 +273,17 @@ fn the_stop_rules_end_the_iteration() {
             &bad,
             &mut |_| {},
         );
-        assert!(matches!(e, Err(LabError::Settings(_))), "{e:?}");
+        // A named setting, which a front end shows as its own option.
+        assert!(
+            matches!(
+                e,
+                Err(LabError::Setting {
+                    name: "gain" | "start_level" | "iterations",
+                    ..
+                })
+            ),
+            "{e:?}"
+        );
     }
 }
 

@@ -7,6 +7,7 @@ use crate::cli::prepare::{prepare_out_dir, rig_description, write_run_csv};
 use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
+use rayon::prelude::*;
 use sismo_core::C64;
 use sismo_core::control::QFilter;
 use sismo_lab::columns::write_frf_csv;
@@ -225,14 +226,6 @@ pub fn run(a: Args) -> Result<()> {
         .map(|&f| id.fit66.model.eval_hz(f))
         .collect();
     write_frf_csv(&out.join("identification_frf.csv"), &id.frf, Some(&model)).map_err(lab)?;
-    if !a.no_run_csv {
-        for run in &outcome.runs {
-            write_run_csv(
-                &runs_dir.join(format!("{}-{}.csv", run.reference, run.controller)),
-                &run.record,
-            )?;
-        }
-    }
     let settings = ReportSettings {
         rig_description: rig_desc.clone(),
         quick: a.quick,
@@ -241,7 +234,24 @@ pub fn run(a: Args) -> Result<()> {
         reproduce: a.reproduce(),
         run_csvs: !a.no_run_csv,
     };
-    write_report(&out, &outcome, &params, &settings)?;
+    // The run CSVs (number formatting, most of the writing) on one core, the
+    // figures and the report on the other.
+    let (csvs, report) = rayon::join(
+        || -> Result<()> {
+            if !a.no_run_csv {
+                outcome.runs.par_iter().try_for_each(|run| {
+                    write_run_csv(
+                        &runs_dir.join(format!("{}-{}.csv", run.reference, run.controller)),
+                        &run.record,
+                    )
+                })?;
+            }
+            Ok(())
+        },
+        || write_report(&out, &outcome, &params, &settings),
+    );
+    csvs?;
+    report?;
     print_summary(&a, &outcome, &rig_desc, t_all.elapsed().as_secs_f64());
     let (files, bytes) = html::folder_size(&out);
     println!(
