@@ -13,6 +13,46 @@ use serde::{Deserialize, Serialize};
 use sismo_core::metrics::LabMetrics;
 use std::path::Path;
 
+/// The version of the layout of every document here (a field renamed, moved
+/// or with another unit makes it the next).
+pub const DOCUMENT_VERSION: u32 = 1;
+
+/// What a document is and the version of its layout: the first two fields of
+/// every JSON document Sismo writes (`"format": "sismo-run-summary",
+/// "format_version": 1`), so that a reader can refuse what it does not know.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DocFormat {
+    /// The document's kind (`sismo-experiment-report`, `sismo-run-summary`,
+    /// `sismo-rt-summary`, `sismo-rt-meta`, `sismo-iterate-summary`,
+    /// `sismo-iterations`, `sismo-study`).
+    pub format: String,
+    /// The layout's version ([`DOCUMENT_VERSION`]).
+    pub format_version: u32,
+}
+
+impl DocFormat {
+    /// `kind` at this Sismo's layout.
+    pub fn of(kind: &str) -> DocFormat {
+        DocFormat {
+            format: kind.into(),
+            format_version: DOCUMENT_VERSION,
+        }
+    }
+
+    /// Refuses a document that is not a `kind` of this layout; `path` names it.
+    pub fn check(&self, kind: &str, path: &Path) -> Result<(), LabError> {
+        if self.format != kind || self.format_version != DOCUMENT_VERSION {
+            return Err(LabError::Input(format!(
+                "{}: is a {} of layout {}, not a {kind} of layout {DOCUMENT_VERSION}, which this Sismo reads",
+                path.display(),
+                self.format,
+                self.format_version
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Writes a text file with a final newline, creating its folder; errors name the
 /// path.
 pub fn write_text(path: &Path, text: &str) -> Result<(), LabError> {
@@ -187,6 +227,9 @@ pub struct FigureEntry {
 /// `report.json` of `sismo experiment`: every number of its report.html.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExperimentReport {
+    /// `sismo-experiment-report`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The Sismo that wrote it.
     pub sismo_version: String,
     /// The rig, as described.
@@ -217,6 +260,26 @@ pub struct ExperimentReport {
     pub figures: Vec<FigureEntry>,
     /// Each step's time, s.
     pub timings_s: Vec<Timing>,
+}
+
+/// `iterations.json` of `sismo iterate`: every iteration's figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IterationsDocument {
+    /// `sismo-iterations`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
+    /// One row per played iteration, the first run (iteration 0) first.
+    pub iterations: Vec<IterationRow>,
+}
+
+impl IterationsDocument {
+    /// The rows of `outcome`'s iterations.
+    pub fn of(outcome: &IterateOutcome) -> IterationsDocument {
+        IterationsDocument {
+            format: DocFormat::of("sismo-iterations"),
+            iterations: outcome.iterations.iter().map(IterationRow::of).collect(),
+        }
+    }
 }
 
 /// One row of `iterations.json` of `sismo iterate`: what an iteration scored.
@@ -338,6 +401,9 @@ pub struct IterateContext<'a> {
 /// what ran and how the iteration went.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IterateSummary {
+    /// `sismo-iterate-summary`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The controller whose drive was iterated.
     pub controller: String,
     /// The design, as described.
@@ -385,6 +451,7 @@ impl IterateSummary {
     ) -> IterateSummary {
         let best = &outcome.iterations[outcome.best];
         IterateSummary {
+            format: DocFormat::of("sismo-iterate-summary"),
             controller: ctx.controller.into(),
             design: ctx.design.into(),
             reference: ctx.reference.into(),
@@ -416,6 +483,9 @@ impl IterateSummary {
 /// over the variants, and every case.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudyDocument {
+    /// `sismo-study`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The Sismo that wrote it.
     pub sismo_version: String,
     /// What was studied (the same in every shard of one study).
@@ -643,6 +713,7 @@ impl StudyDocument {
     /// The document of `cases` of `study` (a shard's when `shard` is given).
     pub fn new(study: StudyHeader, cases: Vec<CaseRow>, shard: Option<String>) -> StudyDocument {
         StudyDocument {
+            format: DocFormat::of("sismo-study"),
             sismo_version: env!("CARGO_PKG_VERSION").into(),
             summary: summarise_study(&study, &cases),
             study,
@@ -655,12 +726,14 @@ impl StudyDocument {
     pub fn read(path: &Path) -> Result<StudyDocument, LabError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| LabError::Input(format!("cannot read {}: {e}", path.display())))?;
-        serde_json::from_str(&text).map_err(|e| {
+        let doc: StudyDocument = serde_json::from_str(&text).map_err(|e| {
             LabError::Input(format!(
                 "{}: not a study.json of this Sismo ({e})",
                 path.display()
             ))
-        })
+        })?;
+        doc.format.check("sismo-study", path)?;
+        Ok(doc)
     }
 
     /// The shards' cases joined into the study one run would have written;
@@ -783,6 +856,9 @@ impl LimitsPreviewDoc {
 /// `summary.json` of `sismo run`: the run's summary with what ran.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunDocument {
+    /// `sismo-run-summary`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The controller.
     pub controller: String,
     /// The reference, as described.
@@ -905,6 +981,9 @@ pub struct LinkDoc {
 /// the supervisor's verdict, the recorder's and the link's counts.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RtDocument {
+    /// `sismo-rt-summary`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The controller.
     pub controller: String,
     /// The design, as described.
@@ -950,6 +1029,9 @@ pub struct RtDocument {
 /// run, so that a recording is readable however the run ends.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RtMeta {
+    /// `sismo-rt-meta`, layout [`DOCUMENT_VERSION`].
+    #[serde(flatten)]
+    pub format: DocFormat,
     /// The Sismo that wrote it.
     pub sismo_version: String,
     /// When the run started, s since the Unix epoch.
@@ -1102,5 +1184,34 @@ mod tests {
             lines[3],
             "2,2,\"random\",\"tvc\",200.0,,,,,,,,-0.25,,,\"velocity \"\"over\"\"\",\"unstable\""
         );
+    }
+
+    #[test]
+    fn a_study_document_reads_back_and_one_of_another_kind_is_refused() {
+        let dir = std::env::temp_dir().join(format!("sismo-doc-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let doc = StudyDocument::new(
+            header(2),
+            vec![row(0, Some(0.5), None), row(1, Some(0.6), None)],
+            None,
+        );
+        let p = dir.join("study.json");
+        write_json(&p, &doc).unwrap();
+        assert_eq!(StudyDocument::read(&p).unwrap(), doc);
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert!(
+            text.trim_start()
+                .starts_with("{\n  \"format\": \"sismo-study\",\n  \"format_version\": 1,"),
+            "{}",
+            &text[..80]
+        );
+        std::fs::write(
+            &p,
+            text.replace("\"format_version\": 1", "\"format_version\": 9"),
+        )
+        .unwrap();
+        let e = StudyDocument::read(&p).unwrap_err().to_string();
+        assert!(e.contains("layout 9, not a sismo-study of layout 1"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -14,8 +14,8 @@ use sismo_core::control::tvc_tune::TvcLoopModel;
 use sismo_core::plant::RigParams;
 use sismo_lab::controllers::{ControllerKind, available};
 use sismo_lab::documents::{
-    ExperimentReport, FigureEntry, LinearisationSummary, PaperNumbers, ReferencePair, ReportRun,
-    write_json, write_text,
+    DocFormat, ExperimentReport, FigureEntry, LinearisationSummary, PaperNumbers, ReferencePair,
+    ReportRun, write_json, write_text,
 };
 use sismo_lab::experiment::{ExperimentOutcome, ExperimentRun, Timing};
 use std::path::Path;
@@ -71,6 +71,7 @@ pub fn write_report(
     });
     let lin = &outcome.linearisation;
     let report = ExperimentReport {
+        format: DocFormat::of("sismo-experiment-report"),
         sismo_version: env!("CARGO_PKG_VERSION").into(),
         rig: settings.rig_description.clone(),
         quick: settings.quick,

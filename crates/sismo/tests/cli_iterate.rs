@@ -17,7 +17,7 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
     let o = sismo(&args, d);
     ok(&o, "iterate");
     let it = d.join("it");
-    let rows = json(&it.join("iterations.json"));
+    let rows = json(&it.join("iterations.json"))["iterations"].clone();
     let rows = rows.as_array().unwrap();
     assert_eq!(rows.len(), 3);
     for (k, r) in rows.iter().enumerate() {
@@ -213,7 +213,7 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
     server.wait().unwrap();
     let err = stderr(&o);
     assert!(err.contains("[iteration 1]"), "{err}");
-    let rows = json(&d.join("udp").join("iterations.json"));
+    let rows = json(&d.join("udp").join("iterations.json"))["iterations"].clone();
     let rows = rows.as_array().unwrap();
     assert_eq!(rows.len(), 2);
     let sensed = |k: usize| rows[k]["rms_index_sensed"].as_f64().unwrap();

@@ -7,7 +7,7 @@ use crate::reference_io::RefArgs;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_lab::columns::write_csv;
-use sismo_lab::documents::{IterateContext, IterateSummary, IterationRow, write_json};
+use sismo_lab::documents::{IterateContext, IterateSummary, IterationsDocument, write_json};
 use sismo_lab::iterate::{BandShare, IterateSettings, Residual, Target, iterate};
 use sismo_lab::table::TwinTable;
 use sismo_report::html::rig_summary;
@@ -169,8 +169,11 @@ pub fn run(a: Args) -> Result<()> {
             &it.record,
         )?;
     }
-    let rows: Vec<IterationRow> = outcome.iterations.iter().map(IterationRow::of).collect();
-    write_json(&a.out.join("iterations.json"), &rows).map_err(lab)?;
+    write_json(
+        &a.out.join("iterations.json"),
+        &IterationsDocument::of(&outcome),
+    )
+    .map_err(lab)?;
     let fs = design.fs;
     write_csv(
         &a.out.join("drive.csv"),

@@ -13,7 +13,8 @@ use sismo_lab::controllers::ControllerKind;
 use sismo_lab::controllers::build_driven;
 use sismo_lab::design::Design;
 use sismo_lab::documents::{
-    LinkDoc, Percentiles, RealtimeDoc, RecorderDoc, RtDocument, RtMeta, WaitDoc, write_json,
+    DocFormat, LinkDoc, Percentiles, RealtimeDoc, RecorderDoc, RtDocument, RtMeta, WaitDoc,
+    write_json,
 };
 use sismo_lab::realtime::{Played, RtPlay, play_realtime};
 use sismo_lab::summary::RunSummary;
@@ -171,6 +172,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         .map(|d| d.as_secs_f64())
         .unwrap_or(0.0);
     let meta = RtMeta {
+        format: DocFormat::of("sismo-rt-meta"),
         sismo_version: env!("CARGO_PKG_VERSION").into(),
         start_unix_s: start,
         io: a.io.clone(),
@@ -279,6 +281,7 @@ fn rt_document(a: &Args, report: &RtReport, r: RtRun<'_>) -> RtDocument {
     let j = report.jitter;
     let w = report.work;
     RtDocument {
+        format: DocFormat::of("sismo-rt-summary"),
         controller: r.kind.name().into(),
         design: r.design_desc,
         reference: r.reference.description.clone(),

@@ -8,7 +8,7 @@ use crate::cli::prepare::{
 use crate::reference_io::{G, RefArgs};
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use sismo_lab::documents::{LimitsPreviewDoc, RunDocument, write_json};
+use sismo_lab::documents::{DocFormat, LimitsPreviewDoc, RunDocument, write_json};
 use sismo_lab::procedure::run_driven;
 use sismo_lab::table::TwinTable;
 use std::path::PathBuf;
@@ -125,6 +125,7 @@ pub fn run(a: Args) -> Result<()> {
     .map_err(lab)?;
     warn_limits(&out.summary);
     let summary = RunDocument {
+        format: DocFormat::of("sismo-run-summary"),
         controller: kind.name().into(),
         reference: reference.description.clone(),
         design: design_desc,
