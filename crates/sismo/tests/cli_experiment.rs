@@ -57,7 +57,17 @@ fn quick_experiment_writes_a_complete_report() {
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(exp.join("design.json")).unwrap()).unwrap();
     assert_eq!(saved, r["design"]);
-    assert!(r["paper"]["rms_index"]["random"]["proposed"].is_number());
+    // The paper's published indices (Tang et al. 2014, Table 2), carried as printed.
+    let paper = &r["paper"]["rms_index"];
+    for (reference, tvc, ffinv, proposed) in [
+        ("random", 1.4492, 0.9087, 0.7212),
+        ("earthquake", 1.0037, 0.5924, 0.4082),
+    ] {
+        assert_eq!(paper[reference]["tvc"], tvc, "{reference}");
+        assert_eq!(paper[reference]["ffinv"], ffinv, "{reference}");
+        assert_eq!(paper[reference]["proposed"], proposed, "{reference}");
+    }
+    assert_eq!(r["format"], "sismo-experiment-report");
     // TVC + feedforward inverse beats TVC alone on both references.
     let index = |reference: &str, controller: &str| {
         runs.iter()

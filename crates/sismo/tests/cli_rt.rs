@@ -41,15 +41,20 @@ fn rt_run_records_every_tick_with_timing() {
         serde_json::from_str(&std::fs::read_to_string(tmp.path().join("rt/meta.json")).unwrap())
             .unwrap();
     assert!(meta["tvc"]["gains"]["kfd"].as_f64().unwrap() > 0.0);
-    assert!(meta["sismo_version"].is_string());
+    assert_eq!(meta["sismo_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(meta["format"], "sismo-rt-meta");
+    assert_eq!(s["format"], "sismo-rt-summary");
     // Without --design it designed on the twin first, said so, and kept the design.
     assert!(String::from_utf8_lossy(&o.stderr).contains("designing on the twin"));
     assert!(tmp.path().join("rt/design.json").exists());
     assert_eq!(meta["design"], "rt/design.json");
-    // The tracking figures of `sismo run`, as fractions.
+    // The tracking figures of `sismo run`, as fractions: TVC alone leaves an error
+    // about as large as this random reference (1.0015 measured, 0.962 on the
+    // platform, here; the paper's TVC scores 1.45 on its own table).
     let idx = s["rms_index"].as_f64().unwrap();
-    assert!(idx > 0.0 && idx < 3.0, "{idx}");
-    assert!(s["rms_index_true_accel"].as_f64().is_some());
+    assert!((0.93..1.07).contains(&idx), "{idx}");
+    let truth = s["rms_index_true_accel"].as_f64().unwrap();
+    assert!((0.89..1.03).contains(&truth), "{truth}");
     assert_eq!(s["wait"]["mode"], "sleep");
 }
 

@@ -68,8 +68,11 @@ fn run_tvc_on_a_random_reference_writes_csv_and_summary() {
     ] {
         assert!(!s[k].is_null(), "{k} missing");
     }
+    // TVC alone on a 2–45 Hz random reference: an error about the reference's size
+    // (1.038 measured here; the paper's TVC scores 1.45 on its own table).
     let idx = s["rms_index"].as_f64().unwrap();
-    assert!(idx > 0.1 && idx < 3.0, "rms_index {idx}");
+    assert!((0.97..1.11).contains(&idx), "rms_index {idx}");
+    assert_eq!(s["format"], "sismo-run-summary");
     assert!(s["tvc"]["tuning"]["modulus_margin"].as_f64().unwrap() >= 0.5);
     // No NaN anywhere in the record.
     assert!(!csv.contains("NaN") && !csv.contains("nan"));
