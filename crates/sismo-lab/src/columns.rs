@@ -150,6 +150,140 @@ fn columns_of(text: Vec<u8>, path: &Path, names: &[&str]) -> Result<Columns> {
     Ok(Columns { data })
 }
 
+/// Appends `v` exactly as Rust's `format!("{v:e}")` writes it — the shortest
+/// digits that read back to the same `f64`, the closest of them to `v`, as
+/// `d.ddde-x` (`1e0`, `-2.5e-7`, `0e0`, `NaN`, `inf`) — without the formatting
+/// machinery. The digits are Ryu's (shortest and closest too); where two
+/// shortest candidates are exactly as close, Ryu keeps the even one and Rust the
+/// one of larger magnitude, so an exact tie is found and rounded Rust's way. The
+/// CSVs Sismo writes stay byte for byte what they were (a test compares millions
+/// of numbers with `format!`).
+pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
+    if v.is_nan() {
+        out.extend_from_slice(b"NaN");
+        return;
+    }
+    if v.is_infinite() {
+        out.extend_from_slice(if v > 0.0 { b"inf" } else { b"-inf" });
+        return;
+    }
+    if v == 0.0 {
+        out.extend_from_slice(if v.is_sign_negative() { b"-0e0" } else { b"0e0" });
+        return;
+    }
+    let s = buf.format_finite(v.abs()).as_bytes();
+    let (mantissa, exp10): (&[u8], i32) = match s.iter().position(|&c| c == b'e') {
+        Some(k) => (&s[..k], parse_i32(&s[k + 1..])),
+        None => (s, 0),
+    };
+    // The significant digits, and the decimal exponent of the first.
+    let mut sig = [0u8; 24];
+    let mut n = 0usize;
+    let mut point: i32 = 0;
+    let mut seen_point = false;
+    let mut leading = true;
+    for &c in mantissa {
+        if c == b'.' {
+            seen_point = true;
+            continue;
+        }
+        if leading && c == b'0' {
+            if seen_point {
+                point -= 1;
+            }
+            continue;
+        }
+        leading = false;
+        if n < sig.len() {
+            sig[n] = c;
+            n += 1;
+        }
+        if !seen_point {
+            point += 1;
+        }
+    }
+    while n > 1 && sig[n - 1] == b'0' {
+        n -= 1;
+    }
+    let e = point - 1 + exp10;
+    if (sig[n - 1] - b'0') % 2 == 0 && is_tie_above(v.abs(), &sig[..n], e) {
+        sig[n - 1] += 1;
+    }
+    if v < 0.0 {
+        out.push(b'-');
+    }
+    out.push(sig[0]);
+    if n > 1 {
+        out.push(b'.');
+        out.extend_from_slice(&sig[1..n]);
+    }
+    out.push(b'e');
+    let mut itoa = [0u8; 12];
+    let mut k = itoa.len();
+    let mut m = e.unsigned_abs();
+    loop {
+        k -= 1;
+        itoa[k] = b'0' + (m % 10) as u8;
+        m /= 10;
+        if m == 0 {
+            break;
+        }
+    }
+    if e < 0 {
+        out.push(b'-');
+    }
+    out.extend_from_slice(&itoa[k..]);
+}
+
+/// True when `a` (finite, positive) is exactly the digits `d` (first digit at
+/// decimal exponent `e`) followed by a 5: the midpoint between `d` and the next
+/// candidate up.
+fn is_tie_above(a: f64, d: &[u8], e: i32) -> bool {
+    // X = d·10 + 5, an integer of at most 18 digits; a == X · 10^q.
+    let x = d
+        .iter()
+        .fold(0u64, |acc, &c| acc * 10 + u64::from(c - b'0'))
+        * 10
+        + 5;
+    let q = e - d.len() as i32;
+    if q >= 0 {
+        // An integer: at most 2^53 times a power of two, so 5^q ≤ 2^53 (q ≤ 22).
+        if q > 22 || a >= 1.0e38 {
+            return false;
+        }
+        let Some(t) = (x as u128).checked_mul(10u128.pow(q as u32)) else {
+            return false;
+        };
+        a.fract() == 0.0 && a as u128 == t
+    } else {
+        // a = X / (2^p 5^p): 5^p must divide X (X ≤ 10^18, so p ≤ 25), and then
+        // a · 2^p (exact: a scaling by a power of two) must be the integer X / 5^p.
+        let p = (-q) as u32;
+        if p > 25 {
+            return false;
+        }
+        let five = 5u64.pow(p);
+        if x % five != 0 {
+            return false;
+        }
+        let y = x / five;
+        let scaled = a * 2f64.powi(p as i32);
+        scaled.is_finite() && scaled.fract() == 0.0 && scaled < 1.8e19 && scaled as u64 == y
+    }
+}
+
+/// A small signed decimal (Ryu's exponent).
+fn parse_i32(s: &[u8]) -> i32 {
+    let (neg, digits) = match s.split_first() {
+        Some((b'-', rest)) => (true, rest),
+        _ => (false, s),
+    };
+    let m = digits
+        .iter()
+        .fold(0i32, |a, &c| a * 10 + i32::from(c - b'0'));
+    if neg { -m } else { m }
+}
+
 /// Writes rows of numbers with a header, creating parent folders.
 pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f64>>) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -166,14 +300,18 @@ pub fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<f6
     let file = w.into_inner().map_err(|e| failed(&e))?;
     let mut out = std::io::BufWriter::with_capacity(1 << 20, file);
     use std::io::Write as _;
+    let mut line: Vec<u8> = Vec::with_capacity(512);
+    let mut digits = ryu::Buffer::new();
     for r in rows {
+        line.clear();
         for (i, v) in r.iter().enumerate() {
             if i > 0 {
-                out.write_all(b",").map_err(|e| failed(&e))?;
+                line.push(b',');
             }
-            write!(out, "{v:e}").map_err(|e| failed(&e))?;
+            push_exp(&mut line, *v, &mut digits);
         }
-        out.write_all(b"\n").map_err(|e| failed(&e))?;
+        line.push(b'\n');
+        out.write_all(&line).map_err(|e| failed(&e))?;
     }
     out.flush().map_err(|e| failed(&e))?;
     Ok(())
@@ -295,6 +433,77 @@ pub fn read_coherent_frf(
         )));
     }
     Ok((f, h))
+}
+
+#[cfg(test)]
+mod exp_format {
+    use super::push_exp;
+
+    fn ours(v: f64) -> String {
+        let mut out = Vec::new();
+        push_exp(&mut out, v, &mut ryu::Buffer::new());
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn numbers_are_written_as_rust_writes_them_with_e() {
+        let mut special = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1,
+            0.5,
+            2.5,
+            1e-300,
+            5e-324,
+            -5e-324,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+            f64::EPSILON,
+            123456789.0,
+            1e16,
+            1e15,
+            1.5e-5,
+            0.001,
+            9.80665,
+            1690060720831323.3,
+            9007199254740993.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        // Decimal-looking values of every magnitude, as records and runs hold, and
+        // exact ties: large integers whose last digit is a 5 past the precision.
+        for e in -30..30 {
+            for m in [1.0, 2.5, 3.3333333333333335, 7.0, 9.99] {
+                special.push(m * 10f64.powi(e));
+            }
+        }
+        for k in 0..20_000u64 {
+            special.push((1u64 << 54) as f64 + (4 * k) as f64);
+            special.push(((1u64 << 53) + 2 * k + 1) as f64);
+            special.push(k as f64 / 1024.0);
+            special.push(-(k as f64) * 0.001);
+        }
+        for v in special {
+            assert_eq!(ours(v), format!("{v:e}"), "{v:?}");
+        }
+        // Random bit patterns, and values in the twin's ranges.
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for k in 0..3_000_000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = match k % 3 {
+                0 => f64::from_bits(x),
+                1 => (x >> 11) as f64 / (1u64 << 53) as f64 * 2e7 - 1e7,
+                _ => ((x >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 1e-3,
+            };
+            assert_eq!(ours(v), format!("{v:e}"), "{v:?} (bits {:#x})", v.to_bits());
+        }
+    }
 }
 
 #[cfg(test)]
