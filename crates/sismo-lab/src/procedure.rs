@@ -1138,7 +1138,7 @@ pub fn compare(
     noise_seed: u64,
 ) -> Result<(Vec<ComparedRun>, Vec<String>), LabError> {
     let offered = crate::controllers::available(design);
-    let mut runs = Vec::new();
+    let mut jobs = Vec::new();
     let mut skipped = Vec::new();
     for (name, r) in references {
         for &c in controllers {
@@ -1148,12 +1148,34 @@ pub fn compare(
                 ));
                 continue;
             }
-            runs.push(ComparedRun {
-                reference: name.to_string(),
-                outcome: run_controller(table, design, c, r, noise_seed)?,
-            });
+            jobs.push((*name, *r, c));
         }
     }
+    // On an offline twin the runs are independent and seeded: side by side on the
+    // cores, in the same order and to the same bits; a rig plays one after another.
+    let runs = match table.offline_twin() {
+        Some(twin) => {
+            use rayon::prelude::*;
+            jobs.par_iter()
+                .map(|&(name, r, c)| {
+                    let mut t = twin.clone();
+                    Ok(ComparedRun {
+                        reference: name.to_string(),
+                        outcome: run_controller(&mut t, design, c, r, noise_seed)?,
+                    })
+                })
+                .collect::<Result<Vec<_>, LabError>>()?
+        }
+        None => jobs
+            .iter()
+            .map(|&(name, r, c)| {
+                Ok(ComparedRun {
+                    reference: name.to_string(),
+                    outcome: run_controller(table, design, c, r, noise_seed)?,
+                })
+            })
+            .collect::<Result<Vec<_>, LabError>>()?,
+    };
     Ok((runs, skipped))
 }
 
