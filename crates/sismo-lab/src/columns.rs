@@ -168,7 +168,11 @@ pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
         return;
     }
     if v == 0.0 {
-        out.extend_from_slice(if v.is_sign_negative() { b"-0e0" } else { b"0e0" });
+        out.extend_from_slice(if v.is_sign_negative() {
+            b"-0e0"
+        } else {
+            b"0e0"
+        });
         return;
     }
     let s = buf.format_finite(v.abs()).as_bytes();
@@ -206,7 +210,12 @@ pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
         n -= 1;
     }
     let e = point - 1 + exp10;
-    if (sig[n - 1] - b'0') % 2 == 0 && is_tie_above(v.abs(), &sig[..n], e) {
+    // A tie needs two shortest candidates within one ulp: 16 digits or more
+    // (10^-n < 2^-52), or a subnormal, whose ulp is wider than its digits.
+    if (n >= 16 || v.abs() < f64::MIN_POSITIVE)
+        && (sig[n - 1] - b'0') % 2 == 0
+        && is_tie_above(v.abs(), &sig[..n], e)
+    {
         sig[n - 1] += 1;
     }
     if v < 0.0 {
