@@ -213,7 +213,7 @@ pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
     // A tie needs two shortest candidates within one ulp: 16 digits or more
     // (10^-n < 2^-52), or a subnormal, whose ulp is wider than its digits.
     if (n >= 16 || v.abs() < f64::MIN_POSITIVE)
-        && (sig[n - 1] - b'0') % 2 == 0
+        && (sig[n - 1] - b'0').is_multiple_of(2)
         && is_tie_above(v.abs(), &sig[..n], e)
     {
         sig[n - 1] += 1;
