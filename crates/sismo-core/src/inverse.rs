@@ -45,7 +45,43 @@ pub enum InverseMethod {
     },
 }
 
+/// The preview an exact inverse gets when none is asked, samples.
+pub const DEFAULT_EXACT_PREVIEW: usize = 20;
+
+/// The names [`InverseMethod`]'s `FromStr` reads, for messages.
+pub const INVERSE_NAMES: &str = "zmetc, zpetc, npzi or preview (exact)";
+
+impl std::str::FromStr for InverseMethod {
+    type Err = crate::Error;
+
+    /// `zmetc`, `zpetc`, `npzi`, or `preview` (also written `exact`) with
+    /// [`DEFAULT_EXACT_PREVIEW`] samples; the one reading of an inverse's name, for
+    /// the command line and the design file alike.
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "zmetc" => Ok(InverseMethod::Zmetc),
+            "zpetc" => Ok(InverseMethod::Zpetc),
+            "npzi" => Ok(InverseMethod::NpzIgnore),
+            "preview" | "exact" => Ok(InverseMethod::Exact {
+                n: DEFAULT_EXACT_PREVIEW,
+            }),
+            other => Err(crate::Error::invalid(
+                "inverse method",
+                format!("'{other}' is unknown; use {INVERSE_NAMES}"),
+            )),
+        }
+    }
+}
+
 impl InverseMethod {
+    /// This method with `n` samples of preview if it is an exact inverse.
+    pub fn with_preview(self, n: usize) -> InverseMethod {
+        match self {
+            InverseMethod::Exact { .. } => InverseMethod::Exact { n },
+            other => other,
+        }
+    }
+
     /// Short name as the CLI writes it.
     pub fn name(&self) -> &'static str {
         match self {
@@ -407,6 +443,35 @@ impl CausalInverse {
     pub fn reset(&mut self) {
         self.state.reset();
         self.fir.reset();
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::*;
+
+    #[test]
+    fn every_name_reads_back_and_an_unknown_one_is_refused() {
+        for m in [
+            InverseMethod::Zmetc,
+            InverseMethod::Zpetc,
+            InverseMethod::NpzIgnore,
+            InverseMethod::Exact { n: 7 },
+        ] {
+            let back: InverseMethod = m.name().parse().unwrap();
+            assert_eq!(back.with_preview(7), m);
+        }
+        assert_eq!(
+            "exact".parse::<InverseMethod>().unwrap(),
+            InverseMethod::Exact {
+                n: DEFAULT_EXACT_PREVIEW
+            }
+        );
+        let e = "kaiser".parse::<InverseMethod>().unwrap_err().to_string();
+        assert!(
+            e.contains("'kaiser' is unknown") && e.contains("zmetc"),
+            "{e}"
+        );
     }
 }
 

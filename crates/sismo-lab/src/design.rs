@@ -314,19 +314,11 @@ impl InverseFile {
 
     /// The inverse at `fs`.
     pub fn to_inverse(&self, fs: f64) -> Result<StableInverse, LabError> {
-        let method = match self.name.as_str() {
-            "zmetc" => InverseMethod::Zmetc,
-            "zpetc" => InverseMethod::Zpetc,
-            "npzi" => InverseMethod::NpzIgnore,
-            "preview" => InverseMethod::Exact {
-                n: self.fir.len().saturating_sub(1),
-            },
-            other => {
-                return Err(LabError::Design(format!(
-                    "inverse '{other}' is unknown (zmetc, zpetc, npzi or preview)"
-                )));
-            }
-        };
+        let method = self
+            .name
+            .parse::<InverseMethod>()
+            .map_err(|e| LabError::Design(format!("inverses: {e}")))?
+            .with_preview(self.fir.len().saturating_sub(1));
         if self.fir.is_empty() || self.fir.iter().any(|v| !v.is_finite()) {
             return Err(LabError::Design(format!(
                 "inverse '{}': fir must hold finite taps",

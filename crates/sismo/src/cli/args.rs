@@ -5,7 +5,9 @@ use crate::cli::error::user;
 use anyhow::Result;
 use sismo_core::control::Gsig;
 use sismo_core::control::tvc_tune::TuneMode;
-use sismo_core::inverse::{InverseMethod, StableInverse, design};
+use sismo_core::inverse::{
+    DEFAULT_EXACT_PREVIEW, INVERSE_NAMES, InverseMethod, StableInverse, design,
+};
 use sismo_core::tf::Zpk;
 
 pub fn parse_pair<T: std::str::FromStr>(flag: &str, s: &str, what: &str) -> Result<(T, T)> {
@@ -71,19 +73,14 @@ pub fn parse_tune(s: &str) -> Result<TuneMode> {
 
 /// Parses the method and preview flags and designs the inverse.
 pub fn build_inverse(model: &Zpk, method: &str, preview: Option<usize>) -> Result<StableInverse> {
-    let m = match method {
-        "zmetc" => InverseMethod::Zmetc,
-        "zpetc" => InverseMethod::Zpetc,
-        "npzi" => InverseMethod::NpzIgnore,
-        "preview" | "exact" => InverseMethod::Exact {
-            n: preview.unwrap_or(20),
-        },
-        other => {
-            return Err(user(format!(
-                "--method '{other}' is unknown; use zmetc, zpetc, npzi or preview"
-            )));
-        }
-    };
+    let m = method
+        .parse::<InverseMethod>()
+        .map_err(|_| {
+            user(format!(
+                "--method '{method}' is unknown; use {INVERSE_NAMES}"
+            ))
+        })?
+        .with_preview(preview.unwrap_or(DEFAULT_EXACT_PREVIEW));
     if preview.is_some_and(|n| n > 10_000) {
         return Err(user(
             "--preview above 10000 samples is not meaningful; 3–50 is typical",
