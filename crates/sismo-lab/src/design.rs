@@ -699,7 +699,7 @@ impl Design {
         }
         if self.format_version != FORMAT_VERSION {
             return Err(LabError::Design(format!(
-                "format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
+                "format_version {} is not {FORMAT_VERSION}, which this Sismo reads; make the design again with this Sismo",
                 self.format_version
             )));
         }
@@ -774,7 +774,7 @@ impl Design {
     pub fn from_json(text: &str, origin: &str) -> Result<Design, LabError> {
         let bad = |e: serde_json::Error| {
             LabError::Design(format!(
-                "{origin}: {e} (a design file is written by `sismo design`)"
+                "{origin}: {e} (a design file is what the design procedure writes)"
             ))
         };
         // Format and version first: a file of another layout is named as such, not
@@ -789,7 +789,7 @@ impl Design {
         }
         if version.and_then(|n| n.as_u64()) != Some(FORMAT_VERSION as u64) {
             return Err(LabError::Design(format!(
-                "{origin}: format_version {} is not {FORMAT_VERSION}, which this Sismo reads; redo the design with `sismo design`",
+                "{origin}: format_version {} is not {FORMAT_VERSION}, which this Sismo reads; make the design again with this Sismo",
                 version.map_or("missing".to_string(), |n| n.to_string())
             )));
         }

@@ -127,7 +127,7 @@ impl Default for IterateSettings {
             target: None,
             gain: 1.0,
             start_level: 1.0,
-            noise_seed: 7,
+            noise_seed: crate::settings::defaults::NOISE_SEED,
             still_s: 2.0,
         }
     }

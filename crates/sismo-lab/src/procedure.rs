@@ -151,13 +151,18 @@ pub fn identify(
     )
     .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
     if !pv.fits() {
-        return Err(LabError::Refused(format!(
-            "the identification excitation ({:.2} g peak) exceeds the rig's {} limit; scale it by {:.3} (for example --ident-peak {:.3})",
-            s.ident_peak_m_s2 / G,
-            pv.binding,
-            pv.scale_to_fit,
-            0.95 * pv.scale_to_fit * s.ident_peak_m_s2 / G
-        )));
+        // The setting by name: a front end shows its own option for it.
+        return Err(LabError::Setting {
+            name: "ident_peak",
+            allowed: format!(
+                "(0, {:.3}] g on this rig (at {:.2} g the identification excitation exceeds its {} limit; {:.3} g leaves a margin)",
+                pv.scale_to_fit * s.ident_peak_m_s2 / G,
+                s.ident_peak_m_s2 / G,
+                pv.binding,
+                0.95 * pv.scale_to_fit * s.ident_peak_m_s2 / G
+            ),
+            value: format!("{}", s.ident_peak_m_s2 / G),
+        });
     }
     let tvc_run = Tvc::new(*tvc).map_err(|e| LabError::Design(format!("tvc: {e}")))?;
     let mut ctrl = TvcController::new(tvc_run, &excitation);

@@ -7,6 +7,31 @@ use sismo_core::control::tvc_tune::{TuneMode, TuneReport};
 use sismo_core::control::{GeneratorInverseSpec, Gsig, QFilter, TvcConfig};
 use sismo_core::signal::G;
 
+/// The defaults every front end reads (a command line's flags take their
+/// defaults from here and from [`DesignSettings::default`]).
+pub mod defaults {
+    /// Seed of the design's tests and of a random reference.
+    pub const SEED: u64 = 1;
+    /// Seed of the twin's sensor noise in a run.
+    pub const NOISE_SEED: u64 = 7;
+    /// Identification test length, s.
+    pub const IDENT_DURATION_S: f64 = 120.0;
+    /// Identification test peak, g.
+    pub const IDENT_PEAK_G: f64 = 0.5;
+    /// The observer Q's bandwidth f_b, Hz.
+    pub const Q_FB_HZ: f64 = 30.0;
+    /// The observer Q's damping ξ.
+    pub const Q_XI: f64 = 0.7;
+    /// The observer's band-pass high-pass corner, Hz.
+    pub const Q_HP_HZ: f64 = 1.0;
+    /// Each validation run of precision's candidates, s.
+    pub const VALIDATION_DURATION_S: f64 = 20.0;
+    /// The friction test, s.
+    pub const FRICTION_DURATION_S: f64 = 40.0;
+    /// Peak of a synthetic reference, g.
+    pub const REFERENCE_PEAK_G: f64 = 0.5;
+}
+
 /// Settings of [`design`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DesignSettings {
@@ -47,23 +72,23 @@ pub struct DesignSettings {
 impl Default for DesignSettings {
     fn default() -> Self {
         DesignSettings {
-            seed: 1,
+            seed: defaults::SEED,
             gsig: Gsig::DAMPED,
             tune: TuneMode::Auto,
-            ident_duration_s: 120.0,
-            ident_peak_m_s2: 0.5 * G,
+            ident_duration_s: defaults::IDENT_DURATION_S,
+            ident_peak_m_s2: defaults::IDENT_PEAK_G * G,
             ident_band_hz: (2.0, 100.0),
             q: QFilter::BandPass {
-                fb_hz: 30.0,
-                xi: 0.7,
-                hp_hz: 1.0,
+                fb_hz: defaults::Q_FB_HZ,
+                xi: defaults::Q_XI,
+                hp_hz: defaults::Q_HP_HZ,
             },
             exact_preview: 20,
             measured_tuning: false,
             initial_kfd: 50.0,
             generator_inverse: GeneratorInverseSpec::default(),
-            validation_duration_s: 20.0,
-            friction_duration_s: 40.0,
+            validation_duration_s: defaults::VALIDATION_DURATION_S,
+            friction_duration_s: defaults::FRICTION_DURATION_S,
             track: Track::Auto,
         }
     }

@@ -147,7 +147,7 @@ impl StudyFile {
             ),
             variants: Some(16),
             seed: Some(1),
-            noise_seed: Some(7),
+            noise_seed: Some(crate::settings::defaults::NOISE_SEED),
             reference: vec![r("random", "random", 1.0), r("elcentro", "elcentro", 0.5)],
             ranges: Some(default_ranges()),
             grid: None,
@@ -216,7 +216,9 @@ impl StudyFile {
             controllers,
             references,
             variants,
-            noise_seed: self.noise_seed.unwrap_or(7),
+            noise_seed: self
+                .noise_seed
+                .unwrap_or(crate::settings::defaults::NOISE_SEED),
         })
     }
 }

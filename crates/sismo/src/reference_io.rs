@@ -41,7 +41,7 @@ pub struct RefArgs {
     #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
     pub time_scale: f64,
     /// Seed of a random reference.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::SEED)]
     pub seed: u64,
 }
 

@@ -50,13 +50,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE.toml")]
     pub rig: Option<PathBuf>,
     /// Seed of the identification excitation (and of the twin's noise during it).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::SEED)]
     pub seed: u64,
     /// Length of the identification test, s.
-    #[arg(long, value_name = "S", default_value_t = 120.0)]
+    #[arg(long, value_name = "S", default_value_t = sismo_lab::settings::defaults::IDENT_DURATION_S)]
     pub ident_duration: f64,
     /// Peak of the identification test, g.
-    #[arg(long, value_name = "G", default_value_t = 0.5)]
+    #[arg(long, value_name = "G", default_value_t = sismo_lab::settings::defaults::IDENT_PEAK_G)]
     pub ident_peak: f64,
     /// TVC reference generator: damped, paper or VG,DG (see `sismo run --help`).
     #[arg(long, value_name = "KIND", default_value = "damped")]
@@ -69,10 +69,10 @@ pub struct Args {
     #[arg(long)]
     pub measured_tuning: bool,
     /// Bandwidth f_b of the observer's Q, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_name = "HZ", default_value_t = sismo_lab::settings::defaults::Q_FB_HZ)]
     pub fb: f64,
     /// High-pass corner of the observer's band-pass Q, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    #[arg(long, value_name = "HZ", default_value_t = sismo_lab::settings::defaults::Q_HP_HZ)]
     pub hp: f64,
     /// Corner of the regularised generator inverse that follows the feedforwards
     /// beyond the paper's (ffinv-zpetc, ffinv-npzi, ffinv-preview, precision), Hz:
@@ -82,7 +82,7 @@ pub struct Args {
     pub generator_corner: f64,
     /// Length of each validation run that picks precision's feedforward, s (0: none,
     /// and precision is not offered).
-    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    #[arg(long, value_name = "S", default_value_t = sismo_lab::settings::defaults::VALIDATION_DURATION_S)]
     pub validation_duration: f64,
     /// Band of the identification test, Hz: LO,HI. Cover the band of the references
     /// you will play (the fit and every inverse are only as good as the identified
@@ -104,7 +104,7 @@ pub struct Args {
     /// through the TVC, fitted to Coulomb, Stribeck and viscous friction from the
     /// chamber pressures (a table without pressure transducers skips it). 0 skips it;
     /// precision then runs without friction compensation.
-    #[arg(long, value_name = "S", default_value_t = 40.0)]
+    #[arg(long, value_name = "S", default_value_t = sismo_lab::settings::defaults::FRICTION_DURATION_S)]
     pub friction_duration: f64,
     /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
     #[arg(long)]
@@ -199,7 +199,7 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
         ident_peak_m_s2: a.ident_peak * G,
         q: QFilter::BandPass {
             fb_hz: a.fb,
-            xi: 0.7,
+            xi: sismo_lab::settings::defaults::Q_XI,
             hp_hz: a.hp,
         },
         measured_tuning: a.measured_tuning,

@@ -49,7 +49,7 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Seed of the identification excitation and of the random reference.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::SEED)]
     seed: u64,
     /// Shorter identification (40 s) and records, for tests and a first look.
     #[arg(long)]
@@ -66,20 +66,20 @@ pub struct Args {
     #[arg(long, value_name = "KIND|FILE", default_value = "elcentro")]
     reference: String,
     /// Peak of both references, g.
-    #[arg(long, value_name = "G", default_value_t = 0.5)]
+    #[arg(long, value_name = "G", default_value_t = sismo_lab::settings::defaults::REFERENCE_PEAK_G)]
     peak: f64,
     /// Time scale of the record (0.5 halves its duration, as in the paper).
     #[arg(long, value_name = "FACTOR", default_value_t = 0.5)]
     time_scale: f64,
     /// Seed of the twin's sensor noise in the comparison runs (`sismo run`'s default).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     noise_seed: u64,
     /// Bandwidth f_b of the observer's Q, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    #[arg(long, value_name = "HZ", default_value_t = sismo_lab::settings::defaults::Q_FB_HZ)]
     fb: f64,
     /// High-pass corner of the observer's band-pass Q, Hz: below the test band, and
     /// above the generator's corner, where the loop from a_ref has no gain.
-    #[arg(long, value_name = "HZ", default_value_t = 1.0)]
+    #[arg(long, value_name = "HZ", default_value_t = sismo_lab::settings::defaults::Q_HP_HZ)]
     hp: f64,
     /// Leave out runs/*.csv, every channel of every run at every tick (about 90 MB at
     /// the defaults, 7 MB per earthquake run); report.html, report.json, design.json
@@ -136,7 +136,7 @@ impl Args {
             ident_duration_s: if self.quick { 40.0 } else { 120.0 },
             q: QFilter::BandPass {
                 fb_hz: self.fb,
-                xi: 0.7,
+                xi: sismo_lab::settings::defaults::Q_XI,
                 hp_hz: self.hp,
             },
             ..DesignSettings::default()

@@ -78,7 +78,7 @@ pub struct Args {
     #[arg(long, value_name = "FRACTION", default_value_t = 1.0)]
     pub start_level: f64,
     /// Seed of the twin's sensor noise for the first run (each iteration adds one).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     pub noise_seed: u64,
     /// Over UDP: ask for SCHED_FIFO, locked memory and a pinned CPU.
     #[arg(long)]

@@ -70,7 +70,7 @@ pub struct Args {
     #[arg(long, value_name = "KIND")]
     gsig: Option<String>,
     /// Seed of the in-process twin's sensor noise.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     noise_seed: u64,
     /// Ask for SCHED_FIFO, locked memory and a pinned CPU (falls back with a warning).
     #[arg(long)]

@@ -64,7 +64,7 @@ pub struct Args {
     #[arg(long, value_name = "MODE")]
     pub tvc: Option<String>,
     /// Seed of the twin's sensor noise.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     pub noise_seed: u64,
     /// Replay a drive saved by `sismo iterate` (its DIR/drive.csv) without iterating:
     /// the reference and the drive come from the file (the reference options are not

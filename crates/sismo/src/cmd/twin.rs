@@ -38,7 +38,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE.toml")]
     rig: Option<PathBuf>,
     /// Seed of the twin's sensor noise.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     seed: u64,
     /// Exit after this many seconds without a datagram.
     #[arg(long, value_name = "S", default_value_t = 10.0)]
