@@ -558,13 +558,13 @@ impl UnstableWhen {
     }
 }
 
-/// The parameters a variant may change ([`crate::study::PARAMETERS`]).
+/// The parameters a variant may change ([`crate::study::Parameter`]).
 pub fn parameter_docs() -> Vec<ParameterDoc> {
-    crate::study::PARAMETERS
+    crate::study::Parameter::ALL
         .iter()
-        .map(|(n, w)| ParameterDoc {
-            name: n.to_string(),
-            what: w.to_string(),
+        .map(|p| ParameterDoc {
+            name: p.name().to_string(),
+            what: p.what().to_string(),
         })
         .collect()
 }
@@ -780,7 +780,7 @@ impl StudyDocument {
     /// `study.csv`: one row per case, the variant's parameters spelled out (an
     /// empty cell where a variant keeps the nominal value or a figure is missing).
     pub fn csv(&self) -> String {
-        let params: Vec<&str> = crate::study::PARAMETERS.iter().map(|(n, _)| *n).collect();
+        let params: Vec<&str> = crate::study::Parameter::ALL.map(|p| p.name()).to_vec();
         let mut csv = String::from("index,variant,reference,controller");
         for p in &params {
             csv.push(',');

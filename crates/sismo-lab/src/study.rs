@@ -20,33 +20,105 @@ use sismo_core::noise::Gaussian;
 use sismo_core::plant::RigParams;
 use std::collections::BTreeMap;
 
-/// The parameters a variant may change, with what each does to the nominal rig.
-pub const PARAMETERS: [(&str, &str); 6] = [
-    (
-        "payload_kg",
-        "the payload on the platform, kg (replaces the rig's)",
-    ),
-    (
-        "specimen_mass_kg",
-        "the specimen's mass, kg, on its own spring (0: none); a rig without a specimen gets one at 8 Hz, ζ 0.05",
-    ),
-    (
-        "bulk_modulus_scale",
-        "× the oil's bulk modulus (warm or aerated oil: below 1)",
-    ),
-    (
-        "friction_scale",
-        "× the actuator's friction (Coulomb, static and viscous)",
-    ),
-    (
-        "valve_bandwidth_scale",
-        "× the servo-valve's natural frequency",
-    ),
-    (
-        "sensor_noise_scale",
-        "× the accelerometer's and the displacement sensor's noise",
-    ),
-];
+/// A parameter a variant may change.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Parameter {
+    /// The payload on the platform, kg (replaces the rig's).
+    PayloadKg,
+    /// The specimen's mass, kg, on its own spring.
+    SpecimenMassKg,
+    /// × the oil's bulk modulus.
+    BulkModulusScale,
+    /// × the actuator's friction.
+    FrictionScale,
+    /// × the servo-valve's natural frequency.
+    ValveBandwidthScale,
+    /// × the sensors' noise.
+    SensorNoiseScale,
+}
+
+impl Parameter {
+    /// Every parameter, in the order study.csv lists them.
+    pub const ALL: [Parameter; 6] = [
+        Parameter::PayloadKg,
+        Parameter::SpecimenMassKg,
+        Parameter::BulkModulusScale,
+        Parameter::FrictionScale,
+        Parameter::ValveBandwidthScale,
+        Parameter::SensorNoiseScale,
+    ];
+
+    /// Its name in a study file and in study.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Parameter::PayloadKg => "payload_kg",
+            Parameter::SpecimenMassKg => "specimen_mass_kg",
+            Parameter::BulkModulusScale => "bulk_modulus_scale",
+            Parameter::FrictionScale => "friction_scale",
+            Parameter::ValveBandwidthScale => "valve_bandwidth_scale",
+            Parameter::SensorNoiseScale => "sensor_noise_scale",
+        }
+    }
+
+    /// What it does to the nominal rig.
+    pub fn what(self) -> &'static str {
+        match self {
+            Parameter::PayloadKg => "the payload on the platform, kg (replaces the rig's)",
+            Parameter::SpecimenMassKg => {
+                "the specimen's mass, kg, on its own spring (0: none); a rig without a specimen gets one at 8 Hz, ζ 0.05"
+            }
+            Parameter::BulkModulusScale => {
+                "× the oil's bulk modulus (warm or aerated oil: below 1)"
+            }
+            Parameter::FrictionScale => "× the actuator's friction (Coulomb, static and viscous)",
+            Parameter::ValveBandwidthScale => "× the servo-valve's natural frequency",
+            Parameter::SensorNoiseScale => {
+                "× the accelerometer's and the displacement sensor's noise"
+            }
+        }
+    }
+
+    /// Applies `x` to `p` (`nominal` is the rig before any change).
+    fn apply(self, p: &mut RigParams, nominal: &RigParams, x: f64) {
+        match self {
+            Parameter::PayloadKg => p.mass.payload_kg = x,
+            Parameter::SpecimenMassKg => {
+                p.specimen.mass_kg = x;
+                if nominal.specimen.mass_kg <= 0.0 {
+                    p.specimen.frequency_hz = 8.0;
+                    p.specimen.damping_ratio = 0.05;
+                }
+            }
+            Parameter::BulkModulusScale => p.hydraulics.bulk_modulus_pa *= x,
+            Parameter::FrictionScale => {
+                p.friction.coulomb_n *= x;
+                p.friction.static_n *= x;
+                p.friction.viscous_n_s_per_m *= x;
+            }
+            Parameter::ValveBandwidthScale => p.valve.natural_freq_hz *= x,
+            Parameter::SensorNoiseScale => {
+                p.sensors.accel_noise_rms_m_s2 *= x;
+                p.sensors.disp_noise_rms_m *= x;
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Parameter {
+    type Err = LabError;
+
+    fn from_str(name: &str) -> Result<Parameter, LabError> {
+        Parameter::ALL
+            .into_iter()
+            .find(|p| p.name() == name)
+            .ok_or_else(|| {
+                LabError::Settings(format!(
+                    "study: '{name}' is not a parameter a variant can change; use {}",
+                    Parameter::ALL.map(Parameter::name).join(", ")
+                ))
+            })
+    }
+}
 
 /// The ranges of the default study (`sismo study` without a study file): payload
 /// 0–300 kg, specimen 0–200 kg, bulk modulus ×0.7–1.1, friction ×0.5–2, valve
@@ -65,7 +137,7 @@ pub fn default_ranges() -> BTreeMap<String, [f64; 2]> {
     .collect()
 }
 
-/// One rig variant: the parameters it changes (names from [`PARAMETERS`]) and
+/// One rig variant: the parameters it changes (names of [`Parameter`]) and
 /// their values; the rest is the nominal rig. Variant 0 of a study is the nominal
 /// rig itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -78,18 +150,7 @@ pub struct Variant {
 
 /// Checks that every name is a known parameter.
 fn known(name: &str) -> Result<(), LabError> {
-    if PARAMETERS.iter().any(|(n, _)| *n == name) {
-        Ok(())
-    } else {
-        Err(LabError::Settings(format!(
-            "study: '{name}' is not a parameter a variant can change; use {}",
-            PARAMETERS
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", ")
-        )))
-    }
+    name.parse::<Parameter>().map(|_| ())
 }
 
 /// The nominal rig changed as `v` says, checked as a rig file is.
@@ -102,28 +163,7 @@ pub fn apply(nominal: &RigParams, v: &Variant) -> Result<RigParams, LabError> {
                 v.id
             )));
         }
-        match name.as_str() {
-            "payload_kg" => p.mass.payload_kg = x,
-            "specimen_mass_kg" => {
-                p.specimen.mass_kg = x;
-                if nominal.specimen.mass_kg <= 0.0 {
-                    p.specimen.frequency_hz = 8.0;
-                    p.specimen.damping_ratio = 0.05;
-                }
-            }
-            "bulk_modulus_scale" => p.hydraulics.bulk_modulus_pa *= x,
-            "friction_scale" => {
-                p.friction.coulomb_n *= x;
-                p.friction.static_n *= x;
-                p.friction.viscous_n_s_per_m *= x;
-            }
-            "valve_bandwidth_scale" => p.valve.natural_freq_hz *= x,
-            "sensor_noise_scale" => {
-                p.sensors.accel_noise_rms_m_s2 *= x;
-                p.sensors.disp_noise_rms_m *= x;
-            }
-            other => known(other)?,
-        }
+        name.parse::<Parameter>()?.apply(&mut p, nominal, x);
     }
     p.validate().map_err(|e| {
         LabError::Settings(format!("study: variant {} makes an invalid rig: {e}", v.id))
@@ -375,6 +415,24 @@ fn longest_first(cases: &[Case], references: &[Vec<f64>]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..cases.len()).collect();
     order.sort_by(|&a, &b| cost(&cases[b]).total_cmp(&cost(&cases[a])));
     order
+}
+
+#[cfg(test)]
+mod parameter_tests {
+    use super::*;
+
+    #[test]
+    fn every_parameter_s_name_reads_back_and_an_unknown_one_is_refused() {
+        for p in Parameter::ALL {
+            assert_eq!(p.name().parse::<Parameter>().unwrap(), p);
+            assert!(!p.what().is_empty());
+        }
+        let e = "mass".parse::<Parameter>().unwrap_err().to_string();
+        assert!(
+            e.contains("'mass' is not a parameter") && e.contains("payload_kg"),
+            "{e}"
+        );
+    }
 }
 
 #[cfg(test)]
