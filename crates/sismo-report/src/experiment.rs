@@ -313,16 +313,7 @@ fn model_figures(
             "H1 estimate from the identification run and the fitted (6,6) model: FRF error {:.2} % rms \
              over the fit band; non-minimum-phase zeros {}. The estimate is in identification_frf.csv.",
             100.0 * fit66.rms_rel_error,
-            if fit66.nmp_zeros.is_empty() {
-                "none".to_string()
-            } else {
-                fit66
-                    .nmp_zeros
-                    .iter()
-                    .map(|z| format!("{:.3}{:+.3}j", z.re, z.im))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            }
+            html::zeros_text(&fit66.nmp_zeros)
         ),
     ));
     let model = d.model()?;

@@ -17,6 +17,18 @@ pub struct Figure {
     pub caption: String,
 }
 
+/// Zeros as `re±imj` with three decimals, comma-separated; `none` when there are
+/// none.
+pub fn zeros_text(z: &[sismo_core::C64]) -> String {
+    if z.is_empty() {
+        return "none".into();
+    }
+    z.iter()
+        .map(|z| format!("{:.3}{:+.3}j", z.re, z.im))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// The samples `w0..w1` of one second (at `fs`) around the largest |r|, inside
 /// the record.
 pub fn peak_window(r: &[f64], fs: f64) -> (usize, usize) {

@@ -283,12 +283,7 @@ fn print_summary(a: &Args, outcome: &ExperimentOutcome, rig_desc: &str, seconds:
     println!(
         "identified (6,6): FRF error {:.2} % rms, NMP zeros {}",
         100.0 * fit66.rms_rel_error,
-        fit66
-            .nmp_zeros
-            .iter()
-            .map(|z| format!("{:.3}{:+.3}j", z.re, z.im))
-            .collect::<Vec<_>>()
-            .join(", ")
+        html::zeros_text(&fit66.nmp_zeros)
     );
     let zm = d.inverses.iter().find(|i| i.name == "zmetc");
     println!(
