@@ -61,6 +61,13 @@ pub enum LabError {
 }
 
 impl LabError {
+    /// Wraps a core error with what was being computed (`LabError::Core`), its
+    /// type kept as the source.
+    pub fn core(context: impl Into<String>) -> impl FnOnce(sismo_core::Error) -> LabError {
+        let context = context.into();
+        move |source| LabError::Core { context, source }
+    }
+
     /// True when the user can fix it (exit code 2 in the CLI).
     pub fn is_user_error(&self) -> bool {
         match self {

@@ -348,8 +348,8 @@ impl PooledFrf {
         while nper > 256 && 2 * n / nper < 16 {
             nper /= 2;
         }
-        let plan = WelchPlan::new(WelchConfig::new(fs, nper))
-            .map_err(|e| LabError::Internal(format!("iteration FRF: {e}")))?;
+        let plan =
+            WelchPlan::new(WelchConfig::new(fs, nper)).map_err(LabError::core("iteration FRF"))?;
         let b = plan.bins();
         Ok(PooledFrf {
             plan,
@@ -364,7 +364,7 @@ impl PooledFrf {
         let cs = self
             .plan
             .cross_spectra(u, y)
-            .map_err(|e| LabError::Internal(format!("iteration FRF: {e}")))?;
+            .map_err(LabError::core("iteration FRF"))?;
         for k in 0..self.guu.len() {
             self.guu[k] += cs.guu[k];
             self.gyy[k] += cs.gyy[k];

@@ -67,11 +67,10 @@ pub struct Identified {
 }
 
 fn estimate_frf(r: &[f64], y: &[f64], fs: f64, nperseg: usize) -> Result<FrfEstimate, LabError> {
-    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))
-        .map_err(|e| LabError::Internal(format!("H1: {e}")))?;
+    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg)).map_err(LabError::core("H1"))?;
     Ok(plan
         .cross_spectra(r, y)
-        .map_err(|e| LabError::Internal(format!("H1: {e}")))?
+        .map_err(LabError::core("H1"))?
         .frf(fs))
 }
 
@@ -102,7 +101,9 @@ fn fit(
         },
         &o,
     )
-    .map_err(|e| LabError::Internal(format!("curve fit ({nb},{na}) with delay {delay}: {e}")))
+    .map_err(LabError::core(format!(
+        "curve fit ({nb},{na}) with delay {delay}"
+    )))
 }
 
 /// Step 2: the identification test through the same loop that later runs the
@@ -149,7 +150,7 @@ pub fn identify(
         lim.velocity_m_per_s,
         lim.accel_m_s2,
     )
-    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    .map_err(LabError::core("limits preview"))?;
     if !pv.fits() {
         // The setting by name: a front end shows its own option for it.
         return Err(LabError::Setting {
@@ -337,7 +338,7 @@ pub fn friction_test(
         lim.velocity_m_per_s,
         lim.accel_m_s2,
     )
-    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    .map_err(LabError::core("limits preview"))?;
     if !pv.fits() {
         return Ok(Err(format!(
             "the friction test would exceed the rig's {} limit; friction is not identified",
@@ -413,7 +414,7 @@ fn friction_from_test(
     let fr: Vec<f64> = v.iter().map(|&x| law.model.force(x)).collect();
     let nperseg = identified.file.nperseg;
     let path = FrictionPath::estimate(&rec.a_gen, &fr, &rec.accel, fs, nperseg)
-        .map_err(|e| LabError::Internal(format!("friction path: {e}")))?;
+        .map_err(LabError::core("friction path"))?;
     let [lo, hi] = identified.file.band_hz;
     let est = FrfEstimate {
         freqs: path.freqs.clone(),
@@ -504,9 +505,9 @@ pub fn design_inverses(
         .series(
             &gsig
                 .acceleration_tf(fs)
-                .map_err(|e| LabError::Internal(format!("generator: {e}")))?,
+                .map_err(LabError::core("generator"))?,
         )
-        .map_err(|e| LabError::Internal(format!("loop model: {e}")))?;
+        .map_err(LabError::core("loop model"))?;
     let (lo, hi) = (s.ident_band_hz.0, s.ident_band_hz.1.min(0.45 * fs));
     let good: Vec<usize> = (0..frf_full.freqs.len())
         .filter(|&k| {
@@ -537,7 +538,10 @@ pub fn design_inverses(
             io_delay: 0,
             q_delay: Some(q_delay),
         };
-        let err = |e: sismo_core::Error| LabError::Internal(format!("observer around {name}: {e}"));
+        let err = |source: sismo_core::Error| LabError::Core {
+            context: format!("observer around {name}"),
+            source,
+        };
         let mut d = DobDesign::new(&p_full, base, cfg).map_err(err)?;
         let mut rep = d.robust_stability(&gf, &gh).map_err(err)?;
         if !rep.passes
@@ -836,7 +840,7 @@ pub fn choose_precision(
         lim.velocity_m_per_s,
         lim.accel_m_s2,
     )
-    .map_err(|e| LabError::Internal(format!("limits preview: {e}")))?;
+    .map_err(LabError::core("limits preview"))?;
     let scale = (0.9 * pv.scale_to_fit).min(1.0);
     r.iter_mut().for_each(|v| *v *= scale);
     let validation = format!(

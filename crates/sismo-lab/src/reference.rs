@@ -191,11 +191,8 @@ fn band_ok(name: &'static str, (lo, hi): (f64, f64)) -> Result<(f64, f64), LabEr
     }
 }
 
-fn core(context: &str) -> impl FnOnce(sismo_core::Error) -> LabError + '_ {
-    move |source| LabError::Core {
-        context: context.to_string(),
-        source,
-    }
+fn core(context: &str) -> impl FnOnce(sismo_core::Error) -> LabError {
+    LabError::core(context)
 }
 
 /// Builds the reference at `fs` Hz, in m/s².

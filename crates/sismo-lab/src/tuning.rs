@@ -88,7 +88,7 @@ fn initial_loop(s: &DesignSettings, fs: f64) -> TvcConfig {
 fn dither(fs: f64, seconds: f64, rms: f64, seed: u64) -> Result<Vec<f64>, LabError> {
     let n = (seconds * fs).round() as usize;
     let mut d = band_limited_noise(n, fs, 1.0, 200.0_f64.min(0.4 * fs), seed)
-        .map_err(|e| LabError::Internal(format!("dither: {e}")))?;
+        .map_err(LabError::core("dither"))?;
     d.iter_mut().for_each(|v| *v *= rms);
     cosine_taper(&mut d, (0.5 * fs) as usize);
     Ok(d)
@@ -141,12 +141,12 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
     let test = dither(fs, 20.0, rms, s.seed.wrapping_add(302))?;
     let rec = play_dither(table, cfg0, &test, s.seed.wrapping_add(303), "tuning test")?;
     let nperseg = segment_length(fs, 20.0);
-    let mut plan = WelchPlan::new(WelchConfig::new(fs, nperseg))
-        .map_err(|e| LabError::Internal(format!("tuning FRF: {e}")))?;
+    let mut plan =
+        WelchPlan::new(WelchConfig::new(fs, nperseg)).map_err(LabError::core("tuning FRF"))?;
     let mut est = |y: &[f64]| {
         plan.cross_spectra(&rec.shaped, y)
             .map(|c| c.frf(fs))
-            .map_err(|e| LabError::Internal(format!("tuning FRF: {e}")))
+            .map_err(LabError::core("tuning FRF"))
     };
     let du = est(&rec.command)?;
     let da = est(&rec.accel)?;
@@ -175,7 +175,7 @@ pub fn tune_measured(table: &mut dyn Table, s: &DesignSettings) -> Result<Tuned,
             plant.disp(f, plant.tau),
         ))
     })
-    .map_err(|e| LabError::Internal(format!("loop model: {e}")))?;
+    .map_err(LabError::core("loop model"))?;
     let report: TuneReport = auto_tune_scaled(&model, plant.wh, plant.xi, plant.kv, 0.5, 60.0)
         .map_err(|e| LabError::Refused(format!("tuning from measurements: {e}")))?;
     let config = TvcConfig {
