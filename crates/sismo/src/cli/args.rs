@@ -60,14 +60,46 @@ pub fn parse_gsig(s: &str) -> Result<Gsig> {
     }
 }
 
-/// Parses --tvc.
-pub fn parse_tune(s: &str) -> Result<TuneMode> {
-    match s {
-        "auto" => Ok(TuneMode::Auto),
-        "analytic" => Ok(TuneMode::Analytic),
-        other => Err(user(format!(
-            "--tvc '{other}' is unknown; use auto or analytic"
-        ))),
+/// `--tvc`: how the TVC gains are chosen on the twin.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TuneArg {
+    /// The paper's procedure on the linearised twin.
+    Auto,
+    /// Eq. 6–7 (they ignore the valve and the delays; refused when unstable).
+    Analytic,
+}
+
+impl From<TuneArg> for TuneMode {
+    fn from(t: TuneArg) -> Self {
+        match t {
+            TuneArg::Auto => TuneMode::Auto,
+            TuneArg::Analytic => TuneMode::Analytic,
+        }
+    }
+}
+
+/// `--track`: what `precision` makes follow the reference.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackArg {
+    /// The platform (fed through the rig file's sensing path).
+    Platform,
+    /// The measured acceleration.
+    Sensor,
+    /// Half way (through the square root of the path).
+    Balanced,
+    /// The share its validation runs choose.
+    Auto,
+}
+
+impl From<TrackArg> for sismo_lab::design::Track {
+    fn from(t: TrackArg) -> Self {
+        use sismo_lab::design::Track;
+        match t {
+            TrackArg::Platform => Track::Platform,
+            TrackArg::Sensor => Track::Sensor,
+            TrackArg::Balanced => Track::Balanced,
+            TrackArg::Auto => Track::Auto,
+        }
     }
 }
 

@@ -2,7 +2,7 @@
 //! (loaded or made on the twin), the rig, the reference checked against the rig's
 //! limits, the output folder, and the run's recording.
 
-use crate::cli::args::{parse_gsig, parse_tune};
+use crate::cli::args::{TuneArg, parse_gsig};
 use crate::cli::error::{lab, user};
 use crate::reference_io::{RefArgs, Reference};
 use anyhow::Result;
@@ -103,7 +103,7 @@ pub struct PrepareArgs<'a> {
     /// `--gsig` (only when designing).
     pub gsig: Option<&'a str>,
     /// `--tvc` (only when designing).
-    pub tvc: Option<&'a str>,
+    pub tvc: Option<TuneArg>,
     /// The reference options.
     pub reference: &'a RefArgs,
     /// `--out`.
@@ -130,7 +130,7 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         Some(p) => DesignSource::File(p.into()),
         None => DesignSource::Make(DesignSettings {
             gsig: parse_gsig(a.gsig.unwrap_or("damped"))?,
-            tune: parse_tune(a.tvc.unwrap_or("auto"))?,
+            tune: a.tvc.unwrap_or(TuneArg::Auto).into(),
             ..DesignSettings::default()
         }),
     };

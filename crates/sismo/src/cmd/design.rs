@@ -1,6 +1,6 @@
 //! `sismo design`: the paper's §4 procedure on a table, saved as a design file.
 
-use crate::cli::args::{parse_gsig, parse_tune};
+use crate::cli::args::{TrackArg, TuneArg, parse_gsig};
 use crate::cli::error::{lab, user};
 use crate::cli::link::{
     Backend, LinkArgs, RigSession, connect_udp, parse_io, parse_overruns, stop_flag,
@@ -11,7 +11,7 @@ use anyhow::Result;
 use clap::Args as ClapArgs;
 use sismo_core::control::{GeneratorInverseSpec, QFilter};
 use sismo_lab::controllers::available;
-use sismo_lab::design::{Design, Track};
+use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignSettings, design};
 use sismo_lab::rig_file::load_rig;
 use sismo_rt::safety::OverrunPolicy;
@@ -63,8 +63,8 @@ pub struct Args {
     pub gsig: String,
     /// TVC gains on the twin: auto (the paper's procedure on the linearised twin) or
     /// analytic (eq. 6–7).
-    #[arg(long, value_name = "MODE", default_value = "auto")]
-    pub tvc: String,
+    #[arg(long, value_name = "MODE", value_enum, default_value_t = TuneArg::Auto)]
+    pub tvc: TuneArg,
     /// Tune TVC from measured responses even on the twin (a rig always is).
     #[arg(long)]
     pub measured_tuning: bool,
@@ -98,8 +98,8 @@ pub struct Args {
     /// measured acceleration follows it; the platform then leads and overshoots) or
     /// balanced (fed through the square root of the path: platform and sensor each
     /// off by about half the path's difference).
-    #[arg(long, value_name = "WHAT", default_value = "auto")]
-    pub track: String,
+    #[arg(long, value_name = "WHAT", value_enum, default_value_t = TrackArg::Auto)]
+    pub track: TrackArg,
     /// Length of the friction test, s: slow 1 Hz sines at five velocity amplitudes
     /// through the TVC, fitted to Coulomb, Stribeck and viscous friction from the
     /// chamber pressures (a table without pressure transducers skips it). 0 skips it;
@@ -175,26 +175,15 @@ pub fn settings(a: &Args) -> Result<DesignSettings> {
             "--ident-band needs 0.1 ≤ LO and HI > 2·LO (Hz), got {lo},{hi}"
         )));
     }
-    let track = match a.track.as_str() {
-        "platform" => Track::Platform,
-        "sensor" => Track::Sensor,
-        "balanced" => Track::Balanced,
-        "auto" => Track::Auto,
-        other => {
-            return Err(user(format!(
-                "--track is platform, sensor, balanced or auto, got '{other}'"
-            )));
-        }
-    };
     Ok(DesignSettings {
         seed: a.seed,
         ident_band_hz: (lo, hi),
-        track,
+        track: a.track.into(),
         friction_duration_s: a.friction_duration,
         generator_inverse: gi,
         validation_duration_s: a.validation_duration,
         gsig: parse_gsig(&a.gsig)?,
-        tune: parse_tune(&a.tvc)?,
+        tune: a.tvc.into(),
         ident_duration_s: a.ident_duration,
         ident_peak_m_s2: a.ident_peak * G,
         q: QFilter::BandPass {

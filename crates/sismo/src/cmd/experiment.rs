@@ -1,7 +1,7 @@
 //! `sismo experiment`: the founding paper's §4 on the twin — tune, identify, invert,
 //! compare — with a report a lab would keep.
 
-use crate::cli::args::{parse_gsig, parse_tune};
+use crate::cli::args::{TuneArg, parse_gsig};
 use crate::cli::error::{lab, user};
 use crate::cli::prepare::{prepare_out_dir, rig_description, write_run_csv};
 use crate::reference_io::RefArgs;
@@ -59,8 +59,8 @@ pub struct Args {
     gsig: String,
     /// TVC gains: auto (the paper's procedure on the linearised twin) or analytic
     /// (eq. 6–7, which ignore the valve and the delays; refused when unstable).
-    #[arg(long, value_name = "MODE", default_value = "auto")]
-    tvc: String,
+    #[arg(long, value_name = "MODE", value_enum, default_value_t = TuneArg::Auto)]
+    tvc: TuneArg,
     /// The record of the earthquake comparison: elcentro, northridge, or a PEER
     /// .AT2 / CSV file (see `sismo run --help`).
     #[arg(long, value_name = "KIND|FILE", default_value = "elcentro")]
@@ -132,7 +132,7 @@ impl Args {
         let settings = DesignSettings {
             seed: self.seed,
             gsig: parse_gsig(&self.gsig)?,
-            tune: parse_tune(&self.tvc)?,
+            tune: self.tvc.into(),
             ident_duration_s: if self.quick { 40.0 } else { 120.0 },
             q: QFilter::BandPass {
                 fb_hz: self.fb,

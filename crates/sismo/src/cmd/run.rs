@@ -1,5 +1,6 @@
 //! `sismo run`: one test on the twin, recorded.
 
+use crate::cli::args::TuneArg;
 use crate::cli::error::lab;
 use crate::cli::prepare::{
     PrepareArgs, Prepared, prepare, replayed_drive, warn_limits, write_run_csv,
@@ -61,8 +62,8 @@ pub struct Args {
     pub gsig: Option<String>,
     /// TVC gains: auto (the paper's procedure on the linearised twin) or analytic
     /// (eq. 6–7). Only when designing (no --design) [default: auto].
-    #[arg(long, value_name = "MODE")]
-    pub tvc: Option<String>,
+    #[arg(long, value_name = "MODE", value_enum)]
+    pub tvc: Option<TuneArg>,
     /// Seed of the twin's sensor noise.
     #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     pub noise_seed: u64,
@@ -93,7 +94,7 @@ pub fn run(a: Args) -> Result<()> {
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: a.gsig.as_deref(),
-        tvc: a.tvc.as_deref(),
+        tvc: a.tvc,
         reference: &a.reference,
         out: &a.out,
         force: a.force,
