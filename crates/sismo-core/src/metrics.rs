@@ -35,12 +35,57 @@ pub fn best_shift(r: &[f64], y: &[f64], max_shift: usize) -> Option<(i64, f64)> 
     if r.len() != y.len() {
         return None;
     }
-    let max = max_shift.min(r.len().saturating_sub(1));
-    let lags = (0..=max).map(|d| (d as i64, rms_index(&r[..r.len() - d], &y[d..])));
-    let leads = (1..=max).map(|d| (-(d as i64), rms_index(&r[d..], &y[..y.len() - d])));
-    lags.chain(leads)
-        .filter_map(|(d, v)| v.map(|v| (d, v)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
+    let n = r.len();
+    let max = max_shift.min(n.saturating_sub(1));
+    // Each shift's sums as `rms_index` forms them (in order, from the first pair),
+    // four shifts side by side in one pass: the same arithmetic per shift, so the
+    // same bits, with four independent additions in flight instead of one.
+    let mut best: Option<(i64, f64)> = None;
+    let mut consider = |d: i64, v: Option<f64>| {
+        if let Some(v) = v
+            && best.is_none_or(|(_, b)| v.total_cmp(&b).is_lt())
+        {
+            best = Some((d, v));
+        }
+    };
+    // Lags d ≥ 0 pair r[k] with y[k + d]; leads pair r[k + d] with y[k].
+    for lead in [false, true] {
+        let first = usize::from(lead);
+        let mut d0 = first;
+        while d0 <= max {
+            let lanes = (max + 1 - d0).min(4);
+            let mut num = [-0.0f64; 4];
+            let mut den = [-0.0f64; 4];
+            let pair = |j: usize, k: usize| {
+                let d = d0 + j;
+                if lead { (r[k + d], y[k]) } else { (r[k], y[k + d]) }
+            };
+            // Every lane has pairs up to n − (d0 + lanes − 1); then each its tail.
+            let common = n - (d0 + lanes - 1);
+            for k in 0..common {
+                for j in 0..lanes {
+                    let (a, b) = pair(j, k);
+                    num[j] += (a - b) * (a - b);
+                    den[j] += a * a;
+                }
+            }
+            for j in 0..lanes {
+                for k in common..n - (d0 + j) {
+                    let (a, b) = pair(j, k);
+                    num[j] += (a - b) * (a - b);
+                    den[j] += a * a;
+                }
+                let v = (num[j] / den[j]).sqrt();
+                let d = (d0 + j) as i64;
+                consider(
+                    if lead { -d } else { d },
+                    (den[j] > 0.0 && v.is_finite()).then_some(v),
+                );
+            }
+            d0 += lanes;
+        }
+    }
+    best
 }
 
 /// Largest absolute error `max |r − y|`.
@@ -335,6 +380,52 @@ pub fn lab_metrics(r: &[f64], y: &[f64], truth: Option<&[f64]>, fs: f64) -> LabM
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shift search as it was written first: every shift's index on its own.
+    fn best_shift_one_by_one(r: &[f64], y: &[f64], max_shift: usize) -> Option<(i64, f64)> {
+        if r.len() != y.len() {
+            return None;
+        }
+        let max = max_shift.min(r.len().saturating_sub(1));
+        let lags = (0..=max).map(|d| (d as i64, rms_index(&r[..r.len() - d], &y[d..])));
+        let leads = (1..=max).map(|d| (-(d as i64), rms_index(&r[d..], &y[..y.len() - d])));
+        lags.chain(leads)
+            .filter_map(|(d, v)| v.map(|v| (d, v)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    }
+
+    #[test]
+    fn the_shift_search_side_by_side_gives_the_one_by_one_bits() {
+        let mut g = crate::noise::Gaussian::new(11);
+        for (n, max, lag) in [
+            (2000, 50, 3usize),
+            (1999, 50, 0),
+            (120, 50, 7),
+            (60, 50, 2),
+            (5, 50, 1),
+            (1, 50, 0),
+            (2, 1, 0),
+            (700, 7, 5),
+            (700, 0, 0),
+        ] {
+            let r: Vec<f64> = (0..n).map(|_| g.sample()).collect();
+            let y: Vec<f64> = (0..n)
+                .map(|k| if k >= lag { 0.9 * r[k - lag] } else { 0.0 } + 0.05 * g.sample())
+                .collect();
+            for (a, b) in [(&r, &y), (&y, &r)] {
+                let ours = best_shift(a, b, max);
+                let theirs = best_shift_one_by_one(a, b, max);
+                assert_eq!(
+                    ours.map(|(d, v)| (d, v.to_bits())),
+                    theirs.map(|(d, v)| (d, v.to_bits())),
+                    "n {n}, max {max}"
+                );
+            }
+        }
+        // A silent reference has no index at any shift.
+        assert_eq!(best_shift(&[0.0; 30], &[1.0; 30], 5), None);
+        assert_eq!(best_shift(&[1.0; 3], &[1.0; 4], 5), None);
+    }
 
     #[test]
     fn the_index_split_by_band_finds_an_error_where_it_is_and_adds_up() {
