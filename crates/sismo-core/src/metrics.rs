@@ -58,7 +58,11 @@ pub fn best_shift(r: &[f64], y: &[f64], max_shift: usize) -> Option<(i64, f64)> 
             let mut den = [-0.0f64; 4];
             let pair = |j: usize, k: usize| {
                 let d = d0 + j;
-                if lead { (r[k + d], y[k]) } else { (r[k], y[k + d]) }
+                if lead {
+                    (r[k + d], y[k])
+                } else {
+                    (r[k], y[k + d])
+                }
             };
             // Every lane has pairs up to n − (d0 + lanes − 1); then each its tail.
             let common = n - (d0 + lanes - 1);
