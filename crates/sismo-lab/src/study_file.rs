@@ -9,10 +9,17 @@
 //! `[grid]` (parameter = [v1, v2, …], every combination).
 
 use crate::LabError;
-use crate::controllers::ControllerKind;
+use crate::controllers::{ControllerKind, available};
+use crate::design::Design;
+use crate::documents::{
+    CaseRow, NamedReference, StudyDocument, StudyHeader, UnstableWhen, parameter_docs,
+};
+use crate::reference::Reference;
 use crate::reference::{ReferenceSpec, Shape, parse_band};
 use crate::study::{Variant, default_ranges, draw_variants, grid_variants};
+use crate::study::{apply, matrix, run_cases};
 use serde::Deserialize;
+use sismo_core::plant::RigParams;
 use sismo_core::signal::{G, Level};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -220,6 +227,119 @@ impl StudyFile {
                 .noise_seed
                 .unwrap_or(crate::settings::defaults::NOISE_SEED),
         })
+    }
+}
+
+/// Where and how a plan is played: the nominal rig and its design, the
+/// references built from the plan's (in its order), which shard, on how many
+/// threads.
+pub struct StudyRun<'a> {
+    /// The nominal rig (variant 0; the others change it).
+    pub nominal: &'a RigParams,
+    /// The rig, as described.
+    pub rig: String,
+    /// The design, made on the nominal rig.
+    pub design: &'a Design,
+    /// The design, as described.
+    pub design_desc: String,
+    /// The plan's references, built at the rig's rate, in the plan's order.
+    pub references: Vec<Reference>,
+    /// Shard `(K, N)`: every N-th case from the K-th (K from 1); none for all.
+    pub shard: Option<(usize, usize)>,
+    /// Threads (0: every core).
+    pub threads: usize,
+}
+
+impl StudyPlan {
+    /// Plays the plan's cases (or one shard of them) on the variants' twins and
+    /// returns the study's document; `progress` hears each case. Refuses a
+    /// controller the design does not offer and a design for another rate.
+    pub fn run(
+        &self,
+        r: StudyRun<'_>,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<StudyDocument, LabError> {
+        let offered = available(r.design);
+        if let Some(k) = self.controllers.iter().find(|k| !offered.contains(k)) {
+            return Err(LabError::Refused(format!(
+                "study: the design offers no {} (it offers {})",
+                k.name(),
+                offered
+                    .iter()
+                    .map(|k| k.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let fs = r.nominal.simulation.sample_rate_hz;
+        if (r.design.fs - fs).abs() > 1e-9 * fs {
+            return Err(LabError::Refused(format!(
+                "the design is for {} Hz but the rig runs at {fs} Hz; make a design for this rig",
+                r.design.fs
+            )));
+        }
+        if r.references.len() != self.references.len() {
+            return Err(LabError::Internal(format!(
+                "study: {} references built for a plan of {}",
+                r.references.len(),
+                self.references.len()
+            )));
+        }
+        let rigs: Vec<RigParams> = self
+            .variants
+            .iter()
+            .map(|v| apply(r.nominal, v))
+            .collect::<Result<_, _>>()?;
+        let all = matrix(self.variants.len(), r.references.len(), &self.controllers);
+        let total = all.len();
+        let cases: Vec<_> = match r.shard {
+            Some((k, n)) => all.into_iter().filter(|c| c.index % n == k - 1).collect(),
+            None => all,
+        };
+        let values: Vec<Vec<f64>> = r.references.iter().map(|x| x.values.clone()).collect();
+        let results = run_cases(
+            r.design,
+            &rigs,
+            &values,
+            &cases,
+            r.threads,
+            self.noise_seed,
+            progress,
+        )?;
+        let names: Vec<String> = self.references.iter().map(|x| x.name.clone()).collect();
+        let header = StudyHeader {
+            rig: r.rig,
+            design: r.design_desc,
+            controllers: self
+                .controllers
+                .iter()
+                .map(|k| k.name().to_string())
+                .collect(),
+            references: names
+                .iter()
+                .zip(&r.references)
+                .map(|(name, built)| NamedReference {
+                    name: name.clone(),
+                    description: built.description.clone(),
+                })
+                .collect(),
+            parameters: parameter_docs(),
+            variants: self.variants.clone(),
+            noise_seed: self.noise_seed,
+            cases: total,
+            unstable_when: UnstableWhen::library(),
+        };
+        let rows: Vec<CaseRow> = results.iter().map(|c| CaseRow::of(c, &names)).collect();
+        Ok(StudyDocument::new(
+            header,
+            rows,
+            r.shard.map(|(k, n)| format!("{k}/{n}")),
+        ))
+    }
+
+    /// Cases of the whole study.
+    pub fn cases(&self) -> usize {
+        self.variants.len() * self.references.len() * self.controllers.len()
     }
 }
 

@@ -178,3 +178,74 @@ fn the_matrix_gives_the_same_numbers_on_one_thread_or_two_and_names_what_broke()
         );
     }
 }
+
+#[test]
+fn a_plan_runs_whole_or_in_shards_that_merge_into_it_and_refuses_another_rate() {
+    use sismo_lab::documents::StudyDocument;
+    use sismo_lab::reference::build;
+    use sismo_lab::study_file::{StudyFile, StudyRun};
+    use std::path::Path;
+    let (params, d) = common::quick_design();
+    let file: StudyFile = toml::from_str(
+        "controllers = [\"tvc\", \"ffinv\"]\n\
+         [[reference]]\nname = \"short\"\nreference = \"random\"\nduration = 3\npeak = 0.3\n\
+         [grid]\npayload_kg = [0, 250]\n",
+    )
+    .unwrap();
+    let plan = file.plan(None).unwrap();
+    assert_eq!(plan.cases(), 3 * 2);
+    let fs = params.simulation.sample_rate_hz;
+    let references = || {
+        plan.references
+            .iter()
+            .map(|r| build(&r.spec(Path::new("")).unwrap(), fs).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let run = |shard: Option<(usize, usize)>| {
+        plan.run(
+            StudyRun {
+                nominal: &params,
+                rig: "embedded default".into(),
+                design: &d,
+                design_desc: "quick".into(),
+                references: references(),
+                shard,
+                threads: 2,
+            },
+            &|| {},
+        )
+        .unwrap()
+    };
+    let whole = run(None);
+    assert_eq!(whole.cases.len(), 6);
+    assert_eq!(whole.study.references[0].name, "short");
+    assert!(
+        whole
+            .cases
+            .iter()
+            .all(|c| c.failure.is_none() && c.rms_index.is_some())
+    );
+    let shards: Vec<(String, StudyDocument)> = [(1, 2), (2, 2)]
+        .map(|s| (format!("{}/{}", s.0, s.1), run(Some(s))))
+        .into();
+    assert_eq!(shards[0].1.shard.as_deref(), Some("1/2"));
+    assert_eq!(StudyDocument::merge(shards).unwrap(), whole);
+    // A design for another rate is refused before a case runs.
+    let mut fast = params.clone();
+    fast.simulation.sample_rate_hz = 2000.0;
+    let e = plan
+        .run(
+            StudyRun {
+                nominal: &fast,
+                rig: "fast".into(),
+                design: &d,
+                design_desc: "quick".into(),
+                references: references(),
+                shard: None,
+                threads: 1,
+            },
+            &|| {},
+        )
+        .unwrap_err();
+    assert!(e.to_string().contains("the design is for 1000 Hz"), "{e}");
+}

@@ -5,15 +5,11 @@ use crate::cli::prepare::rig_for;
 use crate::cli::prepare::{design_on_twin, load_design};
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use sismo_lab::controllers::{available, commanded_generator};
-use sismo_lab::documents::{
-    CaseRow, NamedReference, StudyDocument, StudyHeader, UnstableWhen, parameter_docs, write_json,
-    write_text,
-};
+use sismo_lab::controllers::commanded_generator;
+use sismo_lab::documents::{StudyDocument, write_json, write_text};
 use sismo_lab::procedure::DesignSettings;
 use sismo_lab::reference::{build, check_against};
-use sismo_lab::study::{apply, matrix, run_cases};
-use sismo_lab::study_file::{StudyFile, StudyPlan};
+use sismo_lab::study_file::{StudyFile, StudyRun};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -103,25 +99,17 @@ pub fn run(a: Args) -> Result<()> {
         None => (StudyFile::default_study(), PathBuf::new()),
     };
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let StudyPlan {
-        controllers,
-        references: refs,
-        variants,
-        noise_seed,
-    } = file.plan(a.variants).map_err(lab)?;
+    let plan = file.plan(a.variants).map_err(lab)?;
     // The nominal rig and its design.
     let loaded = a.design.as_deref().map(load_design).transpose()?;
     let (nominal, rig_desc) = rig_for(a.rig.as_deref(), loaded.as_ref())?;
-    let rigs: Vec<_> = variants
-        .iter()
-        .map(|v| apply(&nominal, v))
-        .collect::<Result<_, _>>()
-        .map_err(lab)?;
     let settings = DesignSettings::default();
+    let fs = nominal.simulation.sample_rate_hz;
     let mut references = Vec::new();
-    let mut ref_docs = Vec::new();
-    for r in &refs {
-        let gens: Vec<_> = controllers
+    for r in &plan.references {
+        // Every controller's commanded motion must fit the rig.
+        let gens: Vec<_> = plan
+            .controllers
             .iter()
             .map(|k| {
                 commanded_generator(
@@ -133,7 +121,6 @@ pub fn run(a: Args) -> Result<()> {
                 )
             })
             .collect();
-        let fs = nominal.simulation.sample_rate_hz;
         let built = r
             .spec(&dir)
             .and_then(|spec| build(&spec, fs))
@@ -142,11 +129,7 @@ pub fn run(a: Args) -> Result<()> {
         for n in &built.notes {
             eprintln!("note: {n}");
         }
-        ref_docs.push(NamedReference {
-            name: r.name.clone(),
-            description: built.description,
-        });
-        references.push(built.values);
+        references.push(built);
     }
     std::fs::create_dir_all(&a.out).map_err(|e| {
         user(format!(
@@ -164,32 +147,12 @@ pub fn run(a: Args) -> Result<()> {
             (d, saved.display().to_string())
         }
     };
-    let offered = available(&design);
-    if let Some(k) = controllers.iter().find(|k| !offered.contains(k)) {
-        return Err(user(format!(
-            "study: the design offers no {} (it offers {})",
-            k.name(),
-            offered
-                .iter()
-                .map(|k| k.name())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
-    let fs = nominal.simulation.sample_rate_hz;
-    if (design.fs - fs).abs() > 1e-9 * fs {
-        return Err(user(format!(
-            "the design is for {} Hz but the rig runs at {fs} Hz; make a design for this rig",
-            design.fs
-        )));
-    }
-    let all = matrix(variants.len(), references.len(), &controllers);
-    let total = all.len();
-    let cases: Vec<_> = match shard {
-        Some((k, n)) => all.into_iter().filter(|c| c.index % n == k - 1).collect(),
-        None => all,
+    let total = plan.cases();
+    let played = match shard {
+        Some((k, n)) => (0..total).filter(|i| i % n == k - 1).count(),
+        None => total,
     };
-    let bar = indicatif::ProgressBar::new(cases.len() as u64);
+    let bar = indicatif::ProgressBar::new(played as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{prefix} [{bar:40}] {pos}/{len} cases, {elapsed} (about {eta} left)",
@@ -198,38 +161,28 @@ pub fn run(a: Args) -> Result<()> {
         .progress_chars("=> "),
     );
     bar.set_prefix("study");
-    let results = run_cases(
-        &design,
-        &rigs,
-        &references,
-        &cases,
-        a.threads,
-        noise_seed,
-        &|| bar.inc(1),
-    )
-    .map_err(lab)?;
+    let doc = plan
+        .run(
+            StudyRun {
+                nominal: &nominal,
+                rig: rig_desc,
+                design: &design,
+                design_desc,
+                references,
+                shard,
+                threads: a.threads,
+            },
+            &|| bar.inc(1),
+        )
+        .map_err(lab)?;
     bar.finish_and_clear();
-    let names: Vec<String> = refs.iter().map(|r| r.name.clone()).collect();
-    let study = StudyHeader {
-        rig: rig_desc,
-        design: design_desc,
-        controllers: controllers.iter().map(|k| k.name().to_string()).collect(),
-        references: ref_docs,
-        parameters: parameter_docs(),
-        variants,
-        noise_seed,
-        cases: total,
-        unstable_when: UnstableWhen::library(),
-    };
-    let rows: Vec<CaseRow> = results.iter().map(|r| CaseRow::of(r, &names)).collect();
-    let n_variants = study.variants.len();
-    write_study(&a.out, &StudyDocument::new(study, rows, a.shard.clone()))?;
+    write_study(&a.out, &doc)?;
     println!(
         "{} of {total} cases ({} variants × {} references × {} controllers) in {:.1} s on {} threads; wrote {}/study.json, study.csv, study_*.png|svg",
-        cases.len(),
-        n_variants,
-        references.len(),
-        controllers.len(),
+        played,
+        plan.variants.len(),
+        plan.references.len(),
+        plan.controllers.len(),
         t0.elapsed().as_secs_f64(),
         if a.threads == 0 {
             rayon::current_num_threads()
