@@ -6,6 +6,7 @@
 //! evidence behind it (the FRFs and fits) for reports and figures.
 
 use crate::LabError;
+use rayon::prelude::*;
 use crate::controllers::ControllerKind;
 use crate::design::{
     Design, FORMAT, FORMAT_VERSION, FrictionFile, IdentificationFile, InverseFile, ModelFileEntry,
@@ -173,12 +174,30 @@ pub fn identify(
     // double zero at DC that a 2–100 Hz fit cannot place (it lands a zero near z = 1
     // and the inverse gets a pole there). So identify the rest: from the generator's
     // own acceleration a_g to the measured acceleration.
-    let frf = estimate_frf(&record.a_gen, &record.accel, fs, nperseg)?;
-    let frf_full = estimate_frf(&record.reference, &record.accel, fs, nperseg)?;
-    let fit66 = fit(&frf, 6, 6, 0, (lo, hi))?;
+    let (frf, frf_full) = rayon::join(
+        || estimate_frf(&record.a_gen, &record.accel, fs, nperseg),
+        || estimate_frf(&record.reference, &record.accel, fs, nperseg),
+    );
+    let (frf, frf_full) = (frf?, frf_full?);
+    // The (6,6) fit and the ten delayed (3,6) ones are independent: side by side,
+    // the best delayed one then chosen in delay order (the first of equals).
+    let fits: Vec<Result<FitReport, LabError>> = (0..=10usize)
+        .into_par_iter()
+        .map(|d| {
+            if d == 0 {
+                fit(&frf, 6, 6, 0, (lo, hi))
+            } else {
+                fit(&frf, 3, 6, d, (lo, hi))
+            }
+        })
+        .collect();
+    let mut fits = fits.into_iter();
+    let fit66 = fits
+        .next()
+        .ok_or_else(|| LabError::Internal("no (6,6) fit".into()))??;
     let mut fit_delay: Option<FitReport> = None;
-    for d in 1..=10 {
-        if let Ok(r) = fit(&frf, 3, 6, d, (lo, hi))
+    for r in fits {
+        if let Ok(r) = r
             && r.stable
             && fit_delay
                 .as_ref()
@@ -525,10 +544,10 @@ pub fn design_inverses(
                 .to_string(),
         );
     }
-    for base in [&zmetc, &zpetc] {
-        if gf.is_empty() {
-            break;
-        }
+    // The two observers are designed side by side (each its own notes, kept in
+    // zmetc-then-zpetc order).
+    let observe = |base: &StableInverse| -> Result<(Vec<String>, ObserverFile), LabError> {
+        let mut notes = Vec::new();
         let name = base.method.name();
         // q from the rest of the loop (the generator's phase lead at 1 Hz is not a delay).
         let tau = base.low_frequency_delay(model);
@@ -569,7 +588,7 @@ pub fn design_inverses(
             ));
         }
         let (winding, rd_min, _) = d.nominal_loop();
-        observers.push(ObserverFile {
+        Ok((notes, ObserverFile {
             inverse: name.into(),
             q: d.config.q,
             q_zpk: ZpkFile::from_zpk(&d.q),
@@ -585,7 +604,14 @@ pub fn design_inverses(
             robust_test_band_hz: [lo, hi],
             robust_test_bins: gf.len(),
             passes: rep.passes,
-        });
+        }))
+    };
+    if !gf.is_empty() {
+        let (a, b) = rayon::join(|| observe(&zmetc), || observe(&zpetc));
+        for (n, o) in [a?, b?] {
+            notes.extend(n);
+            observers.push(o);
+        }
     }
     Ok(Inverses {
         inverses: vec![zmetc, zpetc, npzi, exact],
@@ -876,11 +902,19 @@ pub fn choose_precision(
                           runs: &mut Vec<ValidationRun>,
                           tried: &mut Vec<PrecisionChoice>|
      -> Result<(), LabError> {
+        // A candidate played and scored (the summary, and the sensing path's
+        // platform estimate's index), on the core that played it.
         let attempt = |t: &mut dyn Table, d: &Design, choice: &PrecisionChoice, label: &str| {
-            crate::controllers::build_precision(d, choice, &r)
-                .and_then(|mut c| t.play(c.as_mut(), noise_seed, label))
+            let record = crate::controllers::build_precision(d, choice, &r)
+                .and_then(|mut c| t.play(c.as_mut(), noise_seed, label))?;
+            let summary = summarise(&record, fs, &lim);
+            let est = d.sensing.path.platform_estimate(&record.accel, fs);
+            let est_index = sismo_core::metrics::rms_index(&record.reference, &est)
+                .filter(|v| v.is_finite());
+            Ok::<_, LabError>((summary, est_index))
         };
-        let mut outcomes: Vec<Result<RunRecord, LabError>> = Vec::with_capacity(batch.len());
+        let mut outcomes: Vec<Result<(RunSummary, Option<f64>), LabError>> =
+            Vec::with_capacity(batch.len());
         match table.offline_twin() {
             Some(twin) => {
                 use rayon::prelude::*;
@@ -902,20 +936,14 @@ pub fn choose_precision(
         }
         for ((choice, label, d), played) in batch.into_iter().zip(outcomes) {
             match played {
-                Ok(record) => {
-                    let summary = summarise(&record, fs, &lim);
+                Ok((summary, est_index)) => {
                     if let Some(idx) = summary.rms_index {
-                        let est = d.sensing.path.platform_estimate(&record.accel, fs);
                         let share = d.sensing.share();
                         runs.push(ValidationRun {
                             controller: label,
                             rms_index: idx,
                             rms_index_true: summary.rms_index_true_accel,
-                            rms_index_platform_estimate: sismo_core::metrics::rms_index(
-                                &record.reference,
-                                &est,
-                            )
-                            .filter(|v| v.is_finite()),
+                            rms_index_platform_estimate: est_index,
                             share: (share != 1.0).then_some(share),
                         });
                         tried.push(choice);
