@@ -75,6 +75,12 @@ pub fn items() -> Vec<Item> {
             setup: setup_twin,
         },
         Item {
+            name: "run_csv_20s",
+            what: "one run CSV written (Sismo's 13 columns, a 20 s TVC run of the default twin at 1 kHz: 20,000 rows, every number as Rust's {:e} writes it) to a temporary file".into(),
+            per_call: 1,
+            setup: setup_run_csv,
+        },
+        Item {
             name: "ctrl_step_proposed",
             what: "one tick of the proposed controller built from the default design, through the Controller interface: the ZMETC feedforward computed when it was built, read; the DOB on the measurement (inverse + Q); the TVC law".into(),
             per_call: CTRL_STEPS,
@@ -195,6 +201,23 @@ fn setup_twin(_: &Context) -> Box<dyn FnMut()> {
             m = twin.step(o.command);
         }
         black_box(m);
+    })
+}
+
+fn setup_run_csv(_: &Context) -> Box<dyn FnMut()> {
+    let p = RigParams::default();
+    let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).expect("the default rig tunes");
+    let r = random(1000.0, 20.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).expect("valid");
+    let mut twin = Twin::new(&p, 1).expect("valid rig");
+    let mut ctrl =
+        sismo_rt::controller::TvcController::new(Tvc::new(cfg).expect("valid TVC"), &r);
+    let record = sismo_rt::offline::run_twin(&mut twin, &mut ctrl);
+    let out = TempOut(
+        std::env::temp_dir().join(format!("sismo-bench-run-csv-{}", std::process::id())),
+    );
+    Box::new(move || {
+        sismo_lab::columns::write_run_csv(&out.0.join("run.csv"), &record)
+            .expect("the run CSV is written");
     })
 }
 

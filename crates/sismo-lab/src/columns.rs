@@ -176,38 +176,48 @@ pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
         return;
     }
     let s = buf.format_finite(v.abs()).as_bytes();
-    let (mantissa, exp10): (&[u8], i32) = match s.iter().position(|&c| c == b'e') {
-        Some(k) => (&s[..k], parse_i32(&s[k + 1..])),
+    // Ryu writes a positive number in one of five shapes: `d`, `d.ddd` or
+    // `ddd.ddd` (digits on both sides of the point), `ddd00.0` (an integer),
+    // `0.000ddd`, each possibly followed by `e±x`. Its digits never end in a zero
+    // except an integer's, so only those need trimming.
+    // An exponent is at most `e-324`: its `e` is among the last five bytes.
+    let tail = s.len().saturating_sub(5);
+    let (mantissa, exp10): (&[u8], i32) = match s[tail..].iter().rposition(|&c| c == b'e') {
+        Some(k) => (&s[..tail + k], parse_i32(&s[tail + k + 1..])),
         None => (s, 0),
     };
     // The significant digits, and the decimal exponent of the first.
     let mut sig = [0u8; 24];
-    let mut n = 0usize;
-    let mut point: i32 = 0;
-    let mut seen_point = false;
-    let mut leading = true;
-    for &c in mantissa {
-        if c == b'.' {
-            seen_point = true;
-            continue;
-        }
-        if leading && c == b'0' {
-            if seen_point {
-                point -= 1;
+    let n: usize;
+    let point: i32;
+    if mantissa.len() > 1 && mantissa[0] == b'0' {
+        let frac = &mantissa[2..];
+        let zeros = frac.iter().take_while(|&&c| c == b'0').count();
+        let digits = &frac[zeros..];
+        n = digits.len().min(sig.len());
+        sig[..n].copy_from_slice(&digits[..n]);
+        point = -(zeros as i32);
+    } else {
+        let (int, frac) = match mantissa.iter().position(|&c| c == b'.') {
+            Some(p) => (&mantissa[..p], &mantissa[p + 1..]),
+            None => (mantissa, &mantissa[mantissa.len()..]),
+        };
+        point = int.len() as i32;
+        if frac == b"0" {
+            // An integer: its zeros are not significant.
+            let mut ni = int.len().min(sig.len());
+            while ni > 1 && int[ni - 1] == b'0' {
+                ni -= 1;
             }
-            continue;
+            sig[..ni].copy_from_slice(&int[..ni]);
+            n = ni;
+        } else {
+            let ni = int.len().min(sig.len());
+            sig[..ni].copy_from_slice(&int[..ni]);
+            let nf = frac.len().min(sig.len() - ni);
+            sig[ni..ni + nf].copy_from_slice(&frac[..nf]);
+            n = ni + nf;
         }
-        leading = false;
-        if n < sig.len() {
-            sig[n] = c;
-            n += 1;
-        }
-        if !seen_point {
-            point += 1;
-        }
-    }
-    while n > 1 && sig[n - 1] == b'0' {
-        n -= 1;
     }
     let e = point - 1 + exp10;
     // A tie needs two shortest candidates within one ulp: 16 digits or more
@@ -249,12 +259,28 @@ pub fn push_exp(out: &mut Vec<u8>, v: f64, buf: &mut ryu::Buffer) {
 /// candidate up.
 fn is_tie_above(a: f64, d: &[u8], e: i32) -> bool {
     // X = d·10 + 5, an integer of at most 18 digits; a == X · 10^q.
+    let q = e - d.len() as i32;
+    // With q < 0, a = X / 10^p (p = −q) needs a · 2^p to be an integer: the
+    // lowest set bit of a must sit at 2^−p or above. Most numbers fail this
+    // at once (a 17-digit 1e-3 has bits down to 2^−62).
+    if q < 0 {
+        let bits = a.to_bits();
+        let biased = ((bits >> 52) & 0x7ff) as i32;
+        let frac = bits & ((1u64 << 52) - 1);
+        let (m, exp2) = if biased == 0 {
+            (frac, -1074)
+        } else {
+            (frac | (1u64 << 52), biased - 1075)
+        };
+        if m == 0 || exp2 + m.trailing_zeros() as i32 + (-q) < 0 {
+            return false;
+        }
+    }
     let x = d
         .iter()
         .fold(0u64, |acc, &c| acc * 10 + u64::from(c - b'0'))
         * 10
         + 5;
-    let q = e - d.len() as i32;
     if q >= 0 {
         // An integer: at most 2^53 times a power of two, so 5^q ≤ 2^53 (q ≤ 22).
         if q > 22 || a >= 1.0e38 {
