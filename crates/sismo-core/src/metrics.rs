@@ -249,12 +249,10 @@ fn metric_segment(n: usize, fs: f64) -> usize {
 /// The band that holds the reference's energy: the frequencies below which 0.5 %
 /// and 99.5 % of its power lies (Welch PSD), Hz.
 pub fn reference_band(r: &[f64], fs: f64) -> Option<(f64, f64)> {
-    let seg = metric_segment(r.len(), fs);
-    if r.len() < seg {
-        return None;
-    }
-    let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
-    let p = w.psd(r).ok()?;
+    reference_spectra(r, fs).band
+}
+
+fn band_of(p: &[f64], fs: f64, seg: usize) -> Option<(f64, f64)> {
     let total: f64 = p.iter().sum();
     if !(total > 0.0 && total.is_finite()) {
         return None;
@@ -274,6 +272,79 @@ pub fn reference_band(r: &[f64], fs: f64) -> Option<(f64, f64)> {
         (Some(l), Some(h)) if h > l => Some((l, h)),
         _ => None,
     }
+}
+
+/// What the metrics compute from a reference alone: its Welch PSD, its band and
+/// its response spectrum over [`srs_band`]. Every run of a test is judged against
+/// the same reference, and so is each figure of it, so the last few are kept
+/// (the reference itself with them: a hit is the same samples, bit for bit, at
+/// the same rate).
+struct ReferenceSpectra {
+    fs: f64,
+    reference: Vec<f64>,
+    /// The Welch segment, and the PSD at it (none when the reference is shorter).
+    psd: Option<(usize, Vec<f64>)>,
+    band: Option<(f64, f64)>,
+    /// The response spectrum's frequencies and the reference's ordinates (none
+    /// if the reference is not finite).
+    srs: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// References longer than this are not kept (a long record's spectra are
+/// computed again rather than held).
+const KEPT_SAMPLES: usize = 1 << 21;
+/// How many references' spectra are kept.
+const KEPT_REFERENCES: usize = 8;
+
+static KEPT: std::sync::Mutex<Vec<std::sync::Arc<ReferenceSpectra>>> =
+    std::sync::Mutex::new(Vec::new());
+
+fn same_samples(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+fn reference_spectra(r: &[f64], fs: f64) -> std::sync::Arc<ReferenceSpectra> {
+    use std::sync::Arc;
+    let kept = |list: &Vec<Arc<ReferenceSpectra>>| {
+        list.iter()
+            .find(|k| k.fs.to_bits() == fs.to_bits() && same_samples(&k.reference, r))
+            .cloned()
+    };
+    if let Some(hit) = KEPT.lock().ok().and_then(|l| kept(&l)) {
+        return hit;
+    }
+    let seg = metric_segment(r.len(), fs);
+    let psd = (r.len() >= seg)
+        .then(|| {
+            let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg))
+                .ok()?;
+            w.psd(r).ok().map(|p| (seg, p))
+        })
+        .flatten();
+    let band = psd.as_ref().and_then(|(seg, p)| band_of(p, fs, *seg));
+    let srs = {
+        let [lo, hi] = srs_band(band, fs);
+        let f = crate::response_spectrum::octave_frequencies(lo, hi, 12);
+        crate::response_spectrum::response_spectrum(r, fs, &f, 0.05)
+            .ok()
+            .map(|sr| (f, sr))
+    };
+    let made = Arc::new(ReferenceSpectra {
+        fs,
+        reference: r.to_vec(),
+        psd,
+        band,
+        srs,
+    });
+    if r.len() <= KEPT_SAMPLES
+        && let Ok(mut list) = KEPT.lock()
+    {
+        if kept(&list).is_none() {
+            list.insert(0, made.clone());
+            list.truncate(KEPT_REFERENCES);
+        }
+    }
+    made
 }
 
 /// How a run compares with its reference the way a lab judges a test.
@@ -313,17 +384,19 @@ fn srs_band(band: Option<(f64, f64)>, fs: f64) -> [f64; 2] {
     }
 }
 
-fn srs_pair_in(r: &[f64], y: &[f64], fs: f64, [lo, hi]: [f64; 2]) -> Option<SpectrumPair> {
-    let f = crate::response_spectrum::octave_frequencies(lo, hi, 12);
-    let sr = crate::response_spectrum::response_spectrum(r, fs, &f, 0.05).ok()?;
-    let sy = crate::response_spectrum::response_spectrum(y, fs, &f, 0.05).ok()?;
-    Some((f, sr, sy))
+/// The response spectra of the reference (kept) and of `y` over the reference's
+/// [`srs_band`].
+fn srs_pair_of(rs: &ReferenceSpectra, y: &[f64]) -> Option<SpectrumPair> {
+    let (f, sr) = rs.srs.as_ref()?;
+    let sy = crate::response_spectrum::response_spectrum(y, rs.fs, f, 0.05).ok()?;
+    Some((f.clone(), sr.clone(), sy))
 }
 
-fn psd_pair_in(r: &[f64], y: &[f64], fs: f64, (lo, hi): (f64, f64)) -> Option<SpectrumPair> {
-    let seg = metric_segment(r.len(), fs);
-    let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
-    let pr = w.psd(r).ok()?;
+/// The Welch PSDs of the reference (kept) and of `y` over `(lo, hi)`.
+fn psd_pair_of(rs: &ReferenceSpectra, y: &[f64], (lo, hi): (f64, f64)) -> Option<SpectrumPair> {
+    let (seg, pr) = rs.psd.as_ref()?;
+    let mut w =
+        crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(rs.fs, *seg)).ok()?;
     let py = w.psd(y).ok()?;
     let f = w.frequencies();
     let keep: Vec<usize> = (0..f.len()).filter(|&k| f[k] >= lo && f[k] <= hi).collect();
@@ -338,13 +411,14 @@ fn psd_pair_in(r: &[f64], y: &[f64], fs: f64, (lo, hi): (f64, f64)) -> Option<Sp
 /// 0.5–33 Hz) of `r` and `y`: frequencies, reference ordinates, response ordinates
 /// (m/s²).
 pub fn srs_pair(r: &[f64], y: &[f64], fs: f64) -> Option<SpectrumPair> {
-    srs_pair_in(r, y, fs, srs_band(reference_band(r, fs), fs))
+    srs_pair_of(&reference_spectra(r, fs), y)
 }
 
 /// Welch PSDs of `r` and `y` over the reference's band: frequencies, reference,
 /// response ((m/s²)²/Hz).
 pub fn psd_pair(r: &[f64], y: &[f64], fs: f64) -> Option<SpectrumPair> {
-    psd_pair_in(r, y, fs, reference_band(r, fs)?)
+    let rs = reference_spectra(r, fs);
+    psd_pair_of(&rs, y, rs.band?)
 }
 
 /// The fraction of `(reference, response)` ordinates for which `close` holds
@@ -359,10 +433,13 @@ fn fraction_where(p: &SpectrumPair, close: impl Fn(f64, f64) -> bool) -> Option<
 /// `truth` the platform's, where known (all m/s² at `fs`, the same length).
 pub fn lab_metrics(r: &[f64], y: &[f64], truth: Option<&[f64]>, fs: f64) -> LabMetrics {
     let usable = r.len() == y.len() && y.iter().all(|v| v.is_finite());
-    let band = if usable { reference_band(r, fs) } else { None };
+    let rs = usable.then(|| reference_spectra(r, fs));
+    let band = rs.as_ref().and_then(|rs| rs.band);
     let srs_band_hz = usable.then(|| srs_band(band, fs));
-    let srs = srs_band_hz.and_then(|b| srs_pair_in(r, y, fs, b));
-    let psd = band.and_then(|b| psd_pair_in(r, y, fs, b));
+    let srs = rs.as_ref().and_then(|rs| srs_pair_of(rs, y));
+    let psd = rs
+        .as_ref()
+        .and_then(|rs| band.and_then(|b| psd_pair_of(rs, y, b)));
     LabMetrics {
         rms_index: rms_index(r, y),
         rms_index_true: truth.and_then(|t| rms_index(r, t)),
@@ -527,5 +604,51 @@ mod tests {
         assert!(rms_index_delay_removed(&r, &y, 3).unwrap() < 1e-15);
         assert_eq!(best_shift(&r, &y, 10).unwrap().0, 3);
         assert_eq!(rms_index(&[0.0], &[1.0]), None);
+    }
+
+    /// The reference's spectra are kept between calls: what comes out with them
+    /// kept is what comes out computed afresh (after eight other references have
+    /// pushed them out), and a reference one bit away is not taken for the kept one.
+    #[test]
+    fn kept_reference_spectra_give_the_same_bits_and_only_for_the_same_reference() {
+        let fs = 1000.0;
+        let mut g = crate::noise::Gaussian::new(5);
+        let r: Vec<f64> = (0..8000).map(|_| g.sample()).collect();
+        let y: Vec<f64> = r.iter().map(|v| 0.9 * v + 0.01 * g.sample()).collect();
+        let bits = |m: &LabMetrics| format!("{m:?}");
+        let first = lab_metrics(&r, &y, None, fs);
+        let again = lab_metrics(&r, &y, None, fs);
+        assert_eq!(bits(&first), bits(&again));
+        let (srs, psd) = (srs_pair(&r, &y, fs), psd_pair(&r, &y, fs));
+        for k in 0..KEPT_REFERENCES + 1 {
+            let other: Vec<f64> = r.iter().map(|v| v * (2.0 + k as f64)).collect();
+            lab_metrics(&other, &y, None, fs);
+        }
+        let fresh = lab_metrics(&r, &y, None, fs);
+        assert_eq!(bits(&first), bits(&fresh));
+        assert_eq!(srs, srs_pair(&r, &y, fs));
+        assert_eq!(psd, psd_pair(&r, &y, fs));
+        // One sample changed: its own spectrum, not the kept one (the largest
+        // sample doubled moves the stiff oscillators' peaks).
+        let srs = srs.unwrap();
+        let peak = (0..r.len()).max_by(|&a, &b| r[a].abs().total_cmp(&r[b].abs())).unwrap();
+        let mut near = r.clone();
+        near[peak] *= 2.0;
+        let near_srs = srs_pair(&near, &y, fs).unwrap();
+        assert_eq!(
+            near_srs.1,
+            crate::response_spectrum::response_spectrum(&near, fs, &near_srs.0, 0.05).unwrap()
+        );
+        assert_ne!(near_srs.1, srs.1, "the kept spectrum was taken for another reference");
+        // One bit away: computed afresh too.
+        let mut bit = r.clone();
+        bit[peak] = f64::from_bits(bit[peak].to_bits() ^ 1);
+        let bit_srs = srs_pair(&bit, &y, fs).unwrap();
+        assert_eq!(
+            bit_srs.1,
+            crate::response_spectrum::response_spectrum(&bit, fs, &bit_srs.0, 0.05).unwrap()
+        );
+        let slow = srs_pair(&r, &y, 500.0).unwrap();
+        assert_ne!(slow.0, srs.0);
     }
 }
