@@ -338,11 +338,10 @@ fn reference_spectra(r: &[f64], fs: f64) -> std::sync::Arc<ReferenceSpectra> {
     });
     if r.len() <= KEPT_SAMPLES
         && let Ok(mut list) = KEPT.lock()
+        && kept(&list).is_none()
     {
-        if kept(&list).is_none() {
-            list.insert(0, made.clone());
-            list.truncate(KEPT_REFERENCES);
-        }
+        list.insert(0, made.clone());
+        list.truncate(KEPT_REFERENCES);
     }
     made
 }
