@@ -8,8 +8,8 @@
 
 use crate::LabError;
 use crate::controllers::{ControllerKind, available};
-use crate::iterate::{IterateSettings, iterate};
-use crate::procedure::{DesignOutcome, RunOutcome, compare, design};
+use crate::iterate::{IterateSettings, iterate_from};
+use crate::procedure::{DesignOutcome, RunOutcome, compare, design, run_controller};
 use crate::reference::{Reference, ReferenceSpec, build, check_against};
 use crate::settings::DesignSettings;
 use crate::summary::RunSummary;
@@ -83,9 +83,13 @@ pub fn run_and_compare(
         ("earthquake", &earthquake.values),
     ];
     let iterated = available(d).contains(&ControllerKind::Precision);
+    // Precision's run on a reference is the iteration's iteration 0 (the same
+    // drive, level and seed): each iteration plays it first and hands it to the
+    // comparison, which plays the other controllers beside the two iterations.
     let iterate_on = |name: &'static str, r: &[f64]| {
         let mut t = table.clone();
-        iterate(
+        let played = run_controller(&mut t, d, ControllerKind::Precision, r, noise_seed)?;
+        let it = iterate_from(
             &mut t,
             d,
             ControllerKind::Precision,
@@ -94,10 +98,16 @@ pub fn run_and_compare(
                 noise_seed,
                 ..IterateSettings::default()
             },
+            Some(played.record.clone()),
             &mut |_| {},
-        )
-        .map(|it| (name, it))
+        )?;
+        Ok::<_, LabError>((name, played, it))
     };
+    let others: Vec<ControllerKind> = ControllerKind::ALL
+        .iter()
+        .copied()
+        .filter(|&k| !(iterated && k == ControllerKind::Precision))
+        .collect();
     let (compared, iterations) = rayon::join(
         || {
             let mut t = table.clone();
@@ -105,7 +115,7 @@ pub fn run_and_compare(
                 &mut t,
                 d,
                 &[(refs[0].0, refs[0].1), (refs[1].0, refs[1].1)],
-                &ControllerKind::ALL,
+                &others,
                 noise_seed,
             )
         },
@@ -121,28 +131,55 @@ pub fn run_and_compare(
         },
     );
     let (compared, skipped) = compared?;
-    let mut runs: Vec<ExperimentRun> = compared
+    let iterations = iterations?;
+    let as_run = |reference: &str, outcome: RunOutcome| {
+        let RunOutcome {
+            controller,
+            record,
+            summary,
+        } = outcome;
+        ExperimentRun {
+            reference: if reference == "random" {
+                "random"
+            } else {
+                "earthquake"
+            },
+            controller: controller.name().to_string(),
+            record,
+            summary,
+        }
+    };
+    // Each reference's runs in ControllerKind::ALL's order, precision's from its
+    // iteration.
+    let mut outcomes: Vec<(&str, RunOutcome)> = compared
         .into_iter()
         .map(|c| {
-            let RunOutcome {
-                controller,
-                record,
-                summary,
-            } = c.outcome;
-            ExperimentRun {
-                reference: if c.reference == "random" {
-                    "random"
-                } else {
-                    "earthquake"
-                },
-                controller: controller.name().to_string(),
-                record,
-                summary,
-            }
+            let name = if c.reference == "random" {
+                "random"
+            } else {
+                "earthquake"
+            };
+            (name, c.outcome)
         })
         .collect();
+    let mut iterations_kept = Vec::new();
+    for (name, played, it) in iterations {
+        outcomes.push((name, played));
+        iterations_kept.push((name, it));
+    }
+    let order = |(name, o): &(&str, RunOutcome)| {
+        (
+            *name != "random",
+            ControllerKind::ALL.iter().position(|&k| k == o.controller),
+        )
+    };
+    outcomes.sort_by_key(order);
+    let mut runs: Vec<ExperimentRun> = outcomes
+        .into_iter()
+        .map(|(name, o)| as_run(name, o))
+        .collect();
     let mut convergence = Vec::new();
-    for (name, it) in iterations? {
+    for (name, it) in iterations_kept {
         convergence.push(Convergence {
             reference: name,
             sensed: it.iterations.iter().map(|i| i.rms_index_sensed).collect(),

@@ -584,6 +584,28 @@ pub fn iterate(
     s: &IterateSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<IterateOutcome, LabError> {
+    iterate_from(table, design, kind, reference, s, None, progress)
+}
+
+/// [`iterate`] with iteration 0 already played: `first` is `kind`'s own run on
+/// `reference` at full level with the sensors' noise seeded `s.noise_seed` on
+/// this table (what [`crate::procedure::run_controller`] plays), so it is not
+/// played again. Refused when `s.start_level` is below 1 (iteration 0 is then a
+/// run at a lower level).
+pub fn iterate_from(
+    table: &mut dyn Table,
+    design: &Design,
+    kind: ControllerKind,
+    reference: &[f64],
+    s: &IterateSettings,
+    mut first: Option<RunRecord>,
+    progress: &mut dyn FnMut(&str),
+) -> Result<IterateOutcome, LabError> {
+    if first.is_some() && s.start_level < 1.0 {
+        return Err(LabError::Internal(
+            "iteration 0 was played at full level but the iteration starts lower".into(),
+        ));
+    }
     let fs = table.fs();
     if (fs - design.fs).abs() > 1e-9 * fs {
         return Err(LabError::Refused(format!(
@@ -660,10 +682,14 @@ pub fn iterate(
             stop = format!("iteration {k} was not played: {e}");
             break;
         }
-        let label = format!("iteration {k}");
-        let mut ctrl = build_driven(design, kind, &r_lvl, Some(d_lvl.clone()))?;
-        let record = table.play(ctrl.as_mut(), s.noise_seed.wrapping_add(k as u64), &label)?;
-        drop(ctrl);
+        let record = match first.take() {
+            Some(played) if k == 0 => played,
+            _ => {
+                let label = format!("iteration {k}");
+                let mut ctrl = build_driven(design, kind, &r_lvl, Some(d_lvl.clone()))?;
+                table.play(ctrl.as_mut(), s.noise_seed.wrapping_add(k as u64), &label)?
+            }
+        };
         let summary = summarise(&record, fs, &lim);
         let lead = record.lead;
         let y: Vec<f64> = (0..n)
