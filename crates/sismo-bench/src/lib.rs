@@ -209,12 +209,10 @@ fn setup_run_csv(_: &Context) -> Box<dyn FnMut()> {
     let (cfg, _) = tune_rig(&p, Gsig::DAMPED, TuneMode::Auto).expect("the default rig tunes");
     let r = random(1000.0, 20.0, 2.0, 45.0, Level::Peak(0.5 * 9.80665), 0.25, 1).expect("valid");
     let mut twin = Twin::new(&p, 1).expect("valid rig");
-    let mut ctrl =
-        sismo_rt::controller::TvcController::new(Tvc::new(cfg).expect("valid TVC"), &r);
+    let mut ctrl = sismo_rt::controller::TvcController::new(Tvc::new(cfg).expect("valid TVC"), &r);
     let record = sismo_rt::offline::run_twin(&mut twin, &mut ctrl);
-    let out = TempOut(
-        std::env::temp_dir().join(format!("sismo-bench-run-csv-{}", std::process::id())),
-    );
+    let out =
+        TempOut(std::env::temp_dir().join(format!("sismo-bench-run-csv-{}", std::process::id())));
     Box::new(move || {
         sismo_lab::columns::write_run_csv(&out.0.join("run.csv"), &record)
             .expect("the run CSV is written");

@@ -64,6 +64,7 @@
 use crate::control::Gsig;
 use crate::spectral::{WelchConfig, WelchPlan};
 use crate::{C64, Error, Result};
+use rayon::prelude::*;
 
 /// A friction law `F(v) = (Fc + (Fs − Fc)·exp(−(v/vs)²))·tanh(v/vε) + b·v`, N.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -371,53 +372,58 @@ pub fn fit_friction(
                 for &veps in epss {
                     let sgn_all: Vec<f64> = v_all.iter().map(|x| (x / veps).tanh()).collect();
                     let sgn = pick(&lowpass(&sgn_all, fs, fc));
-                    for &j in js {
-                        let vs = 2e-4 * (250.0f64).powf(j as f64 / 24.0);
-                        let strib_all: Vec<f64> = v_all
-                            .iter()
-                            .zip(&sgn_all)
-                            .map(|(x, s)| s * (-(x / vs) * (x / vs)).exp())
-                            .collect();
-                        let strib = pick(&lowpass(&strib_all, fs, fc));
-                        let ca = |k: usize| a_rows[k];
-                        let cs = |k: usize| sgn[k];
-                        let cst = |k: usize| strib[k];
-                        let cv = |k: usize| v[k];
-                        // Active set: drop a level that comes out negative and refit.
-                        let mut keep = [true; 3];
-                        let fit = loop {
-                            let mut cols: Vec<&dyn Fn(usize) -> f64> = vec![&ca];
-                            let terms: [&dyn Fn(usize) -> f64; 3] = [&cs, &cst, &cv];
-                            for (t, on) in terms.iter().zip(keep) {
-                                if on {
-                                    cols.push(*t);
+                    // The Stribeck velocities side by side; the best taken in
+                    // their order (the first of equal residuals), as one by one.
+                    let fits: Vec<Option<(f64, FrictionFit)>> = js
+                        .par_iter()
+                        .map(|&j| {
+                            let vs = 2e-4 * (250.0f64).powf(j as f64 / 24.0);
+                            let strib_all: Vec<f64> = v_all
+                                .iter()
+                                .zip(&sgn_all)
+                                .map(|(x, s)| s * (-(x / vs) * (x / vs)).exp())
+                                .collect();
+                            let strib = pick(&lowpass(&strib_all, fs, fc));
+                            let ca = |k: usize| a_rows[k];
+                            let cs = |k: usize| sgn[k];
+                            let cst = |k: usize| strib[k];
+                            let cv = |k: usize| v[k];
+                            // Active set: drop a level that comes out negative and refit.
+                            let mut keep = [true; 3];
+                            let fit = loop {
+                                let mut cols: Vec<&dyn Fn(usize) -> f64> = vec![&ca];
+                                let terms: [&dyn Fn(usize) -> f64; 3] = [&cs, &cst, &cv];
+                                for (t, on) in terms.iter().zip(keep) {
+                                    if on {
+                                        cols.push(*t);
+                                    }
                                 }
-                            }
-                            let Some((x, rss)) = lsq(rows, &cols, &f_rows) else {
-                                break None;
+                                let Some((x, rss)) = lsq(rows, &cols, &f_rows) else {
+                                    break None;
+                                };
+                                let mut coef = [0.0f64; 3];
+                                let mut p = 1;
+                                for (t, on) in keep.iter().enumerate() {
+                                    if *on {
+                                        coef[t] = x[p];
+                                        p += 1;
+                                    }
+                                }
+                                let worst = (0..3)
+                                    .filter(|&t| keep[t] && coef[t] < 0.0)
+                                    .min_by(|&a, &b| coef[a].total_cmp(&coef[b]));
+                                match worst {
+                                    Some(t) => keep[t] = false,
+                                    None => break Some((x[0], coef, rss)),
+                                }
                             };
-                            let mut coef = [0.0f64; 3];
-                            let mut p = 1;
-                            for (t, on) in keep.iter().enumerate() {
-                                if *on {
-                                    coef[t] = x[p];
-                                    p += 1;
-                                }
+                            let Some((m, coef, rss)) = fit else {
+                                return None;
+                            };
+                            if m.is_nan() || m <= 0.0 {
+                                return None;
                             }
-                            let worst = (0..3)
-                                .filter(|&t| keep[t] && coef[t] < 0.0)
-                                .min_by(|&a, &b| coef[a].total_cmp(&coef[b]));
-                            match worst {
-                                Some(t) => keep[t] = false,
-                                None => break Some((x[0], coef, rss)),
-                            }
-                        };
-                        let Some((m, coef, rss)) = fit else { continue };
-                        if m.is_nan() || m <= 0.0 {
-                            continue;
-                        }
-                        if best.as_ref().is_none_or(|(b, _)| rss < *b) {
-                            *best = Some((
+                            Some((
                                 rss,
                                 FrictionFit {
                                     model: FrictionModel {
@@ -434,7 +440,12 @@ pub fn fit_friction(
                                     max_velocity_m_per_s: vmax,
                                     samples: rows,
                                 },
-                            ));
+                            ))
+                        })
+                        .collect();
+                    for (rss, fit) in fits.into_iter().flatten() {
+                        if best.as_ref().is_none_or(|(b, _)| rss < *b) {
+                            *best = Some((rss, fit));
                         }
                     }
                 }

@@ -316,8 +316,8 @@ fn reference_spectra(r: &[f64], fs: f64) -> std::sync::Arc<ReferenceSpectra> {
     let seg = metric_segment(r.len(), fs);
     let psd = (r.len() >= seg)
         .then(|| {
-            let mut w = crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg))
-                .ok()?;
+            let mut w =
+                crate::spectral::WelchPlan::new(crate::spectral::WelchConfig::new(fs, seg)).ok()?;
             w.psd(r).ok().map(|p| (seg, p))
         })
         .flatten();
@@ -630,7 +630,9 @@ mod tests {
         // One sample changed: its own spectrum, not the kept one (the largest
         // sample doubled moves the stiff oscillators' peaks).
         let srs = srs.unwrap();
-        let peak = (0..r.len()).max_by(|&a, &b| r[a].abs().total_cmp(&r[b].abs())).unwrap();
+        let peak = (0..r.len())
+            .max_by(|&a, &b| r[a].abs().total_cmp(&r[b].abs()))
+            .unwrap();
         let mut near = r.clone();
         near[peak] *= 2.0;
         let near_srs = srs_pair(&near, &y, fs).unwrap();
@@ -638,7 +640,10 @@ mod tests {
             near_srs.1,
             crate::response_spectrum::response_spectrum(&near, fs, &near_srs.0, 0.05).unwrap()
         );
-        assert_ne!(near_srs.1, srs.1, "the kept spectrum was taken for another reference");
+        assert_ne!(
+            near_srs.1, srs.1,
+            "the kept spectrum was taken for another reference"
+        );
         // One bit away: computed afresh too.
         let mut bit = r.clone();
         bit[peak] = f64::from_bits(bit[peak].to_bits() ^ 1);

@@ -6,7 +6,6 @@
 //! evidence behind it (the FRFs and fits) for reports and figures.
 
 use crate::LabError;
-use rayon::prelude::*;
 use crate::controllers::ControllerKind;
 use crate::design::{
     Design, FORMAT, FORMAT_VERSION, FrictionFile, IdentificationFile, InverseFile, ModelFileEntry,
@@ -16,6 +15,7 @@ use crate::design::{
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
 use crate::tuning::tune_measured;
+use rayon::prelude::*;
 use sismo_core::C64;
 use sismo_core::control::tvc_tune::tune_rig;
 use sismo_core::control::{DobConfig, DobDesign, Gsig, Tvc, TvcConfig, preview_limits};
@@ -588,23 +588,26 @@ pub fn design_inverses(
             ));
         }
         let (winding, rd_min, _) = d.nominal_loop();
-        Ok((notes, ObserverFile {
-            inverse: name.into(),
-            q: d.config.q,
-            q_zpk: ZpkFile::from_zpk(&d.q),
-            q_delay: d.q_delay,
-            io_delay: d.io_delay,
-            plant: ZpkFile::from_zpk(&d.model),
-            nominal_winding: winding,
-            nominal_return_difference_min: rd_min,
-            paper_norm: rep.paper_norm,
-            paper_at_hz: rep.paper_at_hz,
-            small_gain: rep.small_gain,
-            small_gain_at_hz: rep.small_gain_at_hz,
-            robust_test_band_hz: [lo, hi],
-            robust_test_bins: gf.len(),
-            passes: rep.passes,
-        }))
+        Ok((
+            notes,
+            ObserverFile {
+                inverse: name.into(),
+                q: d.config.q,
+                q_zpk: ZpkFile::from_zpk(&d.q),
+                q_delay: d.q_delay,
+                io_delay: d.io_delay,
+                plant: ZpkFile::from_zpk(&d.model),
+                nominal_winding: winding,
+                nominal_return_difference_min: rd_min,
+                paper_norm: rep.paper_norm,
+                paper_at_hz: rep.paper_at_hz,
+                small_gain: rep.small_gain,
+                small_gain_at_hz: rep.small_gain_at_hz,
+                robust_test_band_hz: [lo, hi],
+                robust_test_bins: gf.len(),
+                passes: rep.passes,
+            },
+        ))
     };
     if !gf.is_empty() {
         let (a, b) = rayon::join(|| observe(&zmetc), || observe(&zpetc));
@@ -909,8 +912,8 @@ pub fn choose_precision(
                 .and_then(|mut c| t.play(c.as_mut(), noise_seed, label))?;
             let summary = summarise(&record, fs, &lim);
             let est = d.sensing.path.platform_estimate(&record.accel, fs);
-            let est_index = sismo_core::metrics::rms_index(&record.reference, &est)
-                .filter(|v| v.is_finite());
+            let est_index =
+                sismo_core::metrics::rms_index(&record.reference, &est).filter(|v| v.is_finite());
             Ok::<_, LabError>((summary, est_index))
         };
         let mut outcomes: Vec<Result<(RunSummary, Option<f64>), LabError>> =
