@@ -417,9 +417,7 @@ pub fn fit_friction(
                                     None => break Some((x[0], coef, rss)),
                                 }
                             };
-                            let Some((m, coef, rss)) = fit else {
-                                return None;
-                            };
+                            let (m, coef, rss) = fit?;
                             if m.is_nan() || m <= 0.0 {
                                 return None;
                             }
