@@ -109,7 +109,9 @@ pub struct RigSource {
     pub io: String,
     /// The rig file, or "embedded default", or the rig's address.
     pub description: String,
-    /// The twin's parameters when the table was the twin (a rig's are unknown).
+    /// The table's parameters: the twin's when the table was the twin, what the
+    /// rig file declared when it was a rig (none in designs written before designs
+    /// recorded them). A design played on another table is checked against them.
     pub params: Option<RigParams>,
 }
 

@@ -519,6 +519,10 @@ pub struct StudyHeader {
     pub cases: usize,
     /// When a case counts as unstable.
     pub unstable_when: UnstableWhen,
+    /// What was let through that a lab must know (a design of another table,
+    /// a range that leaves the nominal value out); absent when nothing was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// A reference of a study.
@@ -876,6 +880,14 @@ pub struct RunDocument {
     /// The sensing path's part of the measured index, when the controller tracks
     /// the platform.
     pub sensing: serde_json::Value,
+    /// The unit a record reference was read in, and from where (absent for a
+    /// synthetic reference).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_unit: Option<String>,
+    /// What was let through that a lab must know (a design played on the twin of
+    /// another rig); absent when nothing was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// The Sismo that wrote it.
     pub sismo_version: String,
     /// What the run scored.
@@ -1018,6 +1030,14 @@ pub struct RtDocument {
     pub recorder: RecorderDoc,
     /// The UDP link's counts (none on the twin).
     pub link: Option<LinkDoc>,
+    /// The unit a record reference was read in, and from where (absent for a
+    /// synthetic reference).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference_unit: Option<String>,
+    /// What was let through that a lab must know (a design played on the twin of
+    /// another rig); absent when nothing was.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// Rows the recorder or the in-memory copy could not take.
     pub rows_dropped: u64,
     /// What the run scored.
@@ -1085,6 +1105,7 @@ mod tests {
             noise_seed: 7,
             cases,
             unstable_when: UnstableWhen::library(),
+            warnings: Vec::new(),
         }
     }
 

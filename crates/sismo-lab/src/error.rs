@@ -46,6 +46,30 @@ pub enum LabError {
         /// What it was given.
         value: String,
     },
+    /// A record's acceleration column names no unit the reader knows (a front
+    /// end says how its user gives one).
+    #[error(
+        "{file}: the acceleration column '{column}' names no unit, and a record read in the wrong unit plays 9.81 times too strong or too weak; name the unit in the header (accel_g, accel_m_s2, 'Acceleration (m/s^2)', 'a (cm/s^2)') or give it"
+    )]
+    UnknownUnit {
+        /// The record file.
+        file: String,
+        /// The column's name as written.
+        column: String,
+    },
+    /// A design made on another table than the one it would play on.
+    #[error(
+        "the design was made on another table ({design_table}) than {rig}: {}; make a design on this rig, or allow the other rig's design to play",
+        differences.iter().map(|d| d.to_string()).collect::<Vec<_>>().join("; ")
+    )]
+    OtherRig {
+        /// The table the design was made on.
+        design_table: String,
+        /// The rig it would play on.
+        rig: String,
+        /// Each difference beyond the tolerance.
+        differences: Vec<crate::session::RigDifference>,
+    },
     /// A reference the rig cannot play, with the scale that would fit.
     #[error("{0}")]
     Limits(Box<LimitsRefusal>),
@@ -77,6 +101,8 @@ impl LabError {
             | LabError::Io(_)
             | LabError::Input(_)
             | LabError::Setting { .. }
+            | LabError::UnknownUnit { .. }
+            | LabError::OtherRig { .. }
             | LabError::Limits(_) => true,
             LabError::Core { source, .. } => source.is_user_error(),
             LabError::Table(_) | LabError::Aborted(_) | LabError::Internal(_) => false,
@@ -96,6 +122,10 @@ pub struct LimitsRefusal {
     pub beyond: Vec<(&'static str, f64)>,
     /// The peak acceleration that would fit, g (1 % inside the scale to fit).
     pub fitting_peak_g: f64,
+    /// The unit a record was read in, and from where (none for a synthetic
+    /// reference): said before a smaller peak is suggested, since a wrong unit
+    /// is the likelier cause.
+    pub unit: Option<String>,
 }
 
 impl LimitsRefusal {
@@ -108,9 +138,14 @@ impl LimitsRefusal {
             .iter()
             .map(|(n, f)| format!("{n} {f:.2}×"))
             .collect();
+        let unit = self
+            .unit
+            .as_ref()
+            .map(|u| format!("the record was read in {u}: check that unit first; if it is right, "))
+            .unwrap_or_default();
         format!(
             "refused: the reference ({}) exceeds the rig's {} limit (needs {:.1} mm, {:.3} m/s, {:.3} g; beyond the limits: {}); \
-             scale it by {:.3} or less (for example {how} {:.3}) or time-compress a record",
+             {unit}scale it by {:.3} or less (for example {how} {:.3}) or time-compress a record",
             self.description,
             pv.binding,
             pv.peak_disp_m * 1e3,

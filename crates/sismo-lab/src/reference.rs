@@ -60,6 +60,111 @@ pub enum Record {
     Csv(PathBuf),
 }
 
+/// The unit of a record's acceleration column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AccelUnit {
+    /// Standard gravity, g (9.80665 m/s²).
+    G,
+    /// m/s².
+    MetrePerS2,
+    /// cm/s² (gal).
+    CentimetrePerS2,
+    /// mm/s².
+    MillimetrePerS2,
+}
+
+impl AccelUnit {
+    /// The names a caller may give: `g`, `m/s2`, `cm/s2`, `mm/s2`.
+    pub const NAMES: &'static str = "g, m/s2, cm/s2 (gal) or mm/s2";
+
+    /// Factor from this unit to g.
+    pub fn to_g(self) -> f64 {
+        match self {
+            AccelUnit::G => 1.0,
+            AccelUnit::MetrePerS2 => 1.0 / G,
+            AccelUnit::CentimetrePerS2 => 0.01 / G,
+            AccelUnit::MillimetrePerS2 => 0.001 / G,
+        }
+    }
+
+    /// The unit as written in reports.
+    pub fn symbol(self) -> &'static str {
+        match self {
+            AccelUnit::G => "g",
+            AccelUnit::MetrePerS2 => "m/s²",
+            AccelUnit::CentimetrePerS2 => "cm/s²",
+            AccelUnit::MillimetrePerS2 => "mm/s²",
+        }
+    }
+
+    /// The unit a column's name states, from its ending: `_g`, `(g)`, `[g]`;
+    /// `_m_s2`, `_ms2`, `(m/s^2)`, `(m/s2)`, `m/s²`; `_cm_s2`, `(cm/s^2)`, `gal`;
+    /// `_mm_s2`, `(mm/s^2)` (case and the spaces before a bracket ignored).
+    /// `None` when it states none.
+    pub fn of_column(name: &str) -> Option<AccelUnit> {
+        let n = name.trim().to_lowercase();
+        // The unit inside a trailing bracket; else an underscore suffix; else the
+        // last word (the whole name when it is one word).
+        let bracket = |open: char, close: char| {
+            n.strip_suffix(close)
+                .and_then(|h| h.rsplit_once(open).map(|(_, u)| u.trim().to_string()))
+        };
+        let unit = if let Some(inner) = bracket('(', ')').or_else(|| bracket('[', ']')) {
+            inner
+        } else if let Some(u) = ["_m_s2", "_ms2", "_cm_s2", "_mm_s2", "_gal", "_g"]
+            .iter()
+            .find(|u| n.ends_with(*u))
+        {
+            u.trim_start_matches('_').to_string()
+        } else {
+            n.rsplit(char::is_whitespace)
+                .next()
+                .unwrap_or("")
+                .to_string()
+        };
+        match unit.as_str() {
+            "g" => Some(AccelUnit::G),
+            "m/s^2" | "m/s2" | "m/s²" | "m_s2" | "ms2" | "m·s^-2" | "m·s⁻²" | "m/s/s" => {
+                Some(AccelUnit::MetrePerS2)
+            }
+            "cm/s^2" | "cm/s2" | "cm/s²" | "cm_s2" | "gal" => Some(AccelUnit::CentimetrePerS2),
+            "mm/s^2" | "mm/s2" | "mm/s²" | "mm_s2" => Some(AccelUnit::MillimetrePerS2),
+            _ => None,
+        }
+    }
+}
+
+impl std::str::FromStr for AccelUnit {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.trim().to_lowercase().as_str() {
+            "g" => Ok(AccelUnit::G),
+            "m/s2" | "m/s^2" | "m/s²" | "m_s2" => Ok(AccelUnit::MetrePerS2),
+            "cm/s2" | "cm/s^2" | "cm/s²" | "gal" => Ok(AccelUnit::CentimetrePerS2),
+            "mm/s2" | "mm/s^2" | "mm/s²" => Ok(AccelUnit::MillimetrePerS2),
+            other => Err(format!(
+                "unknown unit '{other}' (one of {})",
+                AccelUnit::NAMES
+            )),
+        }
+    }
+}
+
+/// The unit of a record's time column from its name: `_s`, `(s)`, `[s]` are
+/// seconds, `_ms`, `(ms)`, `[ms]` milliseconds; `None` when it states none.
+/// Returns the factor to seconds.
+pub fn time_unit_of_column(name: &str) -> Option<f64> {
+    let n: String = name.trim().to_lowercase().replace(' ', "");
+    if n.ends_with("_ms") || n.ends_with("(ms)") || n.ends_with("[ms]") {
+        Some(1e-3)
+    } else if n.ends_with("_s") || n.ends_with("(s)") || n.ends_with("[s]") || n.ends_with("(sec)")
+    {
+        Some(1.0)
+    } else {
+        None
+    }
+}
+
 impl Record {
     /// A record named on a command line: `elcentro`, `northridge`, or a path
     /// (`.AT2` read as PEER, anything else as CSV).
@@ -114,6 +219,9 @@ pub struct ReferenceSpec {
     pub duration_s: f64,
     /// Time scale of a record (0.5 halves its duration, as in the paper).
     pub time_scale: f64,
+    /// The unit of a CSV record's acceleration column, overriding its header
+    /// [default: the unit the header names; a header that names none is refused].
+    pub units: Option<AccelUnit>,
 }
 
 impl Shape {
@@ -154,6 +262,7 @@ impl ReferenceSpec {
             level: None,
             duration_s: 10.0,
             time_scale: 1.0,
+            units: None,
         }
     }
 }
@@ -165,8 +274,11 @@ pub struct Reference {
     pub values: Vec<f64>,
     /// What it is, for reports.
     pub description: String,
-    /// What the reader noticed and assumed (a column without a unit, …).
+    /// What the reader noticed and assumed.
     pub notes: Vec<String>,
+    /// The unit a record was read in and where that came from (`g (PEER AT2)`,
+    /// `m/s² (column 'Acceleration (m/s^2)')`); none for a synthetic reference.
+    pub unit: Option<String>,
 }
 
 fn setting(name: &'static str, allowed: &str, value: f64) -> LabError {
@@ -258,31 +370,53 @@ pub fn build(spec: &ReferenceSpec, fs: f64) -> Result<Reference, LabError> {
             );
             (v, d, Vec::new())
         }
-        Shape::Record(rec) => record(rec, spec.level, ts, fs)?,
+        Shape::Record(rec) => {
+            let (v, d, notes, unit) = record(rec, spec.level, spec.units, ts, fs)?;
+            return Ok(Reference {
+                values: v,
+                description: d,
+                notes,
+                unit: Some(unit),
+            });
+        }
     };
     Ok(Reference {
         values,
         description,
         notes,
+        unit: None,
     })
 }
 
-/// A record at `fs` after baseline correction, scaled to `level` if given.
+/// A record at `fs` after baseline correction, scaled to `level` if given; with
+/// the unit it was read in (`units` overrides a CSV header's).
 fn record(
     rec: &Record,
     level: Option<Level>,
+    units: Option<AccelUnit>,
     time_scale: f64,
     fs: f64,
-) -> Result<(Vec<f64>, String, Vec<String>), LabError> {
+) -> Result<(Vec<f64>, String, Vec<String>, String), LabError> {
     let mut notes = Vec::new();
-    let (name, dt, vals) = match rec {
+    let at2_unit = "g (PEER AT2)".to_string();
+    let (name, dt, vals, unit) = match rec {
         Record::ElCentro => {
             let r = parse_at2(ELCENTRO_AT2).map_err(core("El Centro"))?;
-            (format!("El Centro 1940 ({})", r.event), r.dt, r.values_g)
+            (
+                format!("El Centro 1940 ({})", r.event),
+                r.dt,
+                r.values_g,
+                at2_unit,
+            )
         }
         Record::Northridge => {
             let r = parse_at2(NORTHRIDGE_AT2).map_err(core("Northridge"))?;
-            (format!("Northridge 1994 ({})", r.event), r.dt, r.values_g)
+            (
+                format!("Northridge 1994 ({})", r.event),
+                r.dt,
+                r.values_g,
+                at2_unit,
+            )
         }
         Record::At2(p) | Record::Csv(p) => {
             let path = p.display().to_string();
@@ -295,10 +429,10 @@ fn record(
                 let text = std::fs::read_to_string(p)
                     .map_err(|e| LabError::Input(format!("cannot read {path}: {e}")))?;
                 let r = parse_at2(&text).map_err(|e| LabError::Input(format!("{path}: {e}")))?;
-                (format!("{path} ({})", r.event), r.dt, r.values_g)
+                (format!("{path} ({})", r.event), r.dt, r.values_g, at2_unit)
             } else {
-                let (dt, v) = record_from_csv(p, &mut notes)?;
-                (path, dt, v)
+                let (dt, v, unit) = record_from_csv(p, units, &mut notes)?;
+                (path, dt, v, unit)
             }
         }
     };
@@ -314,7 +448,7 @@ fn record(
     let left = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     if left <= 1e-6 * G {
         return Err(LabError::Input(format!(
-            "{name}: the record's peak is {:.3e} g after baseline correction: there is nothing to play (is the acceleration column the right one, and in g or m/s²?)",
+            "{name}: the record's peak is {:.3e} g after baseline correction (read in {unit}): there is nothing to play (is the acceleration column the right one, and its unit?)",
             left / G
         )));
     }
@@ -326,40 +460,64 @@ fn record(
         "{name}, time scale {time_scale}, {:.2} s, peak {peak:.3} g",
         vals.len() as f64 * dt_scaled
     );
-    Ok((v, description, notes))
+    Ok((v, description, notes, unit))
 }
 
-/// Unit of a record column from its name's suffix: `_m_s2` (or `m/s2`, `m/s^2`)
-/// is m/s², `_g` (or `(g)`) is g; a name without a unit is read as g, as
-/// documented, and noted. Returns the factor to g.
-fn column_unit_to_g(path: &Path, name: &str, notes: &mut Vec<String>) -> f64 {
-    let n = name.to_ascii_lowercase();
-    if n.ends_with("_m_s2") || n.ends_with("m/s2") || n.ends_with("m/s^2") || n.ends_with("(m/s2)")
-    {
-        1.0 / G
-    } else if n.ends_with("_g") || n.ends_with("(g)") || n == "g" {
-        1.0
-    } else {
-        notes.push(format!(
-            "{}: column '{name}' names no unit; read as g (name it accel_g or accel_m_s2 to say)",
-            path.display()
-        ));
-        1.0
-    }
-}
-
-fn record_from_csv(path: &Path, notes: &mut Vec<String>) -> Result<(f64, Vec<f64>), LabError> {
+fn record_from_csv(
+    path: &Path,
+    units: Option<AccelUnit>,
+    notes: &mut Vec<String>,
+) -> Result<(f64, Vec<f64>, String), LabError> {
     let names = read_header(path)?;
     if names.len() < 2 {
         return Err(LabError::Input(format!(
-            "{}: a record CSV needs a header and two columns (time in s, acceleration in g or m/s²); found {} column(s)",
+            "{}: a record CSV needs a header and two columns (time, then acceleration, each naming its unit: time_s, accel_g); found {} column(s)",
             path.display(),
             names.len()
         )));
     }
-    let to_g = column_unit_to_g(path, &names[1], notes);
+    let column = &names[1];
+    let (unit, unit_text) = match (units, AccelUnit::of_column(column)) {
+        (Some(u), Some(h)) if u != h => {
+            notes.push(format!(
+                "{}: column '{column}' names {} but the record is read in {}, as asked",
+                path.display(),
+                h.symbol(),
+                u.symbol()
+            ));
+            (
+                u,
+                format!(
+                    "{} (as asked; the column '{column}' names {})",
+                    u.symbol(),
+                    h.symbol()
+                ),
+            )
+        }
+        (Some(u), _) => (u, format!("{} (as asked, column '{column}')", u.symbol())),
+        (None, Some(h)) => (h, format!("{} (column '{column}')", h.symbol())),
+        (None, None) => {
+            return Err(LabError::UnknownUnit {
+                file: path.display().to_string(),
+                column: column.clone(),
+            });
+        }
+    };
+    let to_g = unit.to_g();
+    let time_factor = match time_unit_of_column(&names[0]) {
+        Some(f) => f,
+        None => {
+            notes.push(format!(
+                "{}: time column '{}' names no unit; read in seconds (name it time_s or time_ms to say)",
+                path.display(),
+                names[0]
+            ));
+            1.0
+        }
+    };
     let c = read_columns(path, &[&names[0], &names[1]])?;
-    let (t, a) = (&c.data[0], &c.data[1]);
+    let t: Vec<f64> = c.data[0].iter().map(|v| v * time_factor).collect();
+    let a = &c.data[1];
     if t.len() < 2 {
         return Err(LabError::Input(format!(
             "{}: the record needs at least 2 samples",
@@ -383,7 +541,7 @@ fn record_from_csv(path: &Path, notes: &mut Vec<String>) -> Result<(f64, Vec<f64
             )));
         }
     }
-    Ok((dt, a.iter().map(|v| v * to_g).collect()))
+    Ok((dt, a.iter().map(|v| v * to_g).collect(), unit_text))
 }
 
 /// Checks `reference` (at `fs`) against the rig's stroke, velocity and
@@ -430,12 +588,120 @@ pub fn check_against(
         preview: pv,
         beyond,
         fitting_peak_g: pv.peak_accel_m_s2 / G * pv.scale_to_fit * 0.99,
+        unit: reference.unit.clone(),
     })))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_column_s_unit_is_read_from_its_name_or_refused() {
+        use AccelUnit::*;
+        for (name, unit) in [
+            ("accel_g", Some(G)),
+            ("a (g)", Some(G)),
+            ("A [G]", Some(G)),
+            ("g", Some(G)),
+            ("accel_m_s2", Some(MetrePerS2)),
+            ("accel_ms2", Some(MetrePerS2)),
+            ("Acceleration (m/s^2)", Some(MetrePerS2)),
+            ("Acceleration (m/s2)", Some(MetrePerS2)),
+            ("acc m/s²", Some(MetrePerS2)),
+            ("a [m/s^2]", Some(MetrePerS2)),
+            ("a (cm/s^2)", Some(CentimetrePerS2)),
+            ("accel gal", Some(CentimetrePerS2)),
+            ("accel_gal", Some(CentimetrePerS2)),
+            ("a (mm/s^2)", Some(MillimetrePerS2)),
+            ("accel", None),
+            ("Acceleration", None),
+            ("acceleration (ft/s^2)", None),
+            ("signal", None),
+            ("tag", None),
+        ] {
+            assert_eq!(AccelUnit::of_column(name), unit, "{name}");
+        }
+        for (name, f) in [
+            ("time_s", Some(1.0)),
+            ("Time (s)", Some(1.0)),
+            ("t [s]", Some(1.0)),
+            ("time_ms", Some(1e-3)),
+            ("t (ms)", Some(1e-3)),
+            ("time", None),
+        ] {
+            assert_eq!(time_unit_of_column(name), f, "{name}");
+        }
+        assert_eq!("m/s2".parse::<AccelUnit>(), Ok(MetrePerS2));
+        assert_eq!("gal".parse::<AccelUnit>(), Ok(CentimetrePerS2));
+        assert!("ft/s2".parse::<AccelUnit>().is_err());
+    }
+
+    /// A CSV record is read in the unit its header names, refused when it names
+    /// none, and read in the unit given over the header; a time column in ms is
+    /// read as such; the unit read is reported, and a limit refusal names it.
+    #[test]
+    fn csv_records_take_their_unit_from_the_header_or_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, header: &str, dt: f64, scale: f64| {
+            let p = dir.path().join(name);
+            let mut text = format!("{header}\n");
+            for k in 0..4000 {
+                let t = k as f64 * 0.005;
+                let env = (std::f64::consts::PI * t / 20.0).sin().powi(2);
+                let a = 0.49 * (2.0 * std::f64::consts::PI * 2.0 * t).sin() * env;
+                text.push_str(&format!("{},{}\n", k as f64 * dt, a * scale));
+            }
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let peak = |r: &Reference| r.values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let spec = |p: &Path, units: Option<AccelUnit>| ReferenceSpec {
+            units,
+            ..ReferenceSpec::new(Shape::Record(Record::Csv(p.into())))
+        };
+        let ms2 = write("ms2.csv", "Time (s),Acceleration (m/s^2)", 0.005, 1.0);
+        let r = build(&spec(&ms2, None), 1000.0).unwrap();
+        assert!((peak(&r) - 0.49).abs() < 0.01, "{}", peak(&r));
+        assert_eq!(
+            r.unit.as_deref(),
+            Some("m/s² (column 'Acceleration (m/s^2)')")
+        );
+        let g = write("g.csv", "time_ms,accel_g", 5.0, 0.1);
+        let r = build(&spec(&g, None), 1000.0).unwrap();
+        assert!((peak(&r) - 0.049 * G).abs() < 0.01 * G, "{}", peak(&r));
+        assert!(r.notes.is_empty(), "{:?}", r.notes);
+        let plain = write("plain.csv", "time,accel", 0.005, 1.0);
+        match build(&spec(&plain, None), 1000.0) {
+            Err(LabError::UnknownUnit { column, .. }) => assert_eq!(column, "accel"),
+            other => panic!("{other:?}"),
+        }
+        let r = build(&spec(&plain, Some(AccelUnit::MetrePerS2)), 1000.0).unwrap();
+        assert!((peak(&r) - 0.49).abs() < 0.01);
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("names no unit; read in seconds"))
+        );
+        let r = build(&spec(&plain, Some(AccelUnit::CentimetrePerS2)), 1000.0).unwrap();
+        assert!((peak(&r) - 0.0049).abs() < 1e-4);
+        // Read in g, the same numbers are 9.81 times stronger: the refusal says in
+        // which unit it read them before it suggests a smaller peak.
+        let strong = write("strong.csv", "time_s,accel_g", 0.005, 8.0);
+        let r = build(&spec(&strong, None), 1000.0).unwrap();
+        let lim = sismo_core::plant::RigParams::default().limits;
+        match check_against(&lim, 1000.0, &r, &[Gsig::DAMPED]) {
+            Err(LabError::Limits(refusal)) => {
+                let m = refusal.message("--peak");
+                assert!(m.contains("read in g (column 'accel_g')"), "{m}");
+                assert!(
+                    m.find("read in").unwrap() < m.find("--peak").unwrap(),
+                    "{m}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 
     #[test]
     fn embedded_records_build_at_their_own_level_and_time_scale() {

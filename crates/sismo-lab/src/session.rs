@@ -9,13 +9,14 @@
 //! ```no_run
 //! use sismo_lab::controllers::ControllerKind;
 //! use sismo_lab::reference::{Record, ReferenceSpec, Shape};
-//! use sismo_lab::session::{DesignSource, RigChoice, RunRequest, plan};
+//! use sismo_lab::session::{DesignSource, RigCheck, RigChoice, RunRequest, plan};
 //! let spec = ReferenceSpec { time_scale: 0.5, ..ReferenceSpec::new(Shape::Record(Record::ElCentro)) };
 //! let request = RunRequest {
-//!     controller: ControllerKind::Precision,
+//!     controller: Some(ControllerKind::Precision),
 //!     design: DesignSource::File("design.json".into()),
 //!     rig: RigChoice::DesignsOwn,
 //!     reference: spec,
+//!     rig_check: RigCheck::Refuse,
 //! };
 //! let prepared = plan(&request).unwrap().design(&mut |_| {}).unwrap();
 //! println!("{} on {}", prepared.reference.description, prepared.rig_desc);
@@ -54,21 +55,149 @@ pub enum RigChoice {
 /// What a test asks for.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRequest {
-    /// The controller.
-    pub controller: ControllerKind,
+    /// The controller [default: `precision`, or where the design does not offer
+    /// it the best it does: `proposed`, `ffinv`, then `tvc`].
+    pub controller: Option<ControllerKind>,
     /// The design.
     pub design: DesignSource,
     /// The rig.
     pub rig: RigChoice,
     /// The reference.
     pub reference: ReferenceSpec,
+    /// What to do with a design made on another table than the rig's twin.
+    pub rig_check: RigCheck,
+}
+
+/// What a design made on another table than the one it is played on gets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RigCheck {
+    /// Refused ([`LabError::OtherRig`]) when the tables differ by more than
+    /// [`RIG_TOLERANCE`].
+    Refuse,
+    /// Played, with a warning naming each difference.
+    Warn,
+}
+
+/// How far a rig may differ from the design's table in moving mass, valve
+/// natural frequency and oil-column frequency, as a fraction (10 %).
+pub const RIG_TOLERANCE: f64 = 0.10;
+
+/// One way a rig differs from the table a design was made on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigDifference {
+    /// What differs (`moving mass`, `valve natural frequency`, `oil-column frequency`).
+    pub what: &'static str,
+    /// Its value on the design's table.
+    pub design: f64,
+    /// Its value on this rig.
+    pub rig: f64,
+    /// The unit of both.
+    pub unit: &'static str,
+}
+
+impl std::fmt::Display for RigDifference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} {:.1} {} in the design, {:.1} {} on this rig ({:+.0} %)",
+            self.what,
+            self.design,
+            self.unit,
+            self.rig,
+            self.unit,
+            100.0 * (self.rig / self.design - 1.0)
+        )
+    }
+}
+
+/// The quantities that set a table's dynamics, as the comparison of two tables
+/// reads them: the moving mass (platform, payload, rod and specimen, kg), the
+/// valve's natural frequency (Hz) and the oil column's (Merritt's ωh at
+/// mid-stroke, Hz; none if the rig file's hydraulics give none).
+pub fn table_figures(p: &RigParams) -> [(&'static str, Option<f64>, &'static str); 3] {
+    let oil = sismo_core::plant::merritt(p, 0.0)
+        .ok()
+        .map(|m| m.omega_h / (2.0 * std::f64::consts::PI))
+        .filter(|f| f.is_finite() && *f > 0.0);
+    [
+        (
+            "moving mass",
+            Some(p.moving_mass() + p.specimen.mass_kg),
+            "kg",
+        ),
+        (
+            "valve natural frequency",
+            Some(p.valve.natural_freq_hz),
+            "Hz",
+        ),
+        ("oil-column frequency", oil, "Hz"),
+    ]
+}
+
+/// Where `rig` differs from `design_rig` by more than [`RIG_TOLERANCE`].
+pub fn rig_differences(design_rig: &RigParams, rig: &RigParams) -> Vec<RigDifference> {
+    table_figures(design_rig)
+        .into_iter()
+        .zip(table_figures(rig))
+        .filter_map(|((what, d, unit), (_, r, _))| {
+            let (d, r) = (d?, r?);
+            ((r - d).abs() > RIG_TOLERANCE * d.abs()).then_some(RigDifference {
+                what,
+                design: d,
+                rig: r,
+                unit,
+            })
+        })
+        .collect()
+}
+
+/// Checks that `design` was made on a table like `rig` (see [`rig_differences`]):
+/// `Ok` with the warnings to show when it was not and `check` lets it play, else
+/// the refusal. A design that does not know its table's parameters (made on a
+/// rig over UDP before designs recorded them) gets a warning saying so.
+pub fn check_rig(
+    design: &Design,
+    rig: &RigParams,
+    rig_desc: &str,
+    check: RigCheck,
+) -> Result<Vec<String>, LabError> {
+    let Some(made_on) = &design.rig.params else {
+        return Ok(vec![format!(
+            "the design was made on {} ({}) and does not record that table's parameters: it cannot be checked against {rig_desc}",
+            design.rig.description, design.rig.io
+        )]);
+    };
+    let differences = rig_differences(made_on, rig);
+    if differences.is_empty() {
+        return Ok(Vec::new());
+    }
+    match check {
+        RigCheck::Refuse => Err(LabError::OtherRig {
+            design_table: format!("{} ({})", design.rig.description, design.rig.io),
+            rig: rig_desc.to_string(),
+            differences,
+        }),
+        RigCheck::Warn => Ok(vec![format!(
+            "the design was made on another table ({} ({})) than {rig_desc}, played anyway: {}",
+            design.rig.description,
+            design.rig.io,
+            differences
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join("; ")
+        )]),
+    }
 }
 
 /// A request checked: everything but the design, which may still have to be made.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    /// The controller.
+    /// The controller (when none was asked, `precision`, changed once the
+    /// design is known if it does not offer it).
     pub kind: ControllerKind,
+    /// The controller was asked for (not the default).
+    pub kind_asked: bool,
     /// The rig (the twin's parameters, and the limits the supervisor enforces).
     pub params: RigParams,
     /// Where the rig came from.
@@ -81,6 +210,8 @@ pub struct Plan {
     pub loaded: Option<(Design, PathBuf)>,
     /// The settings to make it with otherwise.
     pub settings: DesignSettings,
+    /// What a lab must know that was let through (a design of another table).
+    pub warnings: Vec<String>,
 }
 
 /// A test ready to play.
@@ -100,6 +231,8 @@ pub struct Prepared {
     pub design: Design,
     /// Where the design came from (its file), or `None` when it was just made.
     pub design_file: Option<PathBuf>,
+    /// What a lab must know that was let through (a design of another table).
+    pub warnings: Vec<String>,
 }
 
 /// The rig to run on: a rig file, else the design's own twin, else the embedded
@@ -135,11 +268,15 @@ pub fn plan(request: &RunRequest) -> Result<Plan, LabError> {
     };
     let design = loaded.as_ref().map(|(d, _)| d);
     let (params, rig_desc) = rig_for(&request.rig, design)?;
+    let warnings = match design {
+        Some(d) => check_rig(d, &params, &rig_desc, request.rig_check)?,
+        None => Vec::new(),
+    };
     let gsig = design.map_or(settings.gsig, |d| d.tvc.gsig);
     let gi = design.map_or(settings.generator_inverse, |d| d.generator_inverse);
     let fs = params.simulation.sample_rate_hz;
     let reference = build(&request.reference, fs)?;
-    let kind = request.controller;
+    let kind = request.controller.unwrap_or(ControllerKind::Precision);
     let preview = check_against(
         &params.limits,
         fs,
@@ -148,12 +285,14 @@ pub fn plan(request: &RunRequest) -> Result<Plan, LabError> {
     )?;
     Ok(Plan {
         kind,
+        kind_asked: request.controller.is_some(),
         params,
         rig_desc,
         reference,
         preview,
         loaded,
         settings,
+        warnings,
     })
 }
 
@@ -195,14 +334,43 @@ impl Plan {
             ),
         };
         check_rate(&design, &self.params)?;
+        let mut warnings = self.warnings;
+        let mut kind = self.kind;
+        let mut preview = self.preview;
+        let offered = crate::controllers::available(&design);
+        if !self.kind_asked && !offered.contains(&kind) {
+            let fallback = [
+                ControllerKind::Proposed,
+                ControllerKind::Ffinv,
+                ControllerKind::Tvc,
+            ]
+            .into_iter()
+            .find(|k| offered.contains(k))
+            .unwrap_or(ControllerKind::Tvc);
+            warnings.push(format!(
+                "the design does not offer {kind} (see its notes): {fallback} plays instead"
+            ));
+            kind = fallback;
+            preview = check_against(
+                &self.params.limits,
+                self.params.simulation.sample_rate_hz,
+                &self.reference,
+                &[commanded_generator(
+                    design.tvc.gsig,
+                    design.generator_inverse,
+                    kind,
+                )],
+            )?;
+        }
         Ok(Prepared {
-            kind: self.kind,
+            kind,
             params: self.params,
             rig_desc: self.rig_desc,
             reference: self.reference,
-            preview: self.preview,
+            preview,
             design,
             design_file,
+            warnings,
         })
     }
 }
@@ -244,4 +412,46 @@ pub fn replay_drive(
     reference.values = r;
     reference.description = format!("the reference of the drive {}", path.display());
     Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tables_that_differ_by_more_than_a_tenth_are_named_with_both_values() {
+        let base = RigParams::default();
+        assert!(rig_differences(&base, &base).is_empty());
+        // 5 % more payload mass: within the tolerance.
+        let mut near = base.clone();
+        near.mass.payload_kg += 0.05 * base.moving_mass();
+        assert!(rig_differences(&base, &near).is_empty());
+        // The newcomer's rig: 400 kg payload, an 80 Hz valve.
+        let mut other = base.clone();
+        other.mass.payload_kg = 400.0;
+        other.valve.natural_freq_hz = 80.0;
+        let d = rig_differences(&base, &other);
+        let what: Vec<&str> = d.iter().map(|x| x.what).collect();
+        assert_eq!(
+            what,
+            [
+                "moving mass",
+                "valve natural frequency",
+                "oil-column frequency"
+            ]
+        );
+        assert_eq!((d[0].design, d[0].rig), (540.0, 790.0));
+        assert_eq!((d[1].design, d[1].rig), (120.0, 80.0));
+        // The oil column's frequency falls as the square root of the mass.
+        let ratio = d[2].rig / d[2].design;
+        assert!((ratio - (540.0f64 / 790.0).sqrt()).abs() < 0.02, "{ratio}");
+        assert!(
+            d[0].to_string()
+                .contains("540.0 kg in the design, 790.0 kg on this rig (+46 %)")
+        );
+        // A specimen counts in the moving mass.
+        let mut loaded = base.clone();
+        loaded.specimen.mass_kg = 100.0;
+        assert_eq!(rig_differences(&base, &loaded)[0].rig, 640.0);
+    }
 }

@@ -70,6 +70,9 @@ pub struct StudyReference {
     pub time_scale: Option<f64>,
     /// Seed of a random reference [default: 1].
     pub seed: Option<u64>,
+    /// The unit of a CSV record's acceleration column (`g`, `m/s2`, `cm/s2`,
+    /// `mm/s2`), overriding its header [default: the header's].
+    pub units: Option<String>,
 }
 
 impl StudyReference {
@@ -88,7 +91,20 @@ impl StudyReference {
             allowed: "LO,HI in Hz with 0 ≤ LO < HI".into(),
             value: band.into(),
         })?;
+        let units = self
+            .units
+            .as_deref()
+            .map(|u| {
+                u.parse::<crate::reference::AccelUnit>()
+                    .map_err(|_| LabError::Setting {
+                        name: "units",
+                        allowed: crate::reference::AccelUnit::NAMES.into(),
+                        value: u.into(),
+                    })
+            })
+            .transpose()?;
         Ok(ReferenceSpec {
+            units,
             shape: Shape::named(
                 &name,
                 band_hz,
@@ -145,6 +161,7 @@ impl StudyFile {
             frequency: None,
             time_scale: Some(time_scale),
             seed: Some(1),
+            units: None,
         };
         StudyFile {
             controllers: Some(
@@ -248,6 +265,8 @@ pub struct StudyRun<'a> {
     pub shard: Option<(usize, usize)>,
     /// Threads (0: every core).
     pub threads: usize,
+    /// What was let through that a lab must know, for the document.
+    pub warnings: Vec<String>,
 }
 
 impl StudyPlan {
@@ -328,6 +347,7 @@ impl StudyPlan {
             noise_seed: self.noise_seed,
             cases: total,
             unstable_when: UnstableWhen::library(),
+            warnings: r.warnings,
         };
         let rows: Vec<CaseRow> = results.iter().map(|c| CaseRow::of(c, &names)).collect();
         Ok(StudyDocument::new(

@@ -142,7 +142,8 @@ impl Table for RtTable<'_> {
         RigSource {
             io: self.io_name.clone(),
             description: format!("rig at {}", self.io_name),
-            params: None,
+            // What its rig file declares: a later play compares its own table with it.
+            params: Some(self.params.clone()),
         }
     }
     fn twin_params(&self) -> Option<&RigParams> {

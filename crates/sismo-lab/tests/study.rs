@@ -204,6 +204,7 @@ fn a_plan_runs_whole_or_in_shards_that_merge_into_it_and_refuses_another_rate() 
     let run = |shard: Option<(usize, usize)>| {
         plan.run(
             StudyRun {
+                warnings: Vec::new(),
                 nominal: &params,
                 rig: "embedded default".into(),
                 design: &d,
@@ -236,6 +237,7 @@ fn a_plan_runs_whole_or_in_shards_that_merge_into_it_and_refuses_another_rate() 
     let e = plan
         .run(
             StudyRun {
+                warnings: Vec::new(),
                 nominal: &fast,
                 rig: "fast".into(),
                 design: &d,

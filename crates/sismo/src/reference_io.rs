@@ -16,9 +16,11 @@ pub use sismo_lab::reference::Reference;
 #[derive(ClapArgs, Debug, Clone)]
 pub struct RefArgs {
     /// random, multisine, sine, sweep, elcentro (1940, embedded), northridge
-    /// (1994 aftershock, embedded), or a file: PEER .AT2, or CSV with a header whose
-    /// first column is time in s and second the acceleration — in m/s² when its name
-    /// ends in _m_s2, in g otherwise (name it _g to say so).
+    /// (1994 aftershock, embedded), or a file: PEER .AT2 (in g), or CSV with a header
+    /// whose first column is time and second the acceleration, each naming its unit:
+    /// time_s, (s), time_ms, (ms); accel_g, (g), [g], accel_m_s2, (m/s^2), m/s²,
+    /// (cm/s^2), gal, (mm/s^2). An acceleration column that names no unit is
+    /// refused: give --units.
     #[arg(long, value_name = "KIND|FILE", default_value = "random")]
     pub reference: String,
     /// Band of random and multisine references, Hz; sweep from LO to HI.
@@ -43,6 +45,15 @@ pub struct RefArgs {
     /// Seed of a random reference.
     #[arg(long, default_value_t = sismo_lab::settings::defaults::SEED)]
     pub seed: u64,
+    /// Unit of a CSV record's acceleration column: g, m/s2, cm/s2 (gal) or mm/s2;
+    /// overrides what its header says [default: the unit the header names].
+    #[arg(long, value_name = "UNIT", value_parser = parse_units)]
+    pub units: Option<sismo_lab::reference::AccelUnit>,
+}
+
+/// `--units UNIT`.
+pub fn parse_units(s: &str) -> Result<sismo_lab::reference::AccelUnit, String> {
+    s.parse()
 }
 
 fn band(s: &str) -> Result<(f64, f64)> {
@@ -72,6 +83,7 @@ impl RefArgs {
             level,
             duration_s: self.duration,
             time_scale: self.time_scale,
+            units: self.units,
         })
     }
 }

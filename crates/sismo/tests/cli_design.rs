@@ -217,9 +217,11 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     let err = stderr(&o);
     assert!(err.contains("[identification] 5 s of 30 s"), "{err}");
     let design = json(&d.join("d2.json"));
-    // Tuned from measurements: the rig's parameters were never seen.
+    // Tuned from measurements: the rig's physics were never used; the design
+    // records what the rig file declares (here the embedded default), so that a
+    // later play on another table is checked against it.
     assert_eq!(design["tvc"]["tuning"]["method"], "measured");
-    assert!(design["rig"]["params"].is_null());
+    assert_eq!(design["rig"]["params"]["mass"]["payload_kg"], 150.0);
     assert_eq!(design["rig"]["io"], io.as_str());
     // precision's candidates were validated one after another on the same table,
     // each starting where the previous one left it (off centre: the generator
@@ -227,7 +229,7 @@ fn a_design_made_over_udp_gives_a_feedforward_that_beats_tvc() {
     assert!(design["precision"]["runs"].as_array().unwrap().len() >= 6);
     assert!(err.contains("[ffinv-npzi] 5 s of 6 s"), "{err}");
     // The chamber pressures cross the boundary: friction is identified on the rig,
-    // the rig file's friction never read (over UDP the design has no rig params).
+    // the rig file's friction never read.
     assert!(err.contains("[friction test] 5 s of 10 s"), "{err}");
     let coulomb = design["friction"]["fit"]["model"]["coulomb_n"]
         .as_f64()

@@ -26,9 +26,18 @@ fn rt_with(
     seconds: &str,
     extra: &[&str],
 ) -> Output {
+    // Over UDP rt needs a design (it never designs on a twin for a rig): one made
+    // on the embedded twin, as a lab would bring one to a hardware-in-the-loop
+    // test of that twin.
+    let design = dir.join("rt-design.json");
+    if !design.exists() {
+        design_on_twin(dir, "20", "rt-design.json");
+    }
     Command::new(bin())
         .args([
             "rt",
+            "--design",
+            "rt-design.json",
             "--io",
             io,
             "--overruns",
@@ -441,10 +450,13 @@ fn a_keyed_link_runs_and_bad_keys_are_refused() {
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&key).unwrap(), text);
 
+    design_on_twin(d, "20", "rt-design.json");
     let (mut server, addr) = twin(d, &["--key-file", "lab.key"]);
     let o = Command::new(bin())
         .args([
             "rt",
+            "--design",
+            "rt-design.json",
             "--io",
             &format!("udp://{addr}"),
             "--key-file",

@@ -52,6 +52,19 @@ pub fn lab(e: sismo_lab::LabError) -> anyhow::Error {
             name.replace('_', "-")
         )),
         LabError::Limits(r) => user(r.message("--peak")),
+        LabError::OtherRig { rig, .. } => {
+            let make = if rig == "embedded default" {
+                "sismo design --out design.json".to_string()
+            } else {
+                format!("sismo design --rig {rig} --out design.json")
+            };
+            user(format!(
+                "{e} (`{make}` makes one; --allow-other-rig plays this one anyway)"
+            ))
+        }
+        LabError::UnknownUnit { .. } => user(format!(
+            "{e} with --units g|m/s2|cm/s2 (it overrides the header)"
+        )),
         _ if e.is_user_error() => user(e.to_string()),
         _ => anyhow::Error::new(e),
     }

@@ -11,7 +11,7 @@ use sismo_core::plant::RigParams;
 use sismo_lab::controllers::ControllerKind;
 use sismo_lab::design::Design;
 use sismo_lab::procedure::{DesignOutcome, DesignSettings};
-use sismo_lab::session::{self, DesignSource, RigChoice, RunRequest};
+use sismo_lab::session::{self, DesignSource, RigCheck, RigChoice, RunRequest};
 use sismo_lab::summary::RunSummary;
 use sismo_rt::offline::RunRecord;
 use std::path::Path;
@@ -90,12 +90,17 @@ pub struct Prepared {
     pub design: Design,
     /// Where the design came from.
     pub design_desc: String,
+    /// What was let through that a lab must know (printed already; for
+    /// summary.json).
+    pub warnings: Vec<String>,
 }
 
 /// Options of [`prepare`], as the user typed them.
 pub struct PrepareArgs<'a> {
-    /// `--controller`.
-    pub controller: &'a str,
+    /// `--controller` [default: precision, or the best the design offers].
+    pub controller: Option<&'a str>,
+    /// `--allow-other-rig`: play a design made on another table, with a warning.
+    pub allow_other_rig: bool,
     /// `--design`.
     pub design: Option<&'a Path>,
     /// `--rig`.
@@ -118,8 +123,10 @@ pub struct PrepareArgs<'a> {
 /// `out/design.json`).
 pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
     refuse_earlier_results(a.out, a.force)?;
-    let kind = ControllerKind::parse(a.controller)
-        .map_err(|e| user(format!("--controller '{}': {e}", a.controller)))?;
+    let kind = a
+        .controller
+        .map(|c| ControllerKind::parse(c).map_err(|e| user(format!("--controller '{c}': {e}"))))
+        .transpose()?;
     if a.design.is_some() && (a.gsig.is_some() || a.tvc.is_some()) {
         return Err(user(
             "--gsig and --tvc choose how a design is made; a saved --design already fixes them \
@@ -139,6 +146,11 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         design,
         rig: rig_choice(a.rig),
         reference: a.reference.spec()?,
+        rig_check: if a.allow_other_rig {
+            RigCheck::Warn
+        } else {
+            RigCheck::Refuse
+        },
     };
     let plan = session::plan(&request).map_err(lab)?;
     for n in &plan.reference.notes {
@@ -154,6 +166,12 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         );
     }
     let p = plan.design(&mut step_printer()).map_err(lab)?;
+    for w in &p.warnings {
+        eprintln!("warning: {w}");
+    }
+    if let Some(u) = &p.reference.unit {
+        eprintln!("the record is read in {u}");
+    }
     let design_desc = match &p.design_file {
         Some(f) => f.display().to_string(),
         None => {
@@ -171,6 +189,7 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         preview: p.preview,
         design: p.design,
         design_desc,
+        warnings: p.warnings,
     })
 }
 

@@ -65,6 +65,10 @@ pub struct Args {
     /// .AT2 / CSV file (see `sismo run --help`).
     #[arg(long, value_name = "KIND|FILE", default_value = "elcentro")]
     reference: String,
+    /// Unit of a CSV record's acceleration column: g, m/s2, cm/s2 or mm/s2
+    /// [default: the unit its header names].
+    #[arg(long, value_name = "UNIT", value_parser = crate::reference_io::parse_units)]
+    units: Option<sismo_lab::reference::AccelUnit>,
     /// Peak of both references, g.
     #[arg(long, value_name = "G", default_value_t = sismo_lab::settings::defaults::REFERENCE_PEAK_G)]
     peak: f64,
@@ -145,6 +149,7 @@ impl Args {
         let record = RefArgs {
             reference: self.reference.clone(),
             time_scale: self.time_scale,
+            units: self.units,
             ..random.clone()
         };
         Ok(ExperimentSpec {
@@ -166,6 +171,7 @@ impl Args {
             frequency: 10.0,
             time_scale: 1.0,
             seed: self.seed,
+            units: None,
         }
     }
 

@@ -46,9 +46,16 @@ use std::path::PathBuf;
 #[derive(ClapArgs, Debug)]
 #[command(allow_negative_numbers = true)]
 pub struct Args {
-    /// Controller whose drive is iterated (any of `sismo run --help`).
-    #[arg(long, value_name = "NAME", default_value = "precision")]
-    pub controller: String,
+    /// Controller whose drive is iterated (any of `sismo run --help`) [default:
+    /// precision, or the best the design offers].
+    #[arg(long, value_name = "NAME")]
+    pub controller: Option<String>,
+    /// Play a design made on another table (moving mass, valve or oil-column
+    /// frequency more than 10 % away from this rig's), with a warning in the
+    /// console and in summary.json [default: refused].
+    #[arg(long)]
+    pub allow_other_rig: bool,
+
     /// Design file from `sismo design` [default: design on the rig's twin first].
     #[arg(long, value_name = "FILE.json")]
     pub design: Option<PathBuf>,
@@ -130,6 +137,14 @@ fn parse_target(s: &str) -> Result<Target> {
 
 pub fn run(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
+    if matches!(backend, Backend::Udp(_)) && a.design.is_none() {
+        // A design made here would be the twin's, not this rig's.
+        return Err(user(format!(
+            "--io {} iterates on a rig: give the design measured on it with --design (make one \
+             with `sismo design --io {} --rig RIG.toml --out design.json`)",
+            a.io, a.io
+        )));
+    }
     a.dashboard.only_on_a_rig(&backend)?;
     a.link.only_on_a_rig(&backend)?;
     let settings = IterateSettings {
@@ -142,7 +157,8 @@ pub fn run(a: Args) -> Result<()> {
     };
     settings.validate().map_err(lab)?;
     let prepared = prepare(&PrepareArgs {
-        controller: &a.controller,
+        controller: a.controller.as_deref(),
+        allow_other_rig: a.allow_other_rig || matches!(backend, Backend::Udp(_)),
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: None,

@@ -53,9 +53,16 @@ pub struct Args {
     #[arg(long, value_name = "SCHEME", default_value = "twin")]
     io: String,
     /// Controller: tvc, ffinv, ffinv-zpetc, ffinv-npzi, ffinv-preview, proposed,
-    /// proposed-zpetc, precision (see `sismo run --help`).
-    #[arg(long, value_name = "NAME", default_value = "tvc")]
-    controller: String,
+    /// proposed-zpetc, precision (see `sismo run --help`) [default: precision, or
+    /// the best the design offers].
+    #[arg(long, value_name = "NAME")]
+    controller: Option<String>,
+    /// Play a design made on another table (moving mass, valve or oil-column
+    /// frequency more than 10 % away from this rig's), with a warning in the
+    /// console and in summary.json [default: refused].
+    #[arg(long)]
+    allow_other_rig: bool,
+
     /// Design file from `sismo design` [default: design on the rig's twin first and
     /// save it in the output folder].
     #[arg(long, value_name = "FILE.json")]
@@ -117,6 +124,16 @@ pub fn run_cmd(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
     a.link.only_on_a_rig(&backend)?;
     a.link.budget()?;
+    let over_udp = matches!(backend, Backend::Udp(_));
+    if over_udp && a.design.is_none() {
+        // A design made here would be the twin's, not this rig's.
+        return Err(user(format!(
+            "--io {} plays a rig: give the design measured on it with --design (make one with \
+             `sismo design --io {} --rig RIG.toml --out design.json`); without --design rt \
+             would design on a twin and play that on the rig",
+            a.io, a.io
+        )));
+    }
     let Prepared {
         kind,
         params,
@@ -124,9 +141,12 @@ pub fn run_cmd(a: Args) -> Result<()> {
         mut reference,
         design,
         design_desc,
+        mut warnings,
         ..
     } = prepare(&PrepareArgs {
-        controller: &a.controller,
+        controller: a.controller.as_deref(),
+        // Over UDP the rig file only declares the rig: a difference is said, not refused.
+        allow_other_rig: a.allow_other_rig || over_udp,
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: a.gsig.as_deref(),
@@ -135,6 +155,15 @@ pub fn run_cmd(a: Args) -> Result<()> {
         out: &a.out,
         force: a.force,
     })?;
+    if over_udp && design.rig.io != a.io {
+        let w = format!(
+            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
+             the link (`sismo design --io {}`) before trusting its feedforwards",
+            design.rig.description, design.rig.io, a.io, a.io
+        );
+        eprintln!("warning: {w}");
+        warnings.push(w);
+    }
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
     let drive = crate::cli::prepare::replayed_drive(
@@ -249,6 +278,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
             recorder: stats,
             link,
             tracking: tracking.clone(),
+            warnings,
         },
     );
     write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
@@ -273,6 +303,7 @@ struct RtRun<'a> {
     recorder: RecorderStats,
     link: Option<LinkDoc>,
     tracking: RunSummary,
+    warnings: Vec<String>,
 }
 
 /// summary.json of the run: the tracking, the loop's timing, the supervisor's
@@ -322,6 +353,8 @@ fn rt_document(a: &Args, report: &RtReport, r: RtRun<'_>) -> RtDocument {
         link: r.link,
         // Rows the recorder or the in-memory copy (which the figures above come
         // from) could not take; the recorder's own count is under "recorder".
+        reference_unit: r.reference.unit.clone(),
+        warnings: r.warnings,
         rows_dropped: report.dropped,
         summary: r.tracking,
     }

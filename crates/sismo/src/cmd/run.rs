@@ -40,9 +40,16 @@ pub struct Args {
     /// Controller: tvc, ffinv (ZMETC, the paper's), ffinv-zpetc, ffinv-npzi,
     /// ffinv-preview, proposed (ZMETC + observer, the paper's), proposed-zpetc, or
     /// precision (the design's best feedforward on its validation runs). Every
-    /// feedforward beyond the paper's inverts the TVC's reference generator.
-    #[arg(long, value_name = "NAME", default_value = "tvc")]
-    pub controller: String,
+    /// feedforward beyond the paper's inverts the TVC's reference generator
+    /// [default: precision, or the best the design offers: proposed, ffinv, tvc].
+    #[arg(long, value_name = "NAME")]
+    pub controller: Option<String>,
+    /// Play a design made on another table (moving mass, valve or oil-column
+    /// frequency more than 10 % away from this rig's), with a warning in the
+    /// console and in summary.json [default: refused].
+    #[arg(long)]
+    pub allow_other_rig: bool,
+
     /// Design file from `sismo design` [default: design on the rig's twin first and
     /// save it in the output folder].
     #[arg(long, value_name = "FILE.json")]
@@ -89,8 +96,10 @@ pub fn run(a: Args) -> Result<()> {
         preview: pv,
         design,
         design_desc,
+        warnings,
     } = prepare(&PrepareArgs {
-        controller: &a.controller,
+        controller: a.controller.as_deref(),
+        allow_other_rig: a.allow_other_rig,
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: a.gsig.as_deref(),
@@ -135,6 +144,8 @@ pub fn run(a: Args) -> Result<()> {
         rig: rig_desc,
         noise_seed: a.noise_seed,
         sensing: sismo_lab::controllers::sensing_summary(&design, kind, &reference.values),
+        reference_unit: reference.unit.clone(),
+        warnings,
         sismo_version: env!("CARGO_PKG_VERSION").into(),
         summary: out.summary.clone(),
     };

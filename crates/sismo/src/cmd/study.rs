@@ -67,6 +67,11 @@ pub struct Args {
     /// Design file of the nominal rig [default: design on the nominal twin first].
     #[arg(long, value_name = "FILE.json")]
     design: Option<PathBuf>,
+    /// Play a design made on another table than the nominal rig (moving mass,
+    /// valve or oil-column frequency more than 10 % away), with a warning in the
+    /// console and in study.json [default: refused].
+    #[arg(long)]
+    allow_other_rig: bool,
     /// The nominal rig [default: the design's twin, else the embedded one].
     #[arg(long, value_name = "FILE.toml")]
     rig: Option<PathBuf>,
@@ -103,6 +108,23 @@ pub fn run(a: Args) -> Result<()> {
     // The nominal rig and its design.
     let loaded = a.design.as_deref().map(load_design).transpose()?;
     let (nominal, rig_desc) = rig_for(a.rig.as_deref(), loaded.as_ref())?;
+    let warnings = match &loaded {
+        Some(d) => sismo_lab::session::check_rig(
+            d,
+            &nominal,
+            &rig_desc,
+            if a.allow_other_rig {
+                sismo_lab::session::RigCheck::Warn
+            } else {
+                sismo_lab::session::RigCheck::Refuse
+            },
+        )
+        .map_err(lab)?,
+        None => Vec::new(),
+    };
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     let settings = DesignSettings::default();
     let fs = nominal.simulation.sample_rate_hz;
     let mut references = Vec::new();
@@ -171,6 +193,7 @@ pub fn run(a: Args) -> Result<()> {
                 references,
                 shard,
                 threads: a.threads,
+                warnings,
             },
             &|| bar.inc(1),
         )

@@ -15,14 +15,18 @@ use std::time::Duration;
 /// for hardware-in-the-loop simulation in a second process. It serves one session
 /// at a time (the first controller that says Hello), ignoring and counting datagrams
 /// from anyone else; after a Bye it waits for the next controller, each session
-/// starting the twin at rest, until --sessions have been served or --idle-timeout
-/// passes without traffic.
+/// starting the twin at rest. It stays up until stopped (Ctrl-C), --sessions have
+/// been served, or --idle-timeout (if given) passes without a controller. A
+/// session whose controller falls silent for 10 s ends, and the next is awaited.
 ///
 /// Without --key-file it listens on loopback only; with one (the same file as the
 /// controller's, from `sismo key`) every datagram is authenticated and it may listen
 /// on any address.
 ///
 /// Example: sismo twin --listen 127.0.0.1:47000   (then: sismo rt --io udp://127.0.0.1:47000 ...)
+/// A session whose controller sends nothing for this long ends, s.
+const SESSION_SILENCE_S: f64 = 10.0;
+
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// Address to listen on; port 0 picks a free port (printed). Another address
@@ -40,9 +44,10 @@ pub struct Args {
     /// Seed of the twin's sensor noise.
     #[arg(long, default_value_t = sismo_lab::settings::defaults::NOISE_SEED)]
     seed: u64,
-    /// Exit after this many seconds without a datagram.
-    #[arg(long, value_name = "S", default_value_t = 10.0)]
-    idle_timeout: f64,
+    /// Exit after this many seconds without a controller [default: stay up until
+    /// stopped].
+    #[arg(long, value_name = "S")]
+    idle_timeout: Option<f64>,
     /// Exit after serving this many sessions [default: no limit].
     #[arg(long, value_name = "N")]
     sessions: Option<u64>,
@@ -85,8 +90,8 @@ pub fn run(a: Args) -> Result<()> {
             a.delay_ms
         )));
     }
-    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
-        return Err(user("--idle-timeout must be positive"));
+    if a.idle_timeout.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+        return Err(user("--idle-timeout must be a positive number of seconds"));
     }
     let params = load_rig(a.rig.as_deref())?;
     let key = a.key_file.as_deref().map(load_key).transpose()?;
@@ -117,19 +122,28 @@ pub fn run(a: Args) -> Result<()> {
     }
     let mut server = TwinServer::new(&params, a.seed)
         .faults(faults)
-        .idle(Duration::from_secs_f64(a.idle_timeout))
+        .idle(Duration::from_secs_f64(
+            a.idle_timeout
+                .map_or(SESSION_SILENCE_S, |t| t.min(SESSION_SILENCE_S)),
+        ))
         .key(key);
     let mut served = 0u64;
+    let mut last = std::time::Instant::now();
     while a.sessions.is_none_or(|n| served < n) {
         let st = server.serve(&sock)?;
         if !st.session {
-            eprintln!(
-                "no controller for {} s: {served} session{} served",
-                a.idle_timeout,
-                if served == 1 { "" } else { "s" }
-            );
-            break;
+            match a.idle_timeout {
+                Some(t) if last.elapsed().as_secs_f64() >= t => {
+                    eprintln!(
+                        "no controller for {t} s: {served} session{} served",
+                        if served == 1 { "" } else { "s" }
+                    );
+                    break;
+                }
+                _ => continue,
+            }
         }
+        last = std::time::Instant::now();
         served += 1;
         eprintln!(
             "session {served} over: {} commands; ignored: {} malformed, {} foreign, {} stale, \
