@@ -1006,8 +1006,11 @@ pub struct RtDocument {
     pub io: String,
     /// Ticks played.
     pub ticks: usize,
-    /// The controlled abort, with its tick and time, if the run was aborted.
-    pub aborted: Option<String>,
+    /// True when the run ended in a controlled abort.
+    pub aborted: bool,
+    /// The controlled abort in words, with its tick and time (none when the run
+    /// completed).
+    pub abort: Option<String>,
     /// The abort's kind.
     pub abort_cause: Option<String>,
     /// The tick of the abort.

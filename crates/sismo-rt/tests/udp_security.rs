@@ -41,6 +41,8 @@ fn foreign_and_malformed_datagrams_are_ignored_and_counted() {
         1,
     );
     let mut io = UdpIo::connect(addr, 42, Some(1000.0), LinkBudget::default(), None).unwrap();
+    // sismo twin says in its Welcome that it is a twin.
+    assert!(io.is_twin());
     for _ in 0..50 {
         io.exchange(0.01).unwrap();
     }
@@ -431,6 +433,8 @@ fn the_controller_counts_unauthenticated_answers() {
         }
     });
     let mut io = UdpIo::connect(addr, 9, Some(1000.0), LinkBudget::default(), Some(key)).unwrap();
+    // A rig whose Welcome carries only its rate is a rig, not a twin.
+    assert!(!io.is_twin());
     // Command 1: only an unkeyed answer, which is not taken: lost, bridged.
     let m = io.exchange(0.0).unwrap();
     assert_eq!(m.accel, 0.0, "an unauthenticated answer was taken");

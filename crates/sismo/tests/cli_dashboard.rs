@@ -185,12 +185,7 @@ fn the_dashboard_streams_the_recording_needs_its_token_and_stops_the_run() {
     // The stream ended with the run: its last status covers every recorded row, and
     // its running RMS index is the summary's.
     let summary = json(&tmp.path().join("rt/summary.json"));
-    assert!(
-        summary["aborted"]
-            .as_str()
-            .unwrap()
-            .contains("operator stop")
-    );
+    assert!(summary["abort"].as_str().unwrap().contains("operator stop"));
     assert_eq!(
         summary["recorder"]["written"].as_u64().unwrap() as usize,
         rows.len()
@@ -251,7 +246,7 @@ fn a_stalled_page_loses_frames_never_ticks() {
     assert_eq!(rows.len(), ticks);
     assert_eq!(summary["recorder"]["dropped"], 0);
     assert_eq!(summary["rows_dropped"], 0);
-    assert!(summary["aborted"].is_null());
+    assert!(summary["aborted"] == false && summary["abort"].is_null());
     // Not slowed down: the run took its own length plus start-up, not the page's
     // 9 s stall on top.
     let run_s = ticks as f64 / 1000.0;

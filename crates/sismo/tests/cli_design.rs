@@ -149,7 +149,7 @@ fn rt_runs_the_proposed_controller_over_udp_close_to_the_offline_run() {
     );
     // The twin over UDP reports the platform's motion: the true index is there.
     assert!(s["rms_index_true_accel"].as_f64().unwrap() > 0.0);
-    assert!(s["aborted"].is_null());
+    assert!(s["aborted"] == false && s["abort"].is_null());
     assert_eq!(s["controller"], "proposed");
     assert_eq!(s["link"]["lost"], 0);
     // The twin sends its pressures too; the rig is stored as JSON in meta.json.

@@ -15,6 +15,9 @@ fn rt_run_records_every_tick_with_timing() {
     let o = sismo(
         &[
             "rt",
+            // The recording and the clock are tested on TVC (no pre-actuation).
+            "--controller",
+            "tvc",
             "--io",
             "twin",
             "--overruns",
@@ -65,6 +68,8 @@ fn the_hybrid_wait_is_chosen_and_reported() {
     let o = sismo(
         &[
             "rt",
+            "--controller",
+            "tvc",
             "--overruns",
             "record",
             "--reference",
@@ -97,6 +102,9 @@ fn recording_survives_sigkill_up_to_the_last_flush() {
     let mut child = Command::new(env!("CARGO_BIN_EXE_sismo"))
         .args([
             "rt",
+            // The recording and the clock are tested on TVC (no pre-actuation).
+            "--controller",
+            "tvc",
             "--io",
             "twin",
             "--overruns",
@@ -202,7 +210,7 @@ fn the_tracking_envelope_stops_a_run_that_tracks_worse_than_it_allows() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("tight/summary.json")).unwrap())
             .unwrap();
-    assert_eq!(s["abort_cause"], "tracking_error", "{}", s["aborted"]);
+    assert_eq!(s["abort_cause"], "tracking_error", "{}", s["abort"]);
     assert_eq!(s["error_band"], 0.5);
     let o = rt("3", "loose");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -88,7 +88,7 @@ fn udp_and_in_process_runs_track_the_same() {
     assert!(worst <= 1e-12, "worst difference {worst}");
     let s = summary(d, "udp");
     assert_eq!(s["link"]["lost"], 0);
-    assert!(s["aborted"].is_null());
+    assert!(s["aborted"] == false && s["abort"].is_null());
     assert_eq!(s["on_overrun"], "record");
 }
 
@@ -109,7 +109,7 @@ fn expect_abort(extra: &[&str], needles: &[&str]) -> serde_json::Value {
         "{err}"
     );
     let s = summary(d, "f");
-    let why = s["aborted"].as_str().unwrap_or("");
+    let why = s["abort"].as_str().unwrap_or("");
     assert!(
         needles.iter().any(|n| why.contains(n)),
         "{extra:?}: aborted = {why}"
@@ -167,7 +167,7 @@ fn a_rig_killed_mid_run_ends_in_a_controlled_abort_within_100_ms() {
     assert!(
         cause == "io_disconnected" || cause == "io_timeout",
         "{}",
-        s["aborted"]
+        s["abort"]
     );
     let lost = column(&d, "k", "link_lost");
     let tick = s["abort_tick"].as_u64().unwrap() as usize;
@@ -230,7 +230,7 @@ fn occasional_loss_is_bridged_and_counted_over_a_long_run() {
     let s = summary(d, "lossy");
     let lost = s["link"]["lost"].as_u64().unwrap();
     assert!(lost > 60 && lost < 400, "{lost} answers lost of 60 000");
-    assert!(s["aborted"].is_null());
+    assert!(s["aborted"] == false && s["abort"].is_null());
     // run.csv's link_lost channel counts them as they happen.
     let ll = column(d, "lossy", "link_lost");
     assert_eq!(*ll.last().unwrap() as u64, lost);
@@ -276,7 +276,7 @@ fn a_twin_that_dies_mid_run_aborts() {
     assert!(
         cause == "io_disconnected" || cause == "io_timeout",
         "{}",
-        s["aborted"]
+        s["abort"]
     );
 }
 
@@ -380,9 +380,9 @@ fn operator_stop_ramps_down_holds_and_records_the_cause() {
     assert_eq!(status.code(), Some(1));
     let s = summary(d, "s");
     assert!(
-        s["aborted"].as_str().unwrap().contains("operator stop"),
+        s["abort"].as_str().unwrap().contains("operator stop"),
         "{}",
-        s["aborted"]
+        s["abort"]
     );
     let cmd = column(d, "s", "valve_command");
     let phase = column(d, "s", "safety_phase");

@@ -175,8 +175,8 @@ impl TwinServer {
         let mut tx = [0u8; MAX_LEN];
         let fs = self.params.simulation.sample_rate_hz;
         let welcome = |tx: &mut [u8; MAX_LEN], to: SocketAddr, session: u64| {
-            let n =
-                Datagram::new(Kind::Welcome, session, 0, mono_ns(origin), 0, &[fs]).encode(tx, key);
+            let n = Datagram::new(Kind::Welcome, session, 0, mono_ns(origin), 0, &[fs, 1.0])
+                .encode(tx, key);
             sock.send_to(&tx[..n], to)
         };
         // A Hello that ended the previous session opens this one.
@@ -398,12 +398,20 @@ pub struct UdpIo {
     answered: u64,
     last: Measurement,
     fs: f64,
+    /// The rig said in its Welcome that it is a twin.
+    twin: bool,
     key: Option<Key>,
     /// Link statistics.
     pub stats: LinkStats,
 }
 
 impl UdpIo {
+    /// True when the rig said in its Welcome that it is a digital twin (`sismo
+    /// twin --listen`): it steps once per command, so a late tick harms nothing.
+    pub fn is_twin(&self) -> bool {
+        self.twin
+    }
+
     /// Binds a local socket, opens a session with the rig at `peer` (Hello → Welcome,
     /// five tries) and checks that the rig runs at `fs` (`None`: take the rig's rate,
     /// see [`Io::fs`]). With a `key` every datagram is authenticated both ways;
@@ -467,6 +475,8 @@ impl UdpIo {
                     && d.session == session
                 {
                     let rig_fs = if d.n >= 1 { d.values[0] } else { f64::NAN };
+                    // A second value of 1 says the rig is a twin (`sismo twin`).
+                    let twin = d.n >= 2 && d.values[1] == 1.0;
                     if !(rig_fs.is_finite() && rig_fs > 0.0) {
                         return Err(std::io::Error::other(format!(
                             "the rig at {peer} announced no valid sample rate ({rig_fs})"
@@ -496,6 +506,7 @@ impl UdpIo {
                         answered: 0,
                         last: Measurement::default(),
                         fs: rig_fs,
+                        twin,
                         key,
                         stats: LinkStats::default(),
                     });

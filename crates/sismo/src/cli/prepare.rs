@@ -239,3 +239,40 @@ pub fn rig_description(rig: Option<&Path>) -> String {
     rig.map(|p| p.display().to_string())
         .unwrap_or_else(|| "embedded default".into())
 }
+
+/// The console's lines of a run's tracking, the same for `sismo run` and `sismo
+/// rt`: the RMS indices and the lag, the lab's metrics and, when the controller
+/// tracks the platform, the sensing path's floor.
+pub fn print_run(kind: ControllerKind, s: &RunSummary, sensing: &serde_json::Value) {
+    let pct = |v: Option<f64>| {
+        v.map(|x| format!("{:.2} %", 100.0 * x))
+            .unwrap_or_else(|| "–".into())
+    };
+    println!(
+        "{}: RMS index (eq. 27) {} measured, {} true table acceleration, {} in band (0–60 Hz); shift {} samples (+ late, − early)",
+        kind.name(),
+        pct(s.rms_index),
+        pct(s.rms_index_true_accel),
+        pct(s.rms_index_in_band_60hz),
+        s.delay_samples
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "–".into())
+    );
+    let m = &s.metrics;
+    println!(
+        "lab metrics: peak error {}, correlation {}, response spectrum within ±10 % at {} of its ordinates, PSD within ±3 dB at {} of its lines",
+        pct(m.peak_error),
+        m.correlation
+            .map(|c| format!("{c:.4}"))
+            .unwrap_or_else(|| "–".into()),
+        pct(m.srs_within_10pct),
+        pct(m.psd_within_3db)
+    );
+    if let Some(f) = sensing["floor"].as_f64() {
+        println!(
+            "sensing: {} tracks the platform; the sensing path alone (anti-alias lag, the joint) puts {:.2} % between platform and sensor on this reference, the measured index of a platform that tracked exactly",
+            kind.name(),
+            100.0 * f
+        );
+    }
+}

@@ -84,9 +84,11 @@ pub struct Args {
     realtime: bool,
     /// What a loop overrun (a tick that misses its period) does: abort, as a real
     /// table needs, or record (count it in the summary and go on), only for a twin,
-    /// which steps once per command whatever the clock says.
-    #[arg(long, value_name = "POLICY", default_value = "abort", value_parser = parse_overruns)]
-    overruns: OverrunPolicy,
+    /// which steps once per command whatever the clock says [default: record on a
+    /// twin (in process, or a `sismo twin` that says so when it welcomes the
+    /// controller), abort on a rig].
+    #[arg(long, value_name = "POLICY", value_parser = parse_overruns)]
+    overruns: Option<OverrunPolicy>,
     /// Replay a drive saved by `sismo iterate` (its DIR/drive.csv): the reference and
     /// the drive come from the file; give the design and controller it was iterated
     /// with.
@@ -178,6 +180,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
     // before meta.json and run.csv exist.
     let mut udp: Option<UdpIo> = None;
     let mut twin_io;
+    let mut on_a_twin = true;
     let io: &mut dyn Io = match backend {
         Backend::Twin => {
             twin_io = TwinIo {
@@ -187,9 +190,17 @@ pub fn run_cmd(a: Args) -> Result<()> {
         }
         Backend::Udp(addr) => {
             let link = connect_udp(addr, Some(fs), &format!("--io {}", a.io), &a.link)?;
+            on_a_twin = link.is_twin();
             udp.insert(link)
         }
     };
+    // A twin steps once per command whatever the clock says: a late tick is
+    // counted, not a reason to stop. A rig aborts.
+    let overruns = a.overruns.unwrap_or(if on_a_twin {
+        OverrunPolicy::Record
+    } else {
+        OverrunPolicy::Abort
+    });
     if (io.fs() - fs).abs() > 1e-9 * fs {
         return Err(user(format!(
             "the design is for {fs} Hz but the twin runs at {} Hz; make a design for this rig",
@@ -224,7 +235,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
     )
     .map_err(|e| user(e.to_string()))?;
     let limits = SafetyLimits {
-        overruns: a.overruns,
+        overruns,
         error_band: a.error_band,
         ..SafetyLimits::for_rig_at(&params, fs)
     };
@@ -279,10 +290,15 @@ pub fn run_cmd(a: Args) -> Result<()> {
             link,
             tracking: tracking.clone(),
             warnings,
+            overruns,
         },
     );
     write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
-    print_outcome(&report, &tracking, kind);
+    print_outcome(&report, &summary, kind);
+    println!(
+        "wrote {}/run.csv, meta.json and summary.json",
+        a.out.display()
+    );
     if let Some(d) = &dashboard {
         d.finish();
     }
@@ -304,6 +320,7 @@ struct RtRun<'a> {
     link: Option<LinkDoc>,
     tracking: RunSummary,
     warnings: Vec<String>,
+    overruns: OverrunPolicy,
 }
 
 /// summary.json of the run: the tracking, the loop's timing, the supervisor's
@@ -318,10 +335,11 @@ fn rt_document(a: &Args, report: &RtReport, r: RtRun<'_>) -> RtDocument {
         reference: r.reference.description.clone(),
         io: a.io.clone(),
         ticks: report.ticks,
-        aborted: report.abort_text(),
+        aborted: report.abort.is_some(),
+        abort: report.abort_text(),
         abort_cause: report.abort.map(|(c, _)| c.kind().to_string()),
         abort_tick: report.abort.map(|(_, t)| t),
-        on_overrun: a.overruns.name().into(),
+        on_overrun: r.overruns.name().into(),
         wait: WaitDoc::of(r.wait),
         error_band: a.error_band,
         sensing: sismo_lab::controllers::sensing_summary(r.design, r.kind, &r.reference.values),
@@ -377,21 +395,13 @@ fn link_doc(u: &mut UdpIo) -> LinkDoc {
     }
 }
 
-/// The console's two lines: the loop's timing and the tracking.
-fn print_outcome(report: &RtReport, tracking: &RunSummary, kind: ControllerKind) {
+/// The console's lines: the loop's timing, then the tracking as `sismo run`
+/// prints it.
+fn print_outcome(report: &RtReport, summary: &RtDocument, kind: ControllerKind) {
     let (j, w) = (report.jitter, report.work);
     println!(
         "{} ticks; wake-up lateness p50 {:.0} µs, p99 {:.0} µs, p99.9 {:.0} µs, max {:.0} µs, {} overruns; work p99 {:.1} µs",
         report.ticks, j.p50_us, j.p99_us, j.p999_us, j.max_us, j.overruns, w.p99_us
     );
-    let pct = |v: Option<f64>| {
-        v.map(|x| format!("{:.2} %", 100.0 * x))
-            .unwrap_or_else(|| "–".into())
-    };
-    println!(
-        "{}: RMS index (eq. 27) {} measured, {} true table acceleration",
-        kind.name(),
-        pct(tracking.rms_index),
-        pct(tracking.rms_index_true_accel)
-    );
+    crate::cli::prepare::print_run(kind, &summary.summary, &summary.sensing);
 }

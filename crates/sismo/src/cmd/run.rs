@@ -151,38 +151,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     write_run_csv(&a.out.join("run.csv"), &out.record)?;
     write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;
-    let pct = |v: Option<f64>| {
-        v.map(|x| format!("{:.2} %", 100.0 * x))
-            .unwrap_or_else(|| "–".into())
-    };
-    println!(
-        "{}: RMS index (eq. 27) {} measured, {} true table acceleration, {} in band (0–60 Hz); shift {} samples (+ late, − early)",
-        kind.name(),
-        pct(out.summary.rms_index),
-        pct(out.summary.rms_index_true_accel),
-        pct(out.summary.rms_index_in_band_60hz),
-        out.summary
-            .delay_samples
-            .map(|v| v.to_string())
-            .unwrap_or_else(|| "–".into())
-    );
-    let m = &out.summary.metrics;
-    println!(
-        "lab metrics: peak error {}, correlation {}, response spectrum within ±10 % at {} of its ordinates, PSD within ±3 dB at {} of its lines",
-        pct(m.peak_error),
-        m.correlation
-            .map(|c| format!("{c:.4}"))
-            .unwrap_or_else(|| "–".into()),
-        pct(m.srs_within_10pct),
-        pct(m.psd_within_3db)
-    );
-    if let Some(f) = summary.sensing["floor"].as_f64() {
-        println!(
-            "sensing: {} tracks the platform; the sensing path alone (anti-alias lag, the joint) puts {:.2} % between platform and sensor on this reference, the measured index of a platform that tracked exactly",
-            kind.name(),
-            100.0 * f
-        );
-    }
+    crate::cli::prepare::print_run(kind, &out.summary, &summary.sensing);
     println!("wrote {}/run.csv and summary.json", a.out.display());
     Ok(())
 }
