@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Browser test of the live dashboard: runs `sismo rt` on the twin with --dashboard,
 # loads the page in headless Chromium twice, two seconds apart, and saves both
-# screenshots. It fails if the page does not load, if a screenshot is empty, or if
-# the two are the same picture (the traces did not move).
+# screenshots; then reads the page's DOM. It fails if the page does not load, if a
+# screenshot is empty, if the two are the same picture (the traces did not move),
+# or if a plot's y axis shows fewer than three distinct labelled ticks (an axis
+# that reads only "0" has no scale).
 #
 #   bash tools/dashboard-browser-test.sh [SISMO_BINARY] [OUT_DIR]
 #
@@ -52,6 +54,21 @@ if cmp -s "$out/dashboard-1.png" "$out/dashboard-2.png"; then
   echo "the two screenshots are identical: the traces did not move" >&2
   exit 1
 fi
+# Every y axis with a scale: the page writes each plot's labelled ticks on its panel.
+"$browser" --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
+  --disable-background-networking --disable-component-update --disable-sync \
+  --user-data-dir="$out/profile" --window-size=1400,1000 \
+  --virtual-time-budget=3000 --dump-dom "$url" >"$out/dom.html" 2>/dev/null
+for panel in c-acc c-disp c-valve c-p; do
+  tag=$(grep -o "<div id=\"$panel\"[^>]*>" "$out/dom.html" | head -n 1)
+  ticks=$(printf '%s' "$tag" | sed -n 's/.*data-ticks="\([0-9]*\)".*/\1/p')
+  labels=$(printf '%s' "$tag" | sed -n 's/.*data-labels="\([^"]*\)".*/\1/p')
+  if [ -z "$ticks" ] || [ "$ticks" -lt 3 ]; then
+    echo "the $panel plot's y axis has ${ticks:-no} labelled ticks (${labels:-none}): it shows no scale" >&2
+    exit 1
+  fi
+  echo "$panel: $ticks y ticks ($labels)"
+done
 wait $pid || true
 trap - EXIT
-echo "dashboard browser test: 2 screenshots in $out (they differ: the traces move)"
+echo "dashboard browser test: 2 screenshots in $out (they differ: the traces move); every y axis has a scale"

@@ -37,6 +37,7 @@ fn references(fs: f64) -> (Vec<f64>, Vec<f64>) {
         level: peak,
         duration_s: 10.0,
         time_scale: 0.5,
+        units: None,
     };
     let random = ReferenceSpec {
         shape: Shape::Random {
@@ -46,6 +47,7 @@ fn references(fs: f64) -> (Vec<f64>, Vec<f64>) {
         level: peak,
         duration_s: 30.0,
         time_scale: 1.0,
+        units: None,
     };
     (
         build(&record, fs).unwrap().values,
