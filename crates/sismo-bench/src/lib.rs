@@ -299,7 +299,7 @@ fn setup_study(_: &Context) -> Box<dyn FnMut()> {
     use sismo_lab::study::{apply, draw_variants, matrix, run_cases};
     let d = default_design();
     let p = RigParams::default();
-    let ranges = sismo_lab::study::default_ranges();
+    let ranges = sismo_lab::study::default_ranges_for(&p);
     // Variants 1–8 (the nominal, variant 0, is left out).
     let variants = draw_variants(&ranges, 8, 1).expect("valid ranges");
     let rigs: Vec<RigParams> = variants[1..]

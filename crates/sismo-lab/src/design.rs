@@ -480,6 +480,10 @@ pub struct PrecisionChoice {
     pub validation: String,
     /// Every candidate's result.
     pub runs: Vec<ValidationRun>,
+    /// The candidate chosen, as named in `runs` (absent in designs written
+    /// before designs said it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chosen: Option<String>,
 }
 
 /// What `precision` makes follow the reference.

@@ -984,6 +984,7 @@ pub fn choose_precision(
             friction_delay_samples: 0,
             validation: validation.clone(),
             runs: Vec::new(),
+            chosen: None,
         };
         batch.push((choice, candidate_label(kind, friction), design.clone()));
     }
@@ -1110,6 +1111,7 @@ pub fn choose_precision(
             ));
             design.precision = Some(PrecisionChoice {
                 validation,
+                chosen: Some(b.controller.clone()),
                 runs,
                 ..choice
             });

@@ -120,13 +120,23 @@ impl std::str::FromStr for Parameter {
     }
 }
 
-/// The ranges of the default study (`sismo study` without a study file): payload
-/// 0–300 kg, specimen 0–200 kg, bulk modulus ×0.7–1.1, friction ×0.5–2, valve
-/// bandwidth ×0.7–1.3, sensor noise ×0.5–3.
-pub fn default_ranges() -> BTreeMap<String, [f64; 2]> {
+/// The default study's ranges, relative to the nominal rig `nominal`: the
+/// payload its own ± half the moving mass (never below 0 kg), a specimen of up to
+/// 0.4 of the moving mass, the oil's bulk modulus × 0.7–1.1, friction × 0.5–2,
+/// the valve's bandwidth × 0.7–1.3 and the sensors' noise × 0.5–3. Every range
+/// holds the nominal rig.
+pub fn default_ranges_for(nominal: &RigParams) -> BTreeMap<String, [f64; 2]> {
+    let moving = nominal.moving_mass() + nominal.specimen.mass_kg;
+    let payload = nominal.mass.payload_kg;
     [
-        ("payload_kg", [0.0, 300.0]),
-        ("specimen_mass_kg", [0.0, 200.0]),
+        (
+            "payload_kg",
+            [(payload - 0.5 * moving).max(0.0), payload + 0.5 * moving],
+        ),
+        (
+            "specimen_mass_kg",
+            [0.0, (0.4 * moving).max(nominal.specimen.mass_kg)],
+        ),
         ("bulk_modulus_scale", [0.7, 1.1]),
         ("friction_scale", [0.5, 2.0]),
         ("valve_bandwidth_scale", [0.7, 1.3]),
@@ -135,6 +145,15 @@ pub fn default_ranges() -> BTreeMap<String, [f64; 2]> {
     .into_iter()
     .map(|(k, r)| (k.to_string(), r))
     .collect()
+}
+
+/// The nominal rig's value of a parameter (a scale's is 1).
+pub fn nominal_value(p: Parameter, nominal: &RigParams) -> f64 {
+    match p {
+        Parameter::PayloadKg => nominal.mass.payload_kg,
+        Parameter::SpecimenMassKg => nominal.specimen.mass_kg,
+        _ => 1.0,
+    }
 }
 
 /// One rig variant: the parameters it changes (names of [`Parameter`]) and

@@ -16,7 +16,9 @@ use crate::documents::{
 };
 use crate::reference::Reference;
 use crate::reference::{ReferenceSpec, Shape, parse_band};
-use crate::study::{Variant, default_ranges, draw_variants, grid_variants};
+use crate::study::{
+    Parameter, Variant, default_ranges_for, draw_variants, grid_variants, nominal_value,
+};
 use crate::study::{apply, matrix, run_cases};
 use serde::Deserialize;
 use sismo_core::plant::RigParams;
@@ -42,7 +44,8 @@ pub struct StudyFile {
     /// The references [default: random 2–45 Hz and El Centro ×0.5, 0.5 g].
     #[serde(default)]
     pub reference: Vec<StudyReference>,
-    /// Parameter = [lo, hi]: variants drawn uniformly.
+    /// Parameter = [lo, hi]: variants drawn uniformly [default: ranges relative
+    /// to the nominal rig, [`default_ranges_for`]].
     pub ranges: Option<BTreeMap<String, [f64; 2]>>,
     /// Parameter = [v1, v2, …]: every combination.
     pub grid: Option<BTreeMap<String, Vec<f64>>>,
@@ -134,6 +137,9 @@ pub struct StudyPlan {
     pub variants: Vec<Variant>,
     /// Seed of the sensors' noise.
     pub noise_seed: u64,
+    /// What the plan lets through that a lab should know (a range that leaves
+    /// the nominal rig out).
+    pub warnings: Vec<String>,
 }
 
 impl StudyFile {
@@ -149,7 +155,7 @@ impl StudyFile {
 
     /// The default study: tvc, ffinv, proposed and precision; random 2–45 Hz
     /// 0.5 g 10 s and El Centro ×0.5 at 0.5 g; 16 variants drawn (seed 1) over
-    /// [`default_ranges`]; noise seed 7.
+    /// ranges relative to the nominal rig ([`default_ranges_for`]); noise seed 7.
     pub fn default_study() -> StudyFile {
         let r = |name: &str, reference: &str, time_scale: f64| StudyReference {
             name: name.into(),
@@ -173,7 +179,7 @@ impl StudyFile {
             seed: Some(1),
             noise_seed: Some(crate::settings::defaults::NOISE_SEED),
             reference: vec![r("random", "random", 1.0), r("elcentro", "elcentro", 0.5)],
-            ranges: Some(default_ranges()),
+            ranges: None,
             grid: None,
         }
     }
@@ -181,8 +187,14 @@ impl StudyFile {
     /// The plan: what the file leaves out from the default study, `variants`
     /// (if given) in place of the file's count. Refuses an unknown controller,
     /// none at all, a reference name empty or given twice, ranges and a grid
-    /// together, and more than [`MAX_VARIANTS`] variants.
-    pub fn plan(&self, variants: Option<usize>) -> Result<StudyPlan, LabError> {
+    /// together, and more than [`MAX_VARIANTS`] variants. Ranges left out are
+    /// relative to `nominal`; a file's range or grid that leaves the nominal
+    /// value out is let through with a warning.
+    pub fn plan(
+        &self,
+        variants: Option<usize>,
+        nominal: &RigParams,
+    ) -> Result<StudyPlan, LabError> {
         let defaults = StudyFile::default_study();
         let controllers: Vec<ControllerKind> = self
             .controllers
@@ -228,8 +240,36 @@ impl StudyFile {
             }
             (_, Some(g)) => grid_variants(g)?,
             (Some(r), None) => draw_variants(r, n, seed)?,
-            (None, None) => draw_variants(&default_ranges(), n, seed)?,
+            (None, None) => draw_variants(&default_ranges_for(nominal), n, seed)?,
         };
+        let mut warnings = Vec::new();
+        let spans: Vec<(String, f64, f64)> = match (&self.ranges, &self.grid) {
+            (_, Some(g)) => g
+                .iter()
+                .map(|(k, v)| {
+                    let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    (k.clone(), lo, hi)
+                })
+                .collect(),
+            (Some(r), None) => r
+                .iter()
+                .map(|(k, [lo, hi])| (k.clone(), *lo, *hi))
+                .collect(),
+            (None, None) => Vec::new(),
+        };
+        for (name, lo, hi) in spans {
+            let Ok(p) = name.parse::<Parameter>() else {
+                continue;
+            };
+            let v = nominal_value(p, nominal);
+            if !(lo <= v && v <= hi) {
+                warnings.push(format!(
+                    "study: {name} spans {lo}–{hi} but the nominal rig's is {v}: every variant {} than the nominal rig, which the figures will show as the design's fragility or margin",
+                    if hi < v { "is lower" } else { "is higher" }
+                ));
+            }
+        }
         if variants.len() > MAX_VARIANTS + 1 {
             return Err(LabError::Settings(format!(
                 "study: the grid makes {} variants; at most {MAX_VARIANTS}",
@@ -243,6 +283,7 @@ impl StudyFile {
             noise_seed: self
                 .noise_seed
                 .unwrap_or(crate::settings::defaults::NOISE_SEED),
+            warnings,
         })
     }
 }
@@ -370,10 +411,15 @@ mod tests {
     #[test]
     fn the_default_study_names_only_known_parameters() {
         let d = StudyFile::default_study();
-        let plan = d.plan(Some(3)).unwrap();
+        let plan = d.plan(Some(3), &RigParams::default()).unwrap();
         assert_eq!(plan.variants.len(), 4);
         assert!(plan.variants[0].values.is_empty());
-        for (k, [lo, hi]) in d.ranges.unwrap() {
+        assert!(
+            d.ranges.is_none(),
+            "the default ranges follow the nominal rig"
+        );
+        for (k, [lo, hi]) in default_ranges_for(&RigParams::default()) {
+            k.parse::<Parameter>().unwrap();
             for x in &plan.variants[1..] {
                 assert!((lo..=hi).contains(&x.values[&k]), "{k}");
             }
@@ -385,7 +431,9 @@ mod tests {
     #[test]
     fn a_plan_refuses_what_cannot_run() {
         let file = |text: &str| -> StudyFile { toml::from_str(text).unwrap() };
-        let refused = |f: StudyFile, n: Option<usize>| f.plan(n).unwrap_err().to_string();
+        let refused = |f: StudyFile, n: Option<usize>| {
+            f.plan(n, &RigParams::default()).unwrap_err().to_string()
+        };
         assert!(refused(file("controllers = []"), None).contains("no controllers"));
         assert!(refused(file("controllers = [\"fast\"]"), None).contains("controller 'fast'"));
         assert!(
@@ -397,7 +445,13 @@ mod tests {
         assert!(refused(file(both), None).contains("not both"));
         // A grid makes every combination, beside the nominal rig.
         let grid = file("[grid]\npayload_kg = [0, 100, 200]\nfriction_scale = [1, 2]\n");
-        assert_eq!(grid.plan(None).unwrap().variants.len(), 7);
+        assert_eq!(
+            grid.plan(None, &RigParams::default())
+                .unwrap()
+                .variants
+                .len(),
+            7
+        );
     }
 
     #[test]
@@ -421,5 +475,53 @@ mod tests {
                 .to_string()
                 .contains("band must lie in")
         );
+    }
+
+    /// The default ranges follow the nominal rig: on a 400 kg-payload table the
+    /// payloads drawn lie around 400 kg, not below it; a file's range that leaves
+    /// the nominal value out is warned about, one that holds it is not.
+    #[test]
+    fn default_ranges_hold_the_nominal_rig_and_a_range_beside_it_is_warned_about() {
+        let mut heavy = RigParams::default();
+        heavy.mass.payload_kg = 400.0;
+        let plan = StudyFile::default_study().plan(Some(64), &heavy).unwrap();
+        assert!(plan.warnings.is_empty(), "{:?}", plan.warnings);
+        let payloads: Vec<f64> = plan.variants[1..]
+            .iter()
+            .map(|v| v.values["payload_kg"])
+            .collect();
+        let moving = heavy.moving_mass();
+        assert!(
+            payloads
+                .iter()
+                .all(|p| (400.0 - 0.5 * moving..=400.0 + 0.5 * moving).contains(p))
+        );
+        let below = payloads.iter().filter(|p| **p < 400.0).count();
+        assert!((16..=48).contains(&below), "{below} of 64 below nominal");
+        for (name, range) in crate::study::default_ranges_for(&heavy) {
+            let v = nominal_value(name.parse().unwrap(), &heavy);
+            assert!(
+                range[0] <= v && v <= range[1],
+                "{name} {range:?} leaves out {v}"
+            );
+        }
+        let file = |ranges: &[(&str, [f64; 2])]| StudyFile {
+            ranges: Some(ranges.iter().map(|(k, r)| (k.to_string(), *r)).collect()),
+            ..StudyFile::default()
+        };
+        let plan = file(&[("payload_kg", [0.0, 300.0])])
+            .plan(Some(2), &heavy)
+            .unwrap();
+        assert_eq!(plan.warnings.len(), 1, "{:?}", plan.warnings);
+        assert!(plan.warnings[0].contains("payload_kg spans 0–300 but the nominal rig's is 400"));
+        assert!(plan.warnings[0].contains("is lower"));
+        let plan = file(&[
+            ("payload_kg", [300.0, 500.0]),
+            ("friction_scale", [1.2, 2.0]),
+        ])
+        .plan(Some(2), &heavy)
+        .unwrap();
+        assert_eq!(plan.warnings.len(), 1, "{:?}", plan.warnings);
+        assert!(plan.warnings[0].contains("friction_scale"));
     }
 }

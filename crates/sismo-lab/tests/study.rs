@@ -192,7 +192,9 @@ fn a_plan_runs_whole_or_in_shards_that_merge_into_it_and_refuses_another_rate() 
          [grid]\npayload_kg = [0, 250]\n",
     )
     .unwrap();
-    let plan = file.plan(None).unwrap();
+    let plan = file
+        .plan(None, &sismo_core::plant::RigParams::default())
+        .unwrap();
     assert_eq!(plan.cases(), 3 * 2);
     let fs = params.simulation.sample_rate_hz;
     let references = || {

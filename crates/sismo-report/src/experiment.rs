@@ -64,6 +64,14 @@ pub fn write_report(
             .and_then(|n| n.parse::<u32>().ok())
             .unwrap_or(u32::MAX)
     });
+    // Files numbered as the report numbers them: the results first, then the design.
+    for (i, f) in result_figs
+        .iter_mut()
+        .chain(design_figs.iter_mut())
+        .enumerate()
+    {
+        renumber(out, f, i + 1)?;
+    }
     let mut timings = outcome.timings.clone();
     timings.push(Timing {
         step: "figures".into(),
@@ -127,6 +135,30 @@ pub fn write_report(
         &html::rig_summary(params, &settings.rig_description),
     )?;
     Ok(report)
+}
+
+/// Renames a figure's PNG and SVG (`figures/figK_name.*`) to the number `n` the
+/// report gives it (`figures/figNN_name.*`).
+fn renumber(out: &Path, f: &mut Figure, n: usize) -> Result<()> {
+    let Some(rest) = f
+        .png
+        .strip_prefix("figures/fig")
+        .and_then(|r| r.split_once('_').map(|(_, name)| name.to_string()))
+    else {
+        return Ok(());
+    };
+    let png = format!("figures/fig{n:02}_{rest}");
+    for (from, to) in [
+        (f.png.clone(), png.clone()),
+        (f.png.replace(".png", ".svg"), png.replace(".png", ".svg")),
+    ] {
+        if from != to && out.join(&from).exists() {
+            std::fs::rename(out.join(&from), out.join(&to))
+                .map_err(|e| sismo_lab::LabError::Io(format!("renaming {from} to {to}: {e}")))?;
+        }
+    }
+    f.png = png;
+    Ok(())
 }
 
 /// A figure whose PNG is named relative to the report's folder.
@@ -932,39 +964,50 @@ fn design_tables(d: &Value) -> String {
     if !pr.is_null() {
         out += &format!(
             "<h3>precision: the feedforward chosen on evidence</h3><p class=\"small\">Validation test: {}. \
-             Chosen: <b>{}</b> (lowest measured index).</p>",
+             Chosen: <b>{}</b>, in bold below, on what any table can tell: the measured index and \
+             the platform's index estimated from the measurement through the inverse sensing path \
+             (the twin's true platform index is shown beside them, for comparison; it chose nothing).</p>",
             esc(pr["validation"].as_str().unwrap_or("")),
-            esc(&format!(
-                "ffinv-{}{}",
-                pr["inverse"].as_str().unwrap_or(""),
-                if pr["friction"].as_bool().unwrap_or(false) {
-                    " with friction compensation"
-                } else {
-                    ""
-                }
-            ))
+            esc(pr["chosen"]
+                .as_str()
+                .map(String::from)
+                .unwrap_or_else(|| format!(
+                    "ffinv-{}{}",
+                    pr["inverse"].as_str().unwrap_or(""),
+                    if pr["friction"].as_bool().unwrap_or(false) {
+                        " with friction compensation"
+                    } else {
+                        ""
+                    }
+                ))
+                .as_str())
         );
-        let best = pr["runs"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|r| r["rms_index"].as_f64())
-            .fold(f64::INFINITY, f64::min);
+        let chosen = pr["chosen"].as_str();
         let rows: Vec<Vec<String>> = pr["runs"]
             .as_array()
             .into_iter()
             .flatten()
             .map(|r| {
-                let b = r["rms_index"].as_f64() == Some(best);
+                let b = chosen.is_some() && r["controller"].as_str() == chosen;
                 let cell = |s: String| if b { format!("<b>{s}</b>") } else { s };
                 vec![
                     cell(esc(r["controller"].as_str().unwrap_or(""))),
                     cell(pct(&r["rms_index"])),
-                    cell(pct(&r["rms_index_true"])),
+                    cell(pct(&r["rms_index_platform_estimate"])),
+                    pct(&r["rms_index_true"]),
                 ]
             })
             .collect();
-        out += &html::table(&["candidate", "measured (%)", "platform (%)"], &rows, 1);
+        out += &html::table(
+            &[
+                "candidate",
+                "measured (%)",
+                "platform, estimated (%)",
+                "platform, twin's truth (%)",
+            ],
+            &rows,
+            1,
+        );
     }
     if !d["sensing"].is_null() {
         let sp = &d["sensing"]["path"];
@@ -1104,11 +1147,13 @@ fn write_html(
             ),
         ),
     ]);
+    let headline = headline(results);
     let n_results = result_figs.len();
     let body = format!(
         r#"<h1>Sismo: the founding paper's experiment on the digital twin</h1>
 <p class="small">Tang, Zhu, Shen &amp; Li (2014), §4: three-variable control, identification of the TVC-controlled
 table, a ZMETC inverse and a disturbance observer, compared with Sismo's further controllers.</p>
+<p class="headline">{headline}</p>
 {meta}
 <h2>Tracking (RMS index, eq. 27, %)</h2>
 {results_table}
@@ -1133,4 +1178,70 @@ California): for comparison, not targets.</p>
         &out.join("report.html"),
         &html::page("Sismo experiment", &body, out),
     )?)
+}
+
+/// The report's opening sentences: per reference, the controller with the
+/// lowest measured index and what limits the run (the limit it went beyond, or
+/// the sensing path's floor), and where iterating the drive raised the measured
+/// index while the platform's own came down.
+fn headline(runs: &[ExperimentRun]) -> String {
+    let mut out = Vec::new();
+    for rname in ["random", "earthquake"] {
+        let of = |c: &str| {
+            runs.iter()
+                .find(|r| r.reference == rname && r.controller == c)
+        };
+        let Some(best) = runs
+            .iter()
+            .filter(|r| r.reference == rname)
+            .filter(|r| r.summary.rms_index.is_some())
+            .min_by(|a, b| {
+                a.summary
+                    .rms_index
+                    .unwrap_or(f64::INFINITY)
+                    .total_cmp(&b.summary.rms_index.unwrap_or(f64::INFINITY))
+            })
+        else {
+            continue;
+        };
+        let limit = best
+            .summary
+            .limits_exceeded
+            .first()
+            .map(|e| format!("; its motion went beyond a limit ({e})"))
+            .unwrap_or_default();
+        out.push(format!(
+            "On the {rname} reference <b>{}</b> tracks best: {} % measured, {} % on the platform{limit}.",
+            esc(&best.controller),
+            pct_f(best.summary.rms_index),
+            pct_f(best.summary.rms_index_true_accel),
+        ));
+        let iterated = runs
+            .iter()
+            .find(|r| r.reference == rname && r.controller.starts_with("precision-it"));
+        if let (Some(p), Some(it)) = (of("precision"), iterated) {
+            let (pm, im) = (p.summary.rms_index, it.summary.rms_index);
+            let (pt, itt) = (
+                p.summary.rms_index_true_accel,
+                it.summary.rms_index_true_accel,
+            );
+            if let (Some(pm), Some(im), Some(pt), Some(itt)) = (pm, im, pt, itt)
+                && im > pm
+                && itt < pt
+            {
+                out.push(format!(
+                    "Iterating precision's drive ({}) raised the measured index from {} % to {} % while the \
+                     platform's came down from {} % to {} %: the iteration aims at the platform, and the \
+                     accelerometer reads it through the sensing path (anti-alias lag, the joint), so a \
+                     platform on the reference reads off it.",
+                    esc(&it.controller),
+                    pct_f(Some(pm)),
+                    pct_f(Some(im)),
+                    pct_f(Some(pt)),
+                    pct_f(Some(itt)),
+                ));
+            }
+        }
+    }
+    out.join(" ")
 }

@@ -58,7 +58,7 @@ h1{font-size:1.5em;margin:.2em 0}h2{font-size:1.2em;margin:1.4em 0 .5em;border-b
 table{border-collapse:collapse;font-variant-numeric:tabular-nums}td,th{border:1px solid #c5ccd6;padding:2px 7px;text-align:right}\
 th{background:#eef2f6}td.l,th.l{text-align:left}.meta td{text-align:left;border:0;padding:1px 10px 1px 0;vertical-align:top}\
 .meta td:first-child{color:#5f6b7a;white-space:nowrap}code{font-size:.92em}figure{margin:1.2em 0}img{max-width:100%;border:1px solid #e3e7ec}\
-figcaption{font-size:.93em;color:#333}.small{font-size:.88em;color:#444}ul.files{columns:2}.best{font-weight:bold}";
+figcaption{font-size:.93em;color:#333}.small{font-size:.88em;color:#444}ul.files{columns:2}.best{font-weight:bold}.headline{font-size:1.08em;background:#f3f6fa;border-left:4px solid #1565c0;padding:.5em .8em}";
 
 /// The current time, UTC: year, month, day, hour, minute, second.
 pub fn utc_fields() -> [i64; 6] {

@@ -114,10 +114,21 @@ fn quick_experiment_writes_a_complete_report() {
     assert!(
         html.contains("<table")
             && html.contains("144.92")
-            && html.contains("fig8_identification.png")
-            && html.contains("fig16_friction.png")
-            && html.contains("fig17_iteration.png")
+            && html.contains("_identification.png")
+            && html.contains("_friction.png")
+            && html.contains("_iteration.png")
     );
+    // Figure N of the report is the file figNN_….
+    for f in figs {
+        let n = f["number"].as_u64().unwrap();
+        let png = f["png"].as_str().unwrap();
+        assert!(
+            png.starts_with(&format!("figures/fig{n:02}_")),
+            "figure {n} is {png}"
+        );
+    }
+    // The headline says which controller tracks best and by how much.
+    assert!(html.contains("tracks best"), "no headline");
     assert!(!html.contains("NaN"));
     // The design is a short table with a link to the file, not a JSON dump, and it
     // comes after the figures.
@@ -129,7 +140,7 @@ fn quick_experiment_writes_a_complete_report() {
     assert!(html.contains("href=\"runs/earthquake-tvc.csv\""));
     let fig6 = figs
         .iter()
-        .find(|f| f["png"].as_str().unwrap().contains("fig6"))
+        .find(|f| f["png"].as_str().unwrap().contains("displacement_frf"))
         .unwrap();
     let cap = fig6["caption"].as_str().unwrap();
     assert!(

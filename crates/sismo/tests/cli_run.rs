@@ -85,6 +85,9 @@ fn run_an_earthquake_time_compressed_and_a_record_from_files() {
     let o = sismo(
         &[
             "run",
+            // TVC: no pre-actuation, so the run is the record's own length.
+            "--controller",
+            "tvc",
             "--reference",
             "northridge",
             "--time-scale",
@@ -266,12 +269,32 @@ fn bad_input_is_refused_before_anything_runs() {
     );
     refused(
         d,
-        &["run", "--reference", "random", "--peak", "3", "--out", "x"],
+        &[
+            "run",
+            "--controller",
+            "tvc",
+            "--reference",
+            "random",
+            "--peak",
+            "3",
+            "--out",
+            "x",
+        ],
         "velocity limit",
     );
     // Every limit it goes beyond is named, with its factor.
     let o = sismo(
-        &["run", "--reference", "random", "--peak", "3", "--out", "x"],
+        &[
+            "run",
+            "--controller",
+            "tvc",
+            "--reference",
+            "random",
+            "--peak",
+            "3",
+            "--out",
+            "x",
+        ],
         d,
     );
     assert!(

@@ -22,14 +22,16 @@ use std::time::Instant;
 /// Without --study it runs the default study: the design of the nominal rig
 /// (--design, else one made on the rig's twin); tvc, ffinv, proposed and
 /// precision; random 2–45 Hz 0.5 g 10 s and El Centro ×0.5 at 0.5 g; the nominal
-/// rig (variant 0) and --variants variants drawn uniformly (seed 1) over
-/// payload_kg 0–300, specimen_mass_kg 0–200, bulk_modulus_scale 0.7–1.1,
+/// rig (variant 0) and --variants variants drawn uniformly (seed 1) over ranges
+/// around the nominal rig: payload_kg its own ± half the moving mass (not below
+/// 0), specimen_mass_kg 0 to 0.4 of the moving mass, bulk_modulus_scale 0.7–1.1,
 /// friction_scale 0.5–2, valve_bandwidth_scale 0.7–1.3, sensor_noise_scale 0.5–3.
+/// A study file's range that leaves the nominal value out is warned about.
 ///
 /// A study file (TOML) sets any of: `controllers = ["tvc", …]`, `variants = N`,
 /// `seed = S`, `noise_seed = S`, `[[reference]]` tables (`name`, and the reference
 /// options of `sismo run`: `reference`, `band`, `peak`, `rms`, `duration`,
-/// `frequency`, `time_scale`, `seed`; a file is found beside the study file), and
+/// `frequency`, `time_scale`, `seed`, `units`; a file is found beside the study file), and
 /// either `[ranges]` (parameter = [lo, hi], drawn) or `[grid]` (parameter = [v1,
 /// v2, …], every combination). Parameters: payload_kg, specimen_mass_kg,
 /// bulk_modulus_scale, friction_scale, valve_bandwidth_scale, sensor_noise_scale.
@@ -104,11 +106,11 @@ pub fn run(a: Args) -> Result<()> {
         None => (StudyFile::default_study(), PathBuf::new()),
     };
     let shard = a.shard.as_deref().map(parse_shard).transpose()?;
-    let plan = file.plan(a.variants).map_err(lab)?;
     // The nominal rig and its design.
     let loaded = a.design.as_deref().map(load_design).transpose()?;
     let (nominal, rig_desc) = rig_for(a.rig.as_deref(), loaded.as_ref())?;
-    let warnings = match &loaded {
+    let plan = file.plan(a.variants, &nominal).map_err(lab)?;
+    let mut warnings = match &loaded {
         Some(d) => sismo_lab::session::check_rig(
             d,
             &nominal,
@@ -122,6 +124,7 @@ pub fn run(a: Args) -> Result<()> {
         .map_err(lab)?,
         None => Vec::new(),
     };
+    warnings.extend(plan.warnings.iter().cloned());
     for w in &warnings {
         eprintln!("warning: {w}");
     }
