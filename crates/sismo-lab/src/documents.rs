@@ -395,6 +395,10 @@ pub struct IterateContext<'a> {
     pub io: &'a str,
     /// The target as the user gave it.
     pub target: Option<&'a str>,
+    /// What was let through that a lab must know (a design of another table).
+    pub warnings: &'a [String],
+    /// The unit a record reference was read in.
+    pub reference_unit: Option<&'a str>,
 }
 
 /// `summary.json` of `sismo iterate`: the best iteration's run summary, with
@@ -435,6 +439,12 @@ pub struct IterateSummary {
     pub noise_floor_how: NoiseFloorHow,
     /// The settings.
     pub settings: IterateSettingsDoc,
+    /// The unit a record reference was read in (absent for a synthetic one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference_unit: Option<String>,
+    /// What was let through that a lab must know; absent when nothing was.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// The Sismo that wrote it.
     pub sismo_version: String,
     /// The best run's summary.
@@ -473,6 +483,8 @@ impl IterateSummary {
                 start_level: settings.start_level,
                 noise_seed: settings.noise_seed,
             },
+            reference_unit: ctx.reference_unit.map(String::from),
+            warnings: ctx.warnings.to_vec(),
             sismo_version: env!("CARGO_PKG_VERSION").into(),
             summary: best.summary.clone(),
         }

@@ -619,6 +619,128 @@ pub fn points_and_lines(
     )
 }
 
+/// Writes `stem.png` and `stem.svg` of independent cases: each series a marker
+/// of its own shape and colour, no line between them (the cases are not a
+/// sequence); `marked` are abscissas where a case was left out (unstable), drawn
+/// as red crosses along the bottom with `marked_name` in the legend. Returns
+/// both paths.
+pub fn markers(
+    stem: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Line<'_>],
+    marked: &[f64],
+    marked_name: &str,
+) -> Result<[PathBuf; 2]> {
+    png_and_svg!(
+        stem,
+        draw_markers(title, xlabel, ylabel, series, marked, marked_name)
+    )
+}
+
+fn draw_markers<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Line<'_>],
+    marked: &[f64],
+    marked_name: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: &dyn std::fmt::Debug| FigureError::Draw(format!("{e:?}"));
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let (xlo, xhi) = range(
+        series
+            .iter()
+            .flat_map(|l| l.x.iter().copied())
+            .chain(marked.iter().copied()),
+    );
+    let (ylo, yhi) = range(series.iter().flat_map(|l| l.y.iter().copied()).chain([0.0]));
+    let (xlo, xhi) = (xlo - 0.5, xhi + 0.5);
+    let mut ch = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .margin_right(30)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xlo..xhi, ylo..yhi)
+        .map_err(|e| err(&e))?;
+    // Variants are counted: labelled at whole numbers only.
+    let whole_label = |v: &f64| {
+        if (v - v.round()).abs() < 1e-9 {
+            format!("{v:.0}")
+        } else {
+            String::new()
+        }
+    };
+    ch.configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 13))
+        .x_label_formatter(&whole_label)
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, l) in series.iter().enumerate() {
+        let col = colour(l.name, i);
+        let pts: Vec<(f64, f64)> =
+            l.x.iter()
+                .zip(l.y)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| (*x, *y))
+                .collect();
+        let shape = i % 4;
+        let drawn = match shape {
+            0 => ch.draw_series(
+                pts.iter()
+                    .map(|p| Circle::new(*p, 4, col.filled()).into_dyn()),
+            ),
+            1 => ch.draw_series(
+                pts.iter()
+                    .map(|p| TriangleMarker::new(*p, 5, col.filled()).into_dyn()),
+            ),
+            2 => ch.draw_series(
+                pts.iter()
+                    .map(|p| Circle::new(*p, 4, col.stroke_width(2)).into_dyn()),
+            ),
+            _ => ch.draw_series(
+                pts.iter()
+                    .map(|p| Cross::new(*p, 4, col.stroke_width(2)).into_dyn()),
+            ),
+        }
+        .map_err(|e| err(&e))?;
+        drawn.label(l.name).legend(move |(x, y)| match shape {
+            0 => Circle::new((x + 9, y), 4, col.filled()).into_dyn(),
+            1 => TriangleMarker::new((x + 9, y), 5, col.filled()).into_dyn(),
+            2 => Circle::new((x + 9, y), 4, col.stroke_width(2)).into_dyn(),
+            _ => Cross::new((x + 9, y), 4, col.stroke_width(2)).into_dyn(),
+        });
+    }
+    if !marked.is_empty() {
+        let red = RGBColor(198, 40, 40);
+        let at = ylo + 0.03 * (yhi - ylo);
+        ch.draw_series(
+            marked
+                .iter()
+                .map(|x| Cross::new((*x, at), 6, red.stroke_width(3))),
+        )
+        .map_err(|e| err(&e))?
+        .label(marked_name)
+        .legend(move |(x, y)| Cross::new((x + 9, y), 5, red.stroke_width(3)));
+    }
+    let at = emptiest_corner(series.iter().flat_map(|l| {
+        l.x.iter()
+            .zip(l.y)
+            .map(|(x, y)| ((x - xlo) / (xhi - xlo), (y - ylo) / (yhi - ylo)))
+    }));
+    legend(&mut ch, at)?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
 /// Writes `stem.png` and `stem.svg` of line plots; returns both paths.
 pub fn lines(
     stem: &Path,

@@ -73,12 +73,9 @@ fn convergence(out: &Path, outcome: &IterateOutcome, h: &Header) -> Result<()> {
         &format!(
             "Drive iteration of {} on {}",
             h.controller,
-            // The reference's name up to its details, so the title fits the figure.
-            h.reference
-                .split([',', '('])
-                .next()
-                .unwrap_or("the reference")
-                .trim()
+            // The reference's name up to its details, a file by its own name, so
+            // the title fits the figure.
+            record_name(h.reference)
         ),
         "iteration",
         "RMS index (eq. 27), %",
@@ -417,4 +414,40 @@ fn residual_section(
             best.iteration
         ),
     )))
+}
+
+/// A reference's short name for a title: its description up to the details
+/// (`El Centro 1940`, `random 2–45 Hz`), a record file by its file name alone.
+fn record_name(description: &str) -> String {
+    let head = description
+        .split([',', '('])
+        .next()
+        .unwrap_or("the reference")
+        .trim();
+    std::path::Path::new(head)
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .filter(|_| head.contains('/') || head.contains('\\'))
+        .unwrap_or_else(|| head.to_string())
+}
+
+#[cfg(test)]
+mod title_tests {
+    use super::record_name;
+
+    #[test]
+    fn titles_name_a_record_by_its_file_name() {
+        assert_eq!(
+            record_name("/home/lab/records/kobe-1995.csv, time scale 0.5, 20.00 s, peak 0.300 g"),
+            "kobe-1995.csv"
+        );
+        assert_eq!(
+            record_name("El Centro 1940 (Imperial Valley-02), time scale 0.5"),
+            "El Centro 1940"
+        );
+        assert_eq!(
+            record_name("random 2–45 Hz, peak 0.500 g"),
+            "random 2–45 Hz"
+        );
+    }
 }

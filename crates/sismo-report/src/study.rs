@@ -35,6 +35,15 @@ pub fn figures(out: &Path, doc: &StudyDocument) -> Result<(), ReportError> {
             .iter()
             .map(|(n, x, y)| Line { name: n, x, y })
             .collect();
+        // The variants where a case was left out (unstable or failed), once each.
+        let mut marked: Vec<f64> = doc
+            .cases
+            .iter()
+            .filter(|x| x.reference == r.name && x.failure.is_some())
+            .map(|x| x.variant as f64)
+            .collect();
+        marked.sort_by(f64::total_cmp);
+        marked.dedup();
         let stem: String = name
             .chars()
             .map(|ch| {
@@ -45,18 +54,20 @@ pub fn figures(out: &Path, doc: &StudyDocument) -> Result<(), ReportError> {
                 }
             })
             .collect();
-        plots::lines(
+        plots::markers(
             &out.join(format!("study_{stem}")),
             &if left_out == 0 {
                 format!("{name}: RMS index on each rig variant (0 = nominal)")
             } else {
                 format!(
-                    "{name}: RMS index per rig variant (0 = nominal; {left_out} unstable left out)"
+                    "{name}: RMS index per rig variant (0 = nominal; {left_out} unstable cases left out, marked ×)"
                 )
             },
             "variant",
             "RMS index (eq. 27, measured), %",
             &lines,
+            &marked,
+            "unstable (left out)",
         )?;
     }
     Ok(())

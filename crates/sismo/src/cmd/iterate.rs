@@ -137,14 +137,6 @@ fn parse_target(s: &str) -> Result<Target> {
 
 pub fn run(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
-    if matches!(backend, Backend::Udp(_)) && a.design.is_none() {
-        // A design made here would be the twin's, not this rig's.
-        return Err(user(format!(
-            "--io {} iterates on a rig: give the design measured on it with --design (make one \
-             with `sismo design --io {} --rig RIG.toml --out design.json`)",
-            a.io, a.io
-        )));
-    }
     a.dashboard.only_on_a_rig(&backend)?;
     a.link.only_on_a_rig(&backend)?;
     let settings = IterateSettings {
@@ -156,6 +148,15 @@ pub fn run(a: Args) -> Result<()> {
         ..IterateSettings::default()
     };
     settings.validate().map_err(lab)?;
+    a.link.budget()?;
+    if matches!(backend, Backend::Udp(_)) && a.design.is_none() {
+        // A design made here would be the twin's, not this rig's.
+        return Err(user(format!(
+            "--io {} iterates on a rig: give the design measured on it with --design (make one \
+             with `sismo design --io {} --rig RIG.toml --out design.json`)",
+            a.io, a.io
+        )));
+    }
     let prepared = prepare(&PrepareArgs {
         controller: a.controller.as_deref(),
         allow_other_rig: a.allow_other_rig || matches!(backend, Backend::Udp(_)),
@@ -175,6 +176,7 @@ pub fn run(a: Args) -> Result<()> {
         reference,
         design,
         design_desc,
+        warnings,
         ..
     } = prepared;
     println!("reference: {}", reference.description);
@@ -215,6 +217,8 @@ pub fn run(a: Args) -> Result<()> {
             rig: &rig_desc,
             io: &a.io,
             target: a.target.as_deref(),
+            warnings: &warnings,
+            reference_unit: reference.unit.as_deref(),
         },
     );
     write_json(&a.out.join("summary.json"), &summary).map_err(lab)?;

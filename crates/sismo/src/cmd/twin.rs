@@ -11,6 +11,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;
 use std::time::Duration;
 
+/// A session whose controller sends nothing for this long ends, s.
+const SESSION_SILENCE_S: f64 = 10.0;
+
 /// Serve the digital twin as a rig over the Sismo UDP protocol (docs/udp-protocol.md),
 /// for hardware-in-the-loop simulation in a second process. It serves one session
 /// at a time (the first controller that says Hello), ignoring and counting datagrams
@@ -24,9 +27,6 @@ use std::time::Duration;
 /// on any address.
 ///
 /// Example: sismo twin --listen 127.0.0.1:47000   (then: sismo rt --io udp://127.0.0.1:47000 ...)
-/// A session whose controller sends nothing for this long ends, s.
-const SESSION_SILENCE_S: f64 = 10.0;
-
 #[derive(ClapArgs, Debug)]
 pub struct Args {
     /// Address to listen on; port 0 picks a free port (printed). Another address
