@@ -68,7 +68,7 @@ pub enum LabError {
         /// The rig it would play on.
         rig: String,
         /// Each difference beyond the tolerance.
-        differences: Vec<crate::session::RigDifference>,
+        differences: Vec<RigDifference>,
     },
     /// A reference the rig cannot play, with the scale that would fit.
     #[error("{0}")]
@@ -161,5 +161,33 @@ impl LimitsRefusal {
 impl std::fmt::Display for LimitsRefusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.message("a peak of (g)"))
+    }
+}
+
+/// One way a rig differs from the table a design was made on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RigDifference {
+    /// What differs (`moving mass`, `valve natural frequency`, `oil-column frequency`).
+    pub what: &'static str,
+    /// Its value on the design's table.
+    pub design: f64,
+    /// Its value on this rig.
+    pub rig: f64,
+    /// The unit of both.
+    pub unit: &'static str,
+}
+
+impl std::fmt::Display for RigDifference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} {:.1} {} in the design, {:.1} {} on this rig ({:+.0} %)",
+            self.what,
+            self.design,
+            self.unit,
+            self.rig,
+            self.unit,
+            100.0 * (self.rig / self.design - 1.0)
+        )
     }
 }

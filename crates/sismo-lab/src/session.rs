@@ -82,33 +82,7 @@ pub enum RigCheck {
 /// natural frequency and oil-column frequency, as a fraction (10 %).
 pub const RIG_TOLERANCE: f64 = 0.10;
 
-/// One way a rig differs from the table a design was made on.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RigDifference {
-    /// What differs (`moving mass`, `valve natural frequency`, `oil-column frequency`).
-    pub what: &'static str,
-    /// Its value on the design's table.
-    pub design: f64,
-    /// Its value on this rig.
-    pub rig: f64,
-    /// The unit of both.
-    pub unit: &'static str,
-}
-
-impl std::fmt::Display for RigDifference {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{} {:.1} {} in the design, {:.1} {} on this rig ({:+.0} %)",
-            self.what,
-            self.design,
-            self.unit,
-            self.rig,
-            self.unit,
-            100.0 * (self.rig / self.design - 1.0)
-        )
-    }
-}
+pub use crate::error::RigDifference;
 
 /// The quantities that set a table's dynamics, as the comparison of two tables
 /// reads them: the moving mass (platform, payload, rod and specimen, kg), the

@@ -114,6 +114,77 @@ pub struct Args {
     out: PathBuf,
 }
 
+/// meta.json: what is about to run, written before the first tick.
+#[allow(clippy::too_many_arguments)]
+fn rt_meta(
+    a: &Args,
+    kind: ControllerKind,
+    design: &Design,
+    design_desc: &str,
+    reference: &Reference,
+    rig_desc: &str,
+    params: &sismo_core::plant::RigParams,
+    lead: usize,
+) -> RtMeta {
+    let start = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0);
+    RtMeta {
+        format: DocFormat::of("sismo-rt-meta"),
+        sismo_version: env!("CARGO_PKG_VERSION").into(),
+        start_unix_s: start,
+        io: a.io.clone(),
+        controller: kind.name().into(),
+        design: design_desc.to_string(),
+        reference: reference.description.clone(),
+        rig: rig_desc.to_string(),
+        rig_params: params.clone(),
+        tvc: design.tvc.clone(),
+        fs: design.fs,
+        pre_actuation_ticks: lead,
+        channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
+    }
+}
+
+/// What rt needs before the table moves: over UDP a design measured elsewhere is
+/// said (and no design at all refused: rt would design on a twin and play that on
+/// the rig); then [`prepare`].
+fn prepare_rt(a: &Args, backend: &Backend) -> Result<Prepared> {
+    let over_udp = matches!(backend, Backend::Udp(_));
+    if over_udp && a.design.is_none() {
+        // A design made here would be the twin's, not this rig's.
+        return Err(user(format!(
+            "--io {} plays a rig: give the design measured on it with --design (make one with \
+             `sismo design --io {} --rig RIG.toml --out design.json`); without --design rt \
+             would design on a twin and play that on the rig",
+            a.io, a.io
+        )));
+    }
+    let mut p = prepare(&PrepareArgs {
+        controller: a.controller.as_deref(),
+        // Over UDP the rig file only declares the rig: a difference is said, not refused.
+        allow_other_rig: a.allow_other_rig || over_udp,
+        design: a.design.as_deref(),
+        rig: a.rig.as_deref(),
+        gsig: a.gsig.as_deref(),
+        tvc: None,
+        reference: &a.reference,
+        out: &a.out,
+        force: a.force,
+    })?;
+    if over_udp && p.design.rig.io != a.io {
+        let w = format!(
+            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
+             the link (`sismo design --io {}`) before trusting its feedforwards",
+            p.design.rig.description, p.design.rig.io, a.io, a.io
+        );
+        eprintln!("warning: {w}");
+        p.warnings.push(w);
+    }
+    Ok(p)
+}
+
 /// `--error-band F` with F in (0, 100].
 fn parse_error_band(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
@@ -126,16 +197,6 @@ pub fn run_cmd(a: Args) -> Result<()> {
     let backend = parse_io(&a.io)?;
     a.link.only_on_a_rig(&backend)?;
     a.link.budget()?;
-    let over_udp = matches!(backend, Backend::Udp(_));
-    if over_udp && a.design.is_none() {
-        // A design made here would be the twin's, not this rig's.
-        return Err(user(format!(
-            "--io {} plays a rig: give the design measured on it with --design (make one with \
-             `sismo design --io {} --rig RIG.toml --out design.json`); without --design rt \
-             would design on a twin and play that on the rig",
-            a.io, a.io
-        )));
-    }
     let Prepared {
         kind,
         params,
@@ -143,29 +204,9 @@ pub fn run_cmd(a: Args) -> Result<()> {
         mut reference,
         design,
         design_desc,
-        mut warnings,
+        warnings,
         ..
-    } = prepare(&PrepareArgs {
-        controller: a.controller.as_deref(),
-        // Over UDP the rig file only declares the rig: a difference is said, not refused.
-        allow_other_rig: a.allow_other_rig || over_udp,
-        design: a.design.as_deref(),
-        rig: a.rig.as_deref(),
-        gsig: a.gsig.as_deref(),
-        tvc: None,
-        reference: &a.reference,
-        out: &a.out,
-        force: a.force,
-    })?;
-    if over_udp && design.rig.io != a.io {
-        let w = format!(
-            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
-             the link (`sismo design --io {}`) before trusting its feedforwards",
-            design.rig.description, design.rig.io, a.io, a.io
-        );
-        eprintln!("warning: {w}");
-        warnings.push(w);
-    }
+    } = prepare_rt(&a, &backend)?;
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
     let drive = crate::cli::prepare::replayed_drive(
@@ -207,25 +248,16 @@ pub fn run_cmd(a: Args) -> Result<()> {
             io.fs()
         )));
     }
-    let start = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs_f64())
-        .unwrap_or(0.0);
-    let meta = RtMeta {
-        format: DocFormat::of("sismo-rt-meta"),
-        sismo_version: env!("CARGO_PKG_VERSION").into(),
-        start_unix_s: start,
-        io: a.io.clone(),
-        controller: kind.name().into(),
-        design: design_desc.clone(),
-        reference: reference.description.clone(),
-        rig: rig_desc.clone(),
-        rig_params: params.clone(),
-        tvc: design.tvc.clone(),
-        fs,
-        pre_actuation_ticks: ctrl.lead(),
-        channels: CHANNELS.iter().map(|c| c.to_string()).collect(),
-    };
+    let meta = rt_meta(
+        &a,
+        kind,
+        &design,
+        &design_desc,
+        &reference,
+        &rig_desc,
+        &params,
+        ctrl.lead(),
+    );
     write_json(&a.out.join("meta.json"), &meta).map_err(lab)?;
     let mut rec = Recorder::start(
         &a.out.join("run.csv"),
