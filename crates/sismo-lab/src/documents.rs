@@ -181,6 +181,9 @@ pub struct ReferencePair {
     pub random: String,
     /// The earthquake reference.
     pub earthquake: String,
+    /// The unit the earthquake record was read in, and from where.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub earthquake_unit: Option<String>,
 }
 
 /// The twin's linearisation at rest, as reported.

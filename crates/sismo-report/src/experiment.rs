@@ -88,6 +88,7 @@ pub fn write_report(
         references: ReferencePair {
             random: outcome.random.description.clone(),
             earthquake: outcome.earthquake.description.clone(),
+            earthquake_unit: outcome.earthquake.unit.clone(),
         },
         reproduce: settings.reproduce.clone(),
         linearisation: LinearisationSummary {
@@ -1129,8 +1130,15 @@ fn write_html(
         (
             "references",
             esc(&format!(
-                "{}; {}",
-                report.references.random, report.references.earthquake
+                "{}; {}{}",
+                report.references.random,
+                report.references.earthquake,
+                report
+                    .references
+                    .earthquake_unit
+                    .as_ref()
+                    .map(|u| format!(" (read in {u})"))
+                    .unwrap_or_default()
             )),
         ),
         (

@@ -102,6 +102,8 @@ fn quick_experiment_writes_a_complete_report() {
         assert!(t(it) <= t(p), "{reference}: iterated {} vs {}", t(it), t(p));
     }
     // Every figure exists as a valid PNG and SVG.
+    // The record's unit is stated.
+    assert_eq!(r["references"]["earthquake_unit"], "g (PEER AT2)");
     let figs = r["figures"].as_array().unwrap();
     assert!(figs.len() >= 8);
     for f in figs {

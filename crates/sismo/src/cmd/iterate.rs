@@ -157,7 +157,7 @@ pub fn run(a: Args) -> Result<()> {
             a.io, a.io
         )));
     }
-    let prepared = prepare(&PrepareArgs {
+    let mut prepared = prepare(&PrepareArgs {
         controller: a.controller.as_deref(),
         allow_other_rig: a.allow_other_rig || matches!(backend, Backend::Udp(_)),
         design: a.design.as_deref(),
@@ -168,6 +168,16 @@ pub fn run(a: Args) -> Result<()> {
         out: &a.out,
         force: a.force,
     })?;
+    if matches!(backend, Backend::Udp(_)) && prepared.design.rig.io != a.io {
+        let d = &prepared.design.rig;
+        let w = format!(
+            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
+             the link (`sismo design --io {}`) before trusting its feedforwards",
+            d.description, d.io, a.io, a.io
+        );
+        eprintln!("warning: {w}");
+        prepared.warnings.push(w);
+    }
     let outcome = play(&a, backend, &prepared, &settings)?;
     let Prepared {
         kind,
