@@ -276,3 +276,17 @@ pub fn print_run(kind: ControllerKind, s: &RunSummary, sensing: &serde_json::Val
         );
     }
 }
+
+/// Over UDP, the warning for a design that was not measured on the rig at `io`
+/// (said on stderr; returned for summary.json), if it was not.
+pub fn not_measured_here(design: &Design, io: &str) -> Option<String> {
+    (design.rig.io != io).then(|| {
+        let w = format!(
+            "the design was made on {} ({}), not measured on this rig ({io}): identify it over \
+             the link (`sismo design --io {io}`) before trusting its feedforwards",
+            design.rig.description, design.rig.io
+        );
+        eprintln!("warning: {w}");
+        w
+    })
+}

@@ -168,15 +168,13 @@ pub fn run(a: Args) -> Result<()> {
         out: &a.out,
         force: a.force,
     })?;
-    if matches!(backend, Backend::Udp(_)) && prepared.design.rig.io != a.io {
-        let d = &prepared.design.rig;
-        let w = format!(
-            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
-             the link (`sismo design --io {}`) before trusting its feedforwards",
-            d.description, d.io, a.io, a.io
-        );
-        eprintln!("warning: {w}");
-        prepared.warnings.push(w);
+    if matches!(backend, Backend::Udp(_)) {
+        prepared
+            .warnings
+            .extend(crate::cli::prepare::not_measured_here(
+                &prepared.design,
+                &a.io,
+            ));
     }
     let outcome = play(&a, backend, &prepared, &settings)?;
     let Prepared {

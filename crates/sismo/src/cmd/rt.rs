@@ -173,14 +173,9 @@ fn prepare_rt(a: &Args, backend: &Backend) -> Result<Prepared> {
         out: &a.out,
         force: a.force,
     })?;
-    if over_udp && p.design.rig.io != a.io {
-        let w = format!(
-            "the design was made on {} ({}), not measured on this rig ({}): identify it over \
-             the link (`sismo design --io {}`) before trusting its feedforwards",
-            p.design.rig.description, p.design.rig.io, a.io, a.io
-        );
-        eprintln!("warning: {w}");
-        p.warnings.push(w);
+    if over_udp {
+        p.warnings
+            .extend(crate::cli::prepare::not_measured_here(&p.design, &a.io));
     }
     Ok(p)
 }
