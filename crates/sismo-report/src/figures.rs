@@ -450,13 +450,6 @@ where
         .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     // Counts (iterations) are labelled at whole numbers only.
     let whole = all().all(|l| l.x.iter().all(|x| x.fract() == 0.0)) && xhi - xlo <= 60.0;
-    let whole_label = |v: &f64| {
-        if (v - v.round()).abs() < 1e-9 {
-            format!("{v:.0}")
-        } else {
-            String::new()
-        }
-    };
     let mut mesh = ch.configure_mesh();
     mesh.x_desc(xlabel)
         .y_desc(ylabel)
@@ -639,6 +632,15 @@ pub fn markers(
     )
 }
 
+/// An axis label at whole numbers only (counts: iterations, variants).
+fn whole_label(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("{v:.0}")
+    } else {
+        String::new()
+    }
+}
+
 fn draw_markers<DB: DrawingBackend>(
     root: DrawingArea<DB, Shift>,
     title: &str,
@@ -670,13 +672,6 @@ where
         .build_cartesian_2d(xlo..xhi, ylo..yhi)
         .map_err(|e| err(&e))?;
     // Variants are counted: labelled at whole numbers only.
-    let whole_label = |v: &f64| {
-        if (v - v.round()).abs() < 1e-9 {
-            format!("{v:.0}")
-        } else {
-            String::new()
-        }
-    };
     ch.configure_mesh()
         .x_desc(xlabel)
         .y_desc(ylabel)

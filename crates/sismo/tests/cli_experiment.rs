@@ -131,6 +131,16 @@ fn quick_experiment_writes_a_complete_report() {
     }
     // The headline says which controller tracks best and by how much.
     assert!(html.contains("tracks best"), "no headline");
+    // The chosen precision candidate is the one in bold in its table.
+    let design = common::json(&exp.join("design.json"));
+    let chosen = design["precision"]["chosen"].as_str().unwrap();
+    assert!(
+        html.contains(&format!(
+            "<td class=\"l\"><b>{}</b></td>",
+            chosen.replace('&', "&amp;")
+        )),
+        "{chosen} is not in bold"
+    );
     assert!(!html.contains("NaN"));
     // The design is a short table with a link to the file, not a JSON dump, and it
     // comes after the figures.

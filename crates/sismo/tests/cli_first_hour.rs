@@ -6,7 +6,6 @@
 mod common;
 use common::*;
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -168,11 +167,7 @@ fn the_twin_server_stays_up_while_nobody_talks_to_it() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    assert!(line.starts_with("listening on"), "{line}");
+    listening(&mut child);
     std::thread::sleep(Duration::from_secs(15));
     let still_up = child.try_wait().unwrap().is_none();
     child.kill().unwrap();
@@ -228,6 +223,65 @@ fn rt_over_udp_without_a_design_never_plays_a_twin_s_design() {
         assert!(!err.contains("designing on the twin"), "{cmd}: {err}");
         assert!(!d.join("hil").exists(), "{cmd} left a folder");
     }
+    // Given a design made on a twin, rt plays and says it was not measured on
+    // this rig; that rig says it is a twin, so its overruns are recorded.
+    design_on_twin(d, "20", "d.json");
+    let o = sismo(
+        &[
+            "rt",
+            "--design",
+            "d.json",
+            "--io",
+            &io,
+            "--rig",
+            "my-rig.toml",
+            "--reference",
+            "random",
+            "--duration",
+            "2",
+            "--timeout-ms",
+            "100",
+            "--out",
+            "hil",
+        ],
+        d,
+    );
+    ok(&o, "rt over UDP with a twin's design");
+    let s = json(&d.join("hil/summary.json"));
+    let w = s["warnings"].as_array().unwrap();
+    assert!(
+        w.iter()
+            .any(|w| w.as_str().unwrap().contains("not measured on this rig")),
+        "{w:?}"
+    );
+    assert_eq!(s["on_overrun"], "record");
     server.kill().unwrap();
     let _ = server.wait();
+}
+
+/// rt on the in-process twin: overruns recorded by default, the run's metrics
+/// and the files written said as `sismo run` says them, `aborted` false.
+#[test]
+fn rt_on_the_twin_records_overruns_and_prints_what_run_prints() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    design_on_twin(d, "20", "d.json");
+    let o = sismo(
+        &["rt", "--design", "d.json", "--duration", "2", "--out", "rt"],
+        d,
+    );
+    ok(&o, "rt --io twin");
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "precision: RMS index (eq. 27)",
+        "lab metrics: peak error",
+        "wrote rt/run.csv, meta.json and summary.json",
+    ] {
+        assert!(out.contains(needle), "{needle}: {out}");
+    }
+    let s = json(&d.join("rt/summary.json"));
+    assert_eq!(s["on_overrun"], "record");
+    assert_eq!(s["aborted"], false);
+    assert!(s["abort"].is_null());
 }

@@ -101,6 +101,11 @@ pub struct PrepareArgs<'a> {
     pub controller: Option<&'a str>,
     /// `--allow-other-rig`: play a design made on another table, with a warning.
     pub allow_other_rig: bool,
+    /// The rig's `--io udp://…` when the test plays a rig over UDP: a design is
+    /// then required (one made here would be a twin's), the rig file only declares
+    /// the rig (a difference is said, not refused), and a design measured
+    /// elsewhere is warned about.
+    pub udp: Option<&'a str>,
     /// `--design`.
     pub design: Option<&'a Path>,
     /// `--rig`.
@@ -122,6 +127,15 @@ pub struct PrepareArgs<'a> {
 /// `--design`, designs on the rig's twin (said on stderr, saved as
 /// `out/design.json`).
 pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
+    if let Some(io) = a.udp
+        && a.design.is_none()
+    {
+        return Err(user(format!(
+            "--io {io} plays a rig: give the design measured on it with --design (make one with \
+             `sismo design --io {io} --rig RIG.toml --out design.json`); without --design a \
+             design would be made on a twin and played on the rig"
+        )));
+    }
     refuse_earlier_results(a.out, a.force)?;
     let kind = a
         .controller
@@ -146,7 +160,7 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
         design,
         rig: rig_choice(a.rig),
         reference: a.reference.spec()?,
-        rig_check: if a.allow_other_rig {
+        rig_check: if a.allow_other_rig || a.udp.is_some() {
             RigCheck::Warn
         } else {
             RigCheck::Refuse
@@ -165,9 +179,12 @@ pub fn prepare(a: &PrepareArgs) -> Result<Prepared> {
             plan.rig_desc, plan.settings.ident_duration_s
         );
     }
-    let p = plan.design(&mut step_printer()).map_err(lab)?;
+    let mut p = plan.design(&mut step_printer()).map_err(lab)?;
     for w in &p.warnings {
         eprintln!("warning: {w}");
+    }
+    if let Some(io) = a.udp {
+        p.warnings.extend(not_measured_here(&p.design, io));
     }
     if let Some(u) = &p.reference.unit {
         eprintln!("the record is read in {u}");
@@ -279,7 +296,7 @@ pub fn print_run(kind: ControllerKind, s: &RunSummary, sensing: &serde_json::Val
 
 /// Over UDP, the warning for a design that was not measured on the rig at `io`
 /// (said on stderr; returned for summary.json), if it was not.
-pub fn not_measured_here(design: &Design, io: &str) -> Option<String> {
+fn not_measured_here(design: &Design, io: &str) -> Option<String> {
     (design.rig.io != io).then(|| {
         let w = format!(
             "the design was made on {} ({}), not measured on this rig ({io}): identify it over \

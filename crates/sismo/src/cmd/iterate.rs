@@ -149,17 +149,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     settings.validate().map_err(lab)?;
     a.link.budget()?;
-    if matches!(backend, Backend::Udp(_)) && a.design.is_none() {
-        // A design made here would be the twin's, not this rig's.
-        return Err(user(format!(
-            "--io {} iterates on a rig: give the design measured on it with --design (make one \
-             with `sismo design --io {} --rig RIG.toml --out design.json`)",
-            a.io, a.io
-        )));
-    }
-    let mut prepared = prepare(&PrepareArgs {
+    let prepared = prepare(&PrepareArgs {
         controller: a.controller.as_deref(),
-        allow_other_rig: a.allow_other_rig || matches!(backend, Backend::Udp(_)),
+        allow_other_rig: a.allow_other_rig,
+        udp: matches!(backend, Backend::Udp(_)).then_some(a.io.as_str()),
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: None,
@@ -168,14 +161,6 @@ pub fn run(a: Args) -> Result<()> {
         out: &a.out,
         force: a.force,
     })?;
-    if matches!(backend, Backend::Udp(_)) {
-        prepared
-            .warnings
-            .extend(crate::cli::prepare::not_measured_here(
-                &prepared.design,
-                &a.io,
-            ));
-    }
     let outcome = play(&a, backend, &prepared, &settings)?;
     let Prepared {
         kind,

@@ -147,24 +147,12 @@ fn rt_meta(
     }
 }
 
-/// What rt needs before the table moves: over UDP a design measured elsewhere is
-/// said (and no design at all refused: rt would design on a twin and play that on
-/// the rig); then [`prepare`].
-fn prepare_rt(a: &Args, backend: &Backend) -> Result<Prepared> {
-    let over_udp = matches!(backend, Backend::Udp(_));
-    if over_udp && a.design.is_none() {
-        // A design made here would be the twin's, not this rig's.
-        return Err(user(format!(
-            "--io {} plays a rig: give the design measured on it with --design (make one with \
-             `sismo design --io {} --rig RIG.toml --out design.json`); without --design rt \
-             would design on a twin and play that on the rig",
-            a.io, a.io
-        )));
-    }
-    let mut p = prepare(&PrepareArgs {
+/// What rt asks of the preparation (over UDP: the rig's address, see [`PrepareArgs::udp`]).
+fn prepare_args<'a>(a: &'a Args, backend: &Backend) -> PrepareArgs<'a> {
+    PrepareArgs {
         controller: a.controller.as_deref(),
-        // Over UDP the rig file only declares the rig: a difference is said, not refused.
-        allow_other_rig: a.allow_other_rig || over_udp,
+        allow_other_rig: a.allow_other_rig,
+        udp: matches!(backend, Backend::Udp(_)).then_some(a.io.as_str()),
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: a.gsig.as_deref(),
@@ -172,12 +160,7 @@ fn prepare_rt(a: &Args, backend: &Backend) -> Result<Prepared> {
         reference: &a.reference,
         out: &a.out,
         force: a.force,
-    })?;
-    if over_udp {
-        p.warnings
-            .extend(crate::cli::prepare::not_measured_here(&p.design, &a.io));
     }
-    Ok(p)
 }
 
 /// `--error-band F` with F in (0, 100].
@@ -201,7 +184,7 @@ pub fn run_cmd(a: Args) -> Result<()> {
         design_desc,
         warnings,
         ..
-    } = prepare_rt(&a, &backend)?;
+    } = prepare(&prepare_args(&a, &backend))?;
     let fs = design.fs;
     let wait = a.wait.mode(Duration::from_secs_f64(1.0 / fs))?;
     let drive = crate::cli::prepare::replayed_drive(

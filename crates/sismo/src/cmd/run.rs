@@ -100,6 +100,7 @@ pub fn run(a: Args) -> Result<()> {
     } = prepare(&PrepareArgs {
         controller: a.controller.as_deref(),
         allow_other_rig: a.allow_other_rig,
+        udp: None,
         design: a.design.as_deref(),
         rig: a.rig.as_deref(),
         gsig: a.gsig.as_deref(),

@@ -72,16 +72,20 @@ pub fn twin_serving(dir: &Path, sessions: u32, extra: &[&str]) -> (Child, String
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    let addr = listening(&mut child);
+    (child, addr)
+}
+
+/// The address a started `sismo twin --listen` prints on its first line.
+pub fn listening(child: &mut Child) -> String {
     let mut line = String::new();
     BufReader::new(child.stdout.take().unwrap())
         .read_line(&mut line)
         .unwrap();
-    let addr = line
-        .trim()
+    line.trim()
         .strip_prefix("listening on ")
-        .unwrap()
-        .to_string();
-    (child, addr)
+        .unwrap_or_else(|| panic!("the twin printed '{line}'"))
+        .to_string()
 }
 
 /// Column `name` of `dir/out/run.csv`.
