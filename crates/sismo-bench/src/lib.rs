@@ -18,7 +18,8 @@ use sismo_core::plant::{Measurement, RigParams, Twin};
 use sismo_core::signal::{Gaussian, Level, band_limited_noise, random};
 use sismo_core::spectral::{WelchConfig, WelchPlan};
 use sismo_lab::controllers::{ControllerKind, build};
-use sismo_lab::iterate::{ModelTracking, PooledFrf, correction, learning_band};
+use sismo_lab::iterate::{ModelTracking, PooledFrf, learning_band};
+use sismo_lab::learning::{LawInputs, plan_step};
 use sismo_lab::procedure::{DesignSettings, design};
 use sismo_lab::table::TwinTable;
 use std::hint::black_box;
@@ -289,8 +290,23 @@ fn setup_iterate_correction(_: &Context) -> Box<dyn FnMut()> {
         frf.add(black_box(&virt), black_box(&y))
             .expect("valid pair");
         let err: Vec<f64> = r.iter().zip(&y).map(|(a, b)| a - b).collect();
-        let c = correction(&err, fs, band, &frf, model.as_ref());
-        virt.iter_mut().zip(&c).for_each(|(v, c)| *v += 0.5 * c);
+        let step = plan_step(
+            &mut frf,
+            &LawInputs {
+                err: &err,
+                fs,
+                band,
+                model: model.as_ref(),
+                sensor_noise_psd: None,
+                last_step: None,
+                repeat_noise_psd: None,
+                gain: 1.0,
+            },
+        )
+        .expect("a valid error record");
+        virt.iter_mut()
+            .zip(&step.correction)
+            .for_each(|(v, c)| *v += 0.5 * c);
         black_box(&virt);
     })
 }

@@ -303,6 +303,18 @@ pub struct IterationRow {
     pub limits_exceeded: Vec<LimitExcess>,
     /// The sensed index below, inside and above the learning band.
     pub residual: Option<ResidualParts>,
+    /// The sensed (and, on a twin, true) index per octave: 0–1, 1–2, 2–4 … Hz,
+    /// the last ending at fs/2 (the squares add up to the square of the index).
+    pub rms_index_sensed_by_octave: Vec<crate::iterate::BandShare>,
+    /// How its motion was made: `first`, `correction` (the last run's plus a
+    /// correction) or `halved` (half way back from a worse run to the best).
+    pub step: crate::iterate::Step,
+    /// Its sensed index as the learning law predicted it before it was played.
+    pub predicted_rms_index_sensed: Option<f64>,
+    /// The correction planned from it: its gain, the share played, the gain per
+    /// octave and why it was held back (`coherence`, `model_error`, `limits`,
+    /// `noise`, `band`), and the next run's predicted sensed index.
+    pub correction: Option<crate::iterate::Correction>,
     /// The lab's figures of the run (RMS index, peak error, SRS, PSD …).
     #[serde(flatten)]
     pub metrics: LabMetrics,
@@ -335,6 +347,14 @@ impl IterationRow {
                 learned: r.learned,
                 above: r.above,
             }),
+            rms_index_sensed_by_octave: it
+                .residual
+                .as_ref()
+                .map(|r| r.octaves.clone())
+                .unwrap_or_default(),
+            step: it.step,
+            predicted_rms_index_sensed: it.predicted_rms_index_sensed,
+            correction: it.correction.clone(),
             metrics: it.summary.metrics,
         }
     }

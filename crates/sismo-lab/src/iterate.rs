@@ -11,7 +11,7 @@
 //! ## The learning law
 //!
 //! ```text
-//! v_{k+1} = v_k + γ_k · IFFT( W(f) · E_k(f) / T̂_k(f) ),   E_k = FFT(t − y_k)
+//! v_{k+1} = v_k + IFFT( g(f) · E_k(f) / T̂_k(f) ),   E_k = FFT(t − y_k)
 //! ```
 //!
 //! * `t` is what the sensor must read: the reference through the design's sensing
@@ -19,31 +19,31 @@
 //!   converges), the reference itself otherwise.
 //! * `T̂_k` is the FRF from the motion asked to the measured acceleration, H1 over
 //!   the iterations' own pairs, their cross-spectra pooled (Welch, Hann, 50 %
-//!   overlap), as commercial TWR re-estimates it: iteration 0 learns with its own
-//!   pair, and every iteration adds averages.
-//! * `W` is the learning band (the reference's own band, 0.5 %–99.5 % of its power,
-//!   widened by half an octave each side, and below 0.4·fs; for a controller whose
-//!   tracking function the design models, up to the identification band's top too,
-//!   where friction's harmonics are), kept below the frequency where the sensor
-//!   stops telling the platform's motion when the platform is aimed at (0.7 × the
-//!   joint's frequency with the accelerometer on the rod:
-//!   `SensingPath::observable_below_hz`), with raised-cosine edges. Where the measured
-//!   FRF is coherent (γ² ≥ 0.8) it is used; where it is not (γ² < 0.6: the drive has
-//!   little power there) the design's model `P·C` is, inside the identified band;
-//!   between, a blend; elsewhere, and where |T̂| < 0.1, no learning.
-//! * `γ_k = G/(k + 1)` (1, ½, ⅓ … for `G` = 1): the later iterations average rather
-//!   than chase the sensor noise of the last run.
+//!   overlap); where it is not coherent the design's model `P·C` stands in, inside
+//!   the identified band.
+//! * `g(f)` is the gain per frequency of [`crate::learning`]: the share of the
+//!   error that repeats from run to run and that the response is certain enough to
+//!   remove, `G·(1 − Δ)·R/((1 − Δ)²·R + σ²)`, with its convergence condition
+//!   (Δ < 1) and the next index predicted before the drive is played. Inside the
+//!   learning band only: the reference's own band (0.5 %–99.5 % of its power)
+//!   widened by half an octave each side, below 0.4·fs, up to the identification
+//!   band's top for a controller whose tracking function the design models, and
+//!   below 0.7 × the joint's frequency when the platform is aimed at with the
+//!   accelerometer on the rod (`SensingPath::observable_below_hz`).
 //!
 //! ## Safety
 //!
 //! Each new drive is checked before it is played: its motion through the generator
 //! the controller makes the TVC track, against the rig's stroke, velocity and
-//! acceleration limits. A drive that does not fit is not played: the iteration stops,
-//! keeps the best drive so far and says which limit and the scale that would fit.
-//! A run whose index is worse than 1.25 × the best so far is divergence: the best
-//! drive is kept and the iteration stops. Optional level scheduling starts at a
-//! fraction of the level (`start_level`) and doubles it each iteration up to 1;
-//! only full-level runs compete for the best drive.
+//! acceleration limits. A correction whose drive does not fit is scaled by ½, ¼ …
+//! 1/16 until it does; when none fits, the drive is not played, the iteration stops
+//! with the best drive so far and says which limit and the scale that would fit.
+//! After a run worse than the best, the next motion is half way back toward the
+//! best one and the gain is halved (three such runs in a row end the iteration); a
+//! run worse than [`DIVERGED`] × the best ends it at once with the best drive kept.
+//! Optional level scheduling starts at a fraction of the level (`start_level`) and
+//! doubles it each iteration up to 1; only full-level runs compete for the best
+//! drive.
 //!
 //! ## Judged on what the sensor should read
 //!
@@ -61,13 +61,12 @@
 use crate::LabError;
 use crate::controllers::{ControllerKind, build_driven, commanded_generator, initial_drive};
 use crate::design::{Design, Track};
+pub use crate::learning::{BandGain, Limiter, ModelTracking, PooledFrf, octave_edges};
+use crate::learning::{LawInputs, plan_step};
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
-use sismo_core::C64;
 use sismo_core::control::preview_limits;
-use sismo_core::filter::{apply_response, band_weight};
 use sismo_core::metrics::{reference_band, rms_index, rms_index_by_band};
-use sismo_core::spectral::{WelchConfig, WelchPlan};
 use sismo_rt::offline::RunRecord;
 
 /// What the iteration aims for.
@@ -172,12 +171,44 @@ pub struct Iteration {
     /// (the reference through the sensing path when the platform is tracked; the
     /// reference itself otherwise): what the iteration is judged on.
     pub rms_index_sensed: f64,
+    /// The sensed index the learning law predicted for it before it was played
+    /// (a correction's run at full level after a full-level one).
+    pub predicted_rms_index_sensed: Option<f64>,
+    /// How its motion was made.
+    pub step: Step,
+    /// The correction planned from it, when one was.
+    pub correction: Option<Correction>,
     /// Its figures (against the reference at its level).
     pub summary: RunSummary,
     /// Where its error lies in frequency (`None` for a non-finite run).
     pub residual: Option<Residual>,
     /// Its record.
     pub record: RunRecord,
+}
+
+/// How an iteration's motion was made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Step {
+    /// The reference itself (iteration 0).
+    First,
+    /// The last run's motion plus a correction planned by the learning law.
+    Correction,
+    /// Half way back from a worse run toward the best drive.
+    Halved,
+}
+
+/// The correction planned from a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Correction {
+    /// Gain applied (G, halved after each worse run, times `scale`).
+    pub gain: f64,
+    /// Share of the planned step played (below 1 to fit the rig's limits).
+    pub scale: f64,
+    /// Gain per octave and why it was held back.
+    pub bands: Vec<BandGain>,
+    /// The next run's sensed index, predicted before it was played.
+    pub predicted_rms_index_sensed: Option<f64>,
 }
 
 /// One band of an error budget: the RMS index restricted to `[lo_hz, hi_hz)`,
@@ -265,19 +296,11 @@ pub fn residual(
     let below = if lo > 0.0 { it.next()? } else { zero(0.0, 0.0) };
     let learned = it.next()?;
     let above = it.next().unwrap_or(zero(hi, hi));
-    // 0, 1, 2, 4 … Hz below fs/2, then fs/2.
-    let mut oct = vec![0.0];
-    let mut edge = 1.0;
-    while edge < nyq {
-        oct.push(edge);
-        edge *= 2.0;
-    }
-    oct.push(nyq);
     Some(Residual {
         below,
         learned,
         above,
-        octaves: split(&oct)?,
+        octaves: split(&octave_edges(fs))?,
     })
 }
 
@@ -332,162 +355,6 @@ pub fn learning_band(reference: &[f64], fs: f64) -> (f64, f64) {
     )
 }
 
-/// Pooled cross-spectra of the iterations' motion/response pairs.
-pub struct PooledFrf {
-    plan: WelchPlan,
-    guu: Vec<f64>,
-    gyy: Vec<f64>,
-    guy: Vec<C64>,
-}
-
-impl PooledFrf {
-    /// For records of `n` samples at `fs`.
-    pub fn new(fs: f64, n: usize) -> Result<Self, LabError> {
-        // About 2 s segments, fewer for short records (at least 8 averages).
-        let mut nper = ((2.048 * fs).log2().round().exp2() as usize).max(256);
-        while nper > 256 && 2 * n / nper < 16 {
-            nper /= 2;
-        }
-        let plan =
-            WelchPlan::new(WelchConfig::new(fs, nper)).map_err(LabError::core("iteration FRF"))?;
-        let b = plan.bins();
-        Ok(PooledFrf {
-            plan,
-            guu: vec![0.0; b],
-            gyy: vec![0.0; b],
-            guy: vec![C64::new(0.0, 0.0); b],
-        })
-    }
-
-    /// Adds one pair.
-    pub fn add(&mut self, u: &[f64], y: &[f64]) -> Result<(), LabError> {
-        let cs = self
-            .plan
-            .cross_spectra(u, y)
-            .map_err(LabError::core("iteration FRF"))?;
-        for k in 0..self.guu.len() {
-            self.guu[k] += cs.guu[k];
-            self.gyy[k] += cs.gyy[k];
-            self.guy[k] += cs.guy[k];
-        }
-        Ok(())
-    }
-
-    /// (frequency step, T̂ per bin, coherence per bin).
-    fn estimate(&self) -> (f64, Vec<C64>, Vec<f64>) {
-        let df = self.plan.config().fs / self.plan.config().nperseg as f64;
-        let t = (0..self.guu.len())
-            .map(|k| {
-                if self.guu[k] > 0.0 {
-                    self.guy[k] / self.guu[k]
-                } else {
-                    C64::new(0.0, 0.0)
-                }
-            })
-            .collect();
-        let c = (0..self.guu.len())
-            .map(|k| {
-                let d = self.guu[k] * self.gyy[k];
-                if d > 0.0 {
-                    (self.guy[k].norm_sqr() / d).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        (df, t, c)
-    }
-}
-
-/// The model of the drive → measured response a controller gives: the identified
-/// model times its inverse (preview included), for the controllers that invert the
-/// TVC's generator (whose tracking function is then that product); `None` for the
-/// others.
-pub struct ModelTracking {
-    model: sismo_core::tf::Zpk,
-    inverse: sismo_core::inverse::StableInverse,
-    /// The identification band the model holds over, Hz.
-    pub band: (f64, f64),
-}
-
-impl ModelTracking {
-    /// For `kind` of `design`.
-    pub fn of(design: &Design, kind: ControllerKind) -> Result<Option<ModelTracking>, LabError> {
-        if !kind.inverts_generator() {
-            return Ok(None);
-        }
-        let band = (
-            design.identification.band_hz[0],
-            design.identification.band_hz[1],
-        );
-        let (model, inverse) = match (kind, &design.precision) {
-            (ControllerKind::Precision, Some(p)) if p.friction => {
-                let f = design.friction.as_ref().ok_or_else(|| {
-                    LabError::Design(
-                        "precision compensates friction without a friction identification".into(),
-                    )
-                })?;
-                (
-                    f.model.zpk.to_zpk(design.fs, "friction.model")?,
-                    f.inverse(&p.inverse, design.fs)?,
-                )
-            }
-            (ControllerKind::Precision, Some(p)) => (design.model()?, design.inverse(&p.inverse)?),
-            (ControllerKind::Precision, None) => return Ok(None),
-            (k, _) => match k.inverse() {
-                Some(i) => (design.model()?, design.inverse(i)?),
-                None => return Ok(None),
-            },
-        };
-        Ok(Some(ModelTracking {
-            model,
-            inverse,
-            band,
-        }))
-    }
-
-    fn at(&self, f: f64) -> C64 {
-        let z = self.model.domain.point(f);
-        self.model.eval(z) * self.inverse.eval(z)
-    }
-}
-
-/// The correction `IFFT(W·E/T̂)` of an error record: `T̂` measured where it is
-/// coherent, the model's where the measurement is not but the identification
-/// covered it, no learning elsewhere.
-pub fn correction(
-    err: &[f64],
-    fs: f64,
-    band: (f64, f64),
-    frf: &PooledFrf,
-    model: Option<&ModelTracking>,
-) -> Vec<f64> {
-    let (df, t, coh) = frf.estimate();
-    let n = t.len();
-    apply_response(err, fs, |f| {
-        let w = band_weight(f, band.0, band.1);
-        if w == 0.0 || n < 2 {
-            return C64::new(0.0, 0.0);
-        }
-        let x = (f / df).min((n - 1) as f64);
-        let k = (x.floor() as usize).min(n - 2);
-        let a = x - k as f64;
-        let tk = t[k] * (1.0 - a) + t[k + 1] * a;
-        let ck = coh[k] * (1.0 - a) + coh[k + 1] * a;
-        // Trust the measurement from γ² = 0.8 up, the model below 0.6, a smooth
-        // blend between; without a model, no learning where the response is noise.
-        let cm = ((ck - 0.6) / 0.2).clamp(0.0, 1.0);
-        let (tt, wm) = match model {
-            Some(m) if f >= m.band.0 && f <= m.band.1 => (tk * cm + m.at(f) * (1.0 - cm), 1.0),
-            _ => (tk, cm),
-        };
-        if tt.norm() < 0.1 || wm == 0.0 {
-            return C64::new(0.0, 0.0);
-        }
-        C64::new(w * wm, 0.0) / tt
-    })
-}
-
 /// Measures the noise floor: a still test (the controller on a zero reference) for
 /// the sensor noise, and the sensing path's own index on the reference.
 /// What an iteration makes the sensor read: the reference through the whole sensing
@@ -509,7 +376,7 @@ fn noise_floor(
     kind: ControllerKind,
     reference: &[f64],
     s: &IterateSettings,
-) -> Result<NoiseFloor, LabError> {
+) -> Result<(NoiseFloor, Vec<f64>), LabError> {
     let fs = design.fs;
     let sensing = if design.sensing.track == Track::Sensor {
         0.0
@@ -520,6 +387,7 @@ fn noise_floor(
     let r_rms =
         (reference.iter().map(|v| v * v).sum::<f64>() / reference.len().max(1) as f64).sqrt();
     let mut still_rms = 0.0;
+    let mut still = Vec::new();
     if s.still_s > 0.0 {
         let zero = vec![0.0; (s.still_s * fs).round().max(1.0) as usize];
         let mut ctrl = build_driven(design, kind, &zero, Some(zero.clone()))?;
@@ -530,16 +398,20 @@ fn noise_floor(
         if !y.is_empty() {
             let m = y.iter().sum::<f64>() / y.len() as f64;
             still_rms = (y.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / y.len() as f64).sqrt();
+            still = y.iter().map(|v| v - m).collect();
         }
     }
     let noise = if r_rms > 0.0 { still_rms / r_rms } else { 0.0 };
-    Ok(NoiseFloor {
-        noise_floor: (sensing * sensing + noise * noise).sqrt(),
-        sensing,
-        noise,
-        still_rms_m_s2: still_rms,
-        still_s: s.still_s,
-    })
+    Ok((
+        NoiseFloor {
+            noise_floor: (sensing * sensing + noise * noise).sqrt(),
+            sensing,
+            noise,
+            still_rms_m_s2: still_rms,
+            still_s: s.still_s,
+        },
+        still,
+    ))
 }
 
 /// Checks a drive against the rig's limits through the generator `kind` makes the
@@ -645,7 +517,7 @@ pub fn iterate_from(
     } else {
         band
     };
-    let floor = noise_floor(table, design, kind, reference, s)?;
+    let (floor, still) = noise_floor(table, design, kind, reference, s)?;
     progress(&format!(
         "noise floor {:.2} % (sensing path {:.2} %, sensor noise {:.2} %: {:.4} m/s² RMS on a {} s still test); learning over {:.2}–{:.1} Hz{}",
         100.0 * floor.noise_floor,
@@ -662,25 +534,46 @@ pub fn iterate_from(
         }
     ));
     let mut frf = PooledFrf::new(fs, n)?;
+    // The still test's PSD, where it is long enough for the estimate's segments.
+    let sensor_noise_psd = frf.psd(&still).ok();
+    let ctx = Context {
+        design,
+        kind,
+        reference,
+        target: &target,
+        band,
+        model: model.as_ref(),
+        sensor_noise_psd,
+        lim,
+        fs,
+    };
     // The iterated quantity is the motion asked of the controller, `v`: the drive
     // is the controller's own sequence for it (for precision the sensing path and
     // the friction correction follow the corrected motion, so friction stays
     // compensated where the table now reverses).
-    let mut virt = reference.to_vec();
-    let mut iterations: Vec<Iteration> = Vec::new();
-    let mut best: Option<Best> = None;
-    let mut stale = 0usize;
-    let mut level = s.start_level;
-    let stop;
+    let mut st = State {
+        virt: reference.to_vec(),
+        iterations: Vec::new(),
+        best: None,
+        stale: 0,
+        level: s.start_level,
+        how: Step::First,
+        predicted: None,
+        gain_scale: 1.0,
+        halvings: 0,
+        previous: None,
+        last_y: None,
+        expected: None,
+        repeat_noise: None,
+    };
     let mut k = 0usize;
-    loop {
-        // Play the drive at this level.
+    let stop = loop {
+        let level = st.level;
         let r_lvl: Vec<f64> = reference.iter().map(|v| v * level).collect();
-        let v_lvl: Vec<f64> = virt.iter().map(|v| v * level).collect();
+        let v_lvl: Vec<f64> = st.virt.iter().map(|v| v * level).collect();
         let d_lvl = initial_drive(design, kind, &v_lvl)?;
-        if let Err(e) = check_drive(design, kind, &d_lvl, &lim) {
-            stop = format!("iteration {k} was not played: {e}");
-            break;
+        if let Err(e) = check_drive(design, kind, &d_lvl, &ctx.lim) {
+            break format!("iteration {k} was not played: {e}");
         }
         let record = match first.take() {
             Some(played) if k == 0 => played,
@@ -690,102 +583,24 @@ pub fn iterate_from(
                 table.play(ctrl.as_mut(), s.noise_seed.wrapping_add(k as u64), &label)?
             }
         };
-        let summary = summarise(&record, fs, &lim);
-        let lead = record.lead;
-        let y: Vec<f64> = (0..n)
-            .map(|j| record.accel.get(lead + j).copied().unwrap_or(0.0))
-            .collect();
-        // Judged against what the sensor must read (the reference through the
-        // sensing path when the platform is tracked): the error a lab can measure.
-        let t_lvl: Vec<f64> = target.iter().map(|v| v * level).collect();
-        let idx = rms_index(&t_lvl, &y).unwrap_or(f64::INFINITY);
-        let gain = s.gain / (k + 1) as f64;
-        progress(&format!(
-            "iteration {k} at {:.0} % level: RMS index {:.2} % against the sensed reference, {:.2} % measured{}",
-            100.0 * level,
-            100.0 * idx,
-            100.0 * summary.rms_index.unwrap_or(f64::NAN),
-            summary
-                .rms_index_true_accel
-                .map(|t| format!(", {:.2} % true", 100.0 * t))
-                .unwrap_or_default()
-        ));
-        let full = level >= 1.0;
-        let finite = y.iter().all(|v| v.is_finite()) && idx.is_finite();
-        let truth: Option<Vec<f64>> = record
-            .table_accel
-            .get(lead..lead + n)
-            .filter(|t| t.iter().all(|v| v.is_finite()))
-            .map(<[f64]>::to_vec);
-        let residual = if finite {
-            residual(&t_lvl, &y, &r_lvl, truth.as_deref(), fs, band)
-        } else {
-            None
-        };
-        iterations.push(Iteration {
-            iteration: k,
-            level,
-            gain,
-            rms_index_sensed: idx,
-            summary: summary.clone(),
-            residual,
-            record,
-        });
-        if !finite {
-            stop =
-                format!("iteration {k} gave a non-finite response; the best drive so far is kept");
-            break;
-        }
-        if full {
-            match &best {
-                Some((_, b, _)) if idx > 1.25 * b => {
-                    stop = format!(
-                        "iteration {k} diverged ({:.2} % against the best {:.2} %): reverted to the best drive",
-                        100.0 * idx,
-                        100.0 * b
-                    );
-                    break;
-                }
-                Some((_, b, _)) if idx > 0.99 * b => stale += 1,
-                _ => stale = 0,
-            }
-            if best.as_ref().is_none_or(|(_, b, _)| idx < *b) {
-                best = Some((iterations.len() - 1, idx, (virt.clone(), d_lvl.clone())));
-            }
-            if let Some(t) = s.target
-                && t.reached(&summary, idx)
-            {
-                stop = format!("the target ({}) was reached at iteration {k}", t.describe());
-                break;
-            }
-            if stale >= 2 {
-                stop = format!("no improvement for two iterations (at iteration {k})");
-                break;
-            }
+        if let Some(why) = judge(&ctx, &mut st, k, record, d_lvl, s, progress) {
+            break why;
         }
         if k >= s.iterations {
-            stop = format!("the maximum of {} iterations was reached", s.iterations);
-            break;
+            break format!("the maximum of {} iterations was reached", s.iterations);
         }
-        // Learn: the error at this level, scaled back to full level.
-        frf.add(&v_lvl, &y)?;
-        let err: Vec<f64> = target
-            .iter()
-            .zip(&y)
-            .map(|(t, y)| (level * t - y) / level)
-            .collect();
-        let c = correction(&err, fs, band, &frf, model.as_ref());
-        virt.iter_mut().zip(&c).for_each(|(d, c)| *d += gain * c);
-        level = (2.0 * level).min(1.0);
+        if let Some(why) = next_motion(&ctx, &mut st, &mut frf, k, s, progress)? {
+            break why;
+        }
         k += 1;
-    }
-    let Some((best_i, _, (best_motion, best_drive))) = best else {
+    };
+    let Some((best_i, _, (best_motion, best_drive))) = st.best else {
         return Err(LabError::Refused(format!(
             "no full-level iteration finished ({stop}); nothing to keep"
         )));
     };
     Ok(IterateOutcome {
-        iterations,
+        iterations: st.iterations,
         best: best_i,
         motion: best_motion,
         drive: best_drive,
@@ -793,4 +608,333 @@ pub fn iterate_from(
         floor,
         learning_band_hz: band,
     })
+}
+
+/// What every iteration shares.
+struct Context<'a> {
+    design: &'a Design,
+    kind: ControllerKind,
+    reference: &'a [f64],
+    target: &'a [f64],
+    band: (f64, f64),
+    model: Option<&'a ModelTracking>,
+    sensor_noise_psd: Option<Vec<f64>>,
+    lim: sismo_core::plant::LimitParams,
+    fs: f64,
+}
+
+/// Where the iteration is.
+struct State {
+    /// The motion asked of the controller at full level.
+    virt: Vec<f64>,
+    iterations: Vec<Iteration>,
+    best: Option<Best>,
+    stale: usize,
+    level: f64,
+    /// How the next motion was made.
+    how: Step,
+    /// The sensed index predicted for the next run.
+    predicted: Option<f64>,
+    /// Halved after every worse run.
+    gain_scale: f64,
+    /// Worse runs in a row.
+    halvings: usize,
+    /// The last full-level run learnt from: its motion and measured response.
+    previous: Option<(Vec<f64>, Vec<f64>)>,
+    /// The measured response of the run just judged, at its level.
+    last_y: Option<Vec<f64>>,
+    /// The error the last correction was planned on and what it was expected to
+    /// remove from it, when it was played between two full-level runs.
+    expected: Option<(Vec<f64>, Vec<f64>)>,
+    /// The PSD of the error's part that did not repeat, as last measured.
+    repeat_noise: Option<Vec<f64>>,
+}
+
+/// A worse run than this many times the best ends the iteration (a safety stop).
+pub const DIVERGED: f64 = 1.5;
+
+/// Scores a played iteration and decides whether the iteration stops there.
+fn judge(
+    ctx: &Context,
+    st: &mut State,
+    k: usize,
+    record: RunRecord,
+    d_lvl: Vec<f64>,
+    s: &IterateSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Option<String> {
+    let (fs, n, level) = (ctx.fs, ctx.reference.len(), st.level);
+    let summary = summarise(&record, fs, &ctx.lim);
+    let lead = record.lead;
+    let y: Vec<f64> = (0..n)
+        .map(|j| record.accel.get(lead + j).copied().unwrap_or(0.0))
+        .collect();
+    // Judged against what the sensor must read (the reference through the
+    // sensing path when the platform is tracked): the error a lab can measure.
+    let t_lvl: Vec<f64> = ctx.target.iter().map(|v| v * level).collect();
+    let r_lvl: Vec<f64> = ctx.reference.iter().map(|v| v * level).collect();
+    let idx = rms_index(&t_lvl, &y).unwrap_or(f64::INFINITY);
+    progress(&format!(
+        "iteration {k} at {:.0} % level: RMS index {:.2} % against the sensed reference{}, {:.2} % measured{}",
+        100.0 * level,
+        100.0 * idx,
+        st.predicted
+            .map(|p| format!(" ({:.2} % predicted)", 100.0 * p))
+            .unwrap_or_default(),
+        100.0 * summary.rms_index.unwrap_or(f64::NAN),
+        summary
+            .rms_index_true_accel
+            .map(|t| format!(", {:.2} % true", 100.0 * t))
+            .unwrap_or_default()
+    ));
+    let full = level >= 1.0;
+    let finite = y.iter().all(|v| v.is_finite()) && idx.is_finite();
+    let truth: Option<Vec<f64>> = record
+        .table_accel
+        .get(lead..lead + n)
+        .filter(|t| t.iter().all(|v| v.is_finite()))
+        .map(<[f64]>::to_vec);
+    let residual = if finite {
+        residual(&t_lvl, &y, &r_lvl, truth.as_deref(), fs, ctx.band)
+    } else {
+        None
+    };
+    st.iterations.push(Iteration {
+        iteration: k,
+        level,
+        gain: 0.0,
+        rms_index_sensed: idx,
+        predicted_rms_index_sensed: st.predicted.take(),
+        step: st.how,
+        correction: None,
+        summary: summary.clone(),
+        residual,
+        record,
+    });
+    if !finite {
+        return Some(format!(
+            "iteration {k} gave a non-finite response; the best drive so far is kept"
+        ));
+    }
+    st.last_y = Some(y);
+    if !full {
+        return None;
+    }
+    if let Some((_, b, _)) = &st.best
+        && idx > DIVERGED * b
+    {
+        return Some(format!(
+            "iteration {k} diverged ({:.2} % against the best {:.2} %): reverted to the best drive",
+            100.0 * idx,
+            100.0 * b
+        ));
+    }
+    match &st.best {
+        Some((_, b, _)) if idx > 0.99 * b => st.stale += 1,
+        _ => st.stale = 0,
+    }
+    if st.best.as_ref().is_none_or(|(_, b, _)| idx < *b) {
+        st.best = Some((st.iterations.len() - 1, idx, (st.virt.clone(), d_lvl)));
+    }
+    if let Some(t) = s.target
+        && t.reached(&summary, idx)
+    {
+        return Some(format!(
+            "the target ({}) was reached at iteration {k}",
+            t.describe()
+        ));
+    }
+    if st.stale >= 2 {
+        return Some(format!(
+            "no improvement for two iterations (at iteration {k})"
+        ));
+    }
+    None
+}
+
+/// The motion of the next iteration: a correction planned by the learning law
+/// (scaled down until its drive fits the rig's limits), or, after a run worse
+/// than the best, half way back toward the best drive with the gain halved.
+fn next_motion(
+    ctx: &Context,
+    st: &mut State,
+    frf: &mut PooledFrf,
+    k: usize,
+    s: &IterateSettings,
+    progress: &mut dyn FnMut(&str),
+) -> Result<Option<String>, LabError> {
+    let level = st.level;
+    let y = st
+        .last_y
+        .take()
+        .ok_or_else(|| LabError::Internal("no response to learn from".into()))?;
+    let v_lvl: Vec<f64> = st.virt.iter().map(|v| v * level).collect();
+    frf.add(&v_lvl, &y)?;
+    let y_full: Vec<f64> = y.iter().map(|v| v / level).collect();
+    let full = level >= 1.0;
+    let next_level = (2.0 * level).min(1.0);
+    let this = st.iterations.len() - 1;
+    let idx = st.iterations[this].rms_index_sensed;
+    if full
+        && let Some((bi, b, (vb, _))) = &st.best
+        && *bi != this
+    {
+        st.halvings += 1;
+        if st.halvings > 3 {
+            return Ok(Some(format!(
+                "iteration {k} was worse than the best after three smaller steps: the best drive (iteration {bi}) is kept"
+            )));
+        }
+        let (bi, b) = (*bi, *b);
+        st.virt = vb
+            .iter()
+            .zip(&st.virt)
+            .map(|(b, v)| b + 0.5 * (v - b))
+            .collect();
+        st.gain_scale *= 0.5;
+        st.how = Step::Halved;
+        st.expected = None;
+        st.previous = Some((v_lvl, y_full));
+        st.level = next_level;
+        progress(&format!(
+            "iteration {k} was worse than the best ({:.2} % against {:.2} % at iteration {bi}): the next drive is half way back toward the best, and the learning gain is halved to {:.3}",
+            100.0 * idx,
+            100.0 * b,
+            s.gain * st.gain_scale
+        ));
+        return Ok(None);
+    }
+    st.halvings = 0;
+    let err: Vec<f64> = ctx.target.iter().zip(&y_full).map(|(t, y)| t - y).collect();
+    let last_step: Option<(Vec<f64>, Vec<f64>)> = match (&st.previous, full) {
+        (Some((pv, py)), true) => Some((
+            st.virt.iter().zip(pv).map(|(a, b)| a - b).collect(),
+            y_full.iter().zip(py).map(|(a, b)| a - b).collect(),
+        )),
+        _ => None,
+    };
+    // What did not repeat: this error against the last one less what the last
+    // step was expected to remove; half its power is one run's share.
+    if let Some((e_prev, removal)) = st.expected.take()
+        && full
+    {
+        let rho: Vec<f64> = err
+            .iter()
+            .zip(e_prev.iter().zip(&removal))
+            .map(|(e, (p, r))| e - p + r)
+            .collect();
+        st.repeat_noise = frf
+            .psd(&rho)
+            .ok()
+            .map(|p| p.iter().map(|v| 0.5 * v).collect());
+    }
+    let gain = s.gain * st.gain_scale;
+    let step = plan_step(
+        frf,
+        &LawInputs {
+            err: &err,
+            fs: ctx.fs,
+            band: ctx.band,
+            model: ctx.model,
+            sensor_noise_psd: ctx.sensor_noise_psd.as_deref(),
+            last_step: last_step
+                .as_ref()
+                .map(|(a, b)| (a.as_slice(), b.as_slice())),
+            repeat_noise_psd: st.repeat_noise.as_deref(),
+            gain,
+        },
+    )?;
+    // The largest share of the step (1, ½, ¼ … 1/16) whose drive fits the rig;
+    // when none does, the whole step is kept for the check that refuses it.
+    let mut scale = 1.0;
+    let candidate = |scale: f64| -> Vec<f64> {
+        st.virt
+            .iter()
+            .zip(&step.correction)
+            .map(|(v, c)| v + scale * c)
+            .collect()
+    };
+    let next = loop {
+        let cand = candidate(scale);
+        let v_next: Vec<f64> = cand.iter().map(|v| v * next_level).collect();
+        let d = initial_drive(ctx.design, ctx.kind, &v_next)?;
+        if check_drive(ctx.design, ctx.kind, &d, &ctx.lim).is_ok() {
+            break cand;
+        }
+        if scale <= 1.0 / 16.0 {
+            scale = 1.0;
+            break candidate(1.0);
+        }
+        scale *= 0.5;
+    };
+    let predicted = (full && next_level >= 1.0)
+        .then(|| step.predicted_power_ratio(scale))
+        .flatten()
+        .map(|r| idx * r.sqrt());
+    let bands = step.scaled_bands(scale);
+    progress(&correction_line(k, gain * scale, scale, &bands, predicted));
+    let row = &mut st.iterations[this];
+    row.gain = gain * scale;
+    row.correction = Some(Correction {
+        gain: gain * scale,
+        scale,
+        bands,
+        predicted_rms_index_sensed: predicted,
+    });
+    st.expected = (full && next_level >= 1.0)
+        .then(|| (step.expected_removal(&err, ctx.fs, scale), err))
+        .map(|(r, e)| (e, r));
+    st.previous = full.then(|| (st.virt.clone(), y_full));
+    st.virt = next;
+    st.how = Step::Correction;
+    st.predicted = predicted;
+    st.level = next_level;
+    Ok(None)
+}
+
+/// The console line of a planned correction: its gain and the bands it held back.
+fn correction_line(
+    k: usize,
+    gain: f64,
+    scale: f64,
+    bands: &[BandGain],
+    predicted: Option<f64>,
+) -> String {
+    let held: Vec<String> = bands
+        .iter()
+        .filter_map(|b| match b.limited_by {
+            Some(l) if l != Limiter::Band && b.hi_hz > 1.0 => Some(format!(
+                "{}–{} Hz at {:.2} ({})",
+                whole(b.lo_hz),
+                whole(b.hi_hz),
+                b.gain,
+                l.name()
+            )),
+            _ => None,
+        })
+        .collect();
+    format!(
+        "correction after iteration {k}: gain {gain:.3}{}{}{}",
+        if scale < 1.0 {
+            format!(" (the step scaled by {scale} to fit the rig's limits)")
+        } else {
+            String::new()
+        },
+        if held.is_empty() {
+            String::new()
+        } else {
+            format!("; held back in {}", held.join(", "))
+        },
+        predicted
+            .map(|p| format!("; the next run is predicted at {:.2} %", 100.0 * p))
+            .unwrap_or_default()
+    )
+}
+
+fn whole(x: f64) -> String {
+    if (x - x.round()).abs() < 1e-9 {
+        format!("{}", x.round())
+    } else {
+        format!("{x:.1}")
+    }
 }

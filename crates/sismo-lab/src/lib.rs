@@ -34,6 +34,7 @@ pub mod error;
 pub mod experiment;
 pub mod frf;
 pub mod iterate;
+pub mod learning;
 pub mod model_io;
 pub mod procedure;
 pub mod realtime;

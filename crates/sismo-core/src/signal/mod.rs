@@ -1,6 +1,7 @@
 //! Excitation and reference signals: random, multisine, sine and sweep references,
 //! ground-motion records (PEER AT2), resampling, time compression, baseline
-//! correction and tapers. (The limits preview, which runs the TVC's reference
+//! correction and tapers, and ground motions of chosen shapes made here
+//! ([`synthetic`]). (The limits preview, which runs the TVC's reference
 //! generator, lives in [`crate::control`].)
 //!
 //! Everything is seeded and deterministic: the generator is ChaCha8 (a named
@@ -9,6 +10,7 @@
 
 mod at2;
 mod reference;
+pub mod synthetic;
 
 pub use crate::noise::Gaussian;
 pub use at2::{MAX_RECORD_SAMPLES, Record, parse_at2};

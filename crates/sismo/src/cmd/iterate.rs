@@ -22,13 +22,17 @@ use std::path::PathBuf;
 /// from drive to measured acceleration, re-estimated from the iterations' own runs,
 /// learning only where it is coherent, in the reference's and the identified band,
 /// and, with the accelerometer on the rod, below 0.7 × the joint's frequency, where
-/// the sensor still tells the platform's motion), and plays again,
-/// with a gain of G, G/2, G/3 … so that later iterations average rather than learn
-/// the sensor's noise. When the design tracks the platform, the drive is corrected
-/// toward the reference seen through the sensing path, so the platform converges.
+/// the sensor still tells the platform's motion), and plays again. Each frequency
+/// is corrected by the share of its error that repeats from run to run and that the
+/// measured response is certain enough to remove (docs/drive-iteration.md): noise and
+/// distortion that a new drive re-randomises are left alone. When the design tracks
+/// the platform, the drive is corrected toward the reference seen through the
+/// sensing path, so the platform converges.
 ///
-/// Every drive is checked against the rig's limits before it is played and refused
-/// with the scale that would fit; a run that diverges (worse than 1.25 × the best)
+/// Every drive is checked against the rig's limits before it is played; a correction
+/// that does not fit is scaled down (½ … 1/16) until it does, else refused with the
+/// scale that would fit. A run worse than the best is followed by a step half way
+/// back toward the best drive with the gain halved; one worse than 1.5 × the best
 /// ends the iteration with the best drive kept. --start-level starts at a fraction of
 /// the level (labs start fragile specimens at 25 %) and doubles it each iteration.
 ///
@@ -77,7 +81,8 @@ pub struct Args {
     /// within ±10 %).
     #[arg(long, value_name = "PCT|srs:F|psd:F")]
     pub target: Option<String>,
-    /// Learning gain G (γ = G, G/2, G/3, …), in (0, 1.5].
+    /// Learning gain G, in (0, 1.5]: the most of a frequency's repeatable error one
+    /// correction removes (halved after each worse run).
     #[arg(long, value_name = "G", default_value_t = 1.0)]
     pub gain: f64,
     /// Level of the first run as a fraction of the reference, doubled each iteration
