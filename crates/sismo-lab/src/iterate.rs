@@ -561,9 +561,7 @@ pub fn iterate_from(
         predicted: None,
         gain_scale: 1.0,
         halvings: 0,
-        previous: None,
-        last_y: None,
-        expected: None,
+        last: None,
         repeat_noise: None,
     };
     let mut k = 0usize;
@@ -583,13 +581,14 @@ pub fn iterate_from(
                 table.play(ctrl.as_mut(), s.noise_seed.wrapping_add(k as u64), &label)?
             }
         };
-        if let Some(why) = judge(&ctx, &mut st, k, record, d_lvl, s, progress) {
-            break why;
-        }
+        let y = match judge(&ctx, &mut st, k, record, d_lvl, s, progress) {
+            Verdict::Continue(y) => y,
+            Verdict::Stop(why) => break why,
+        };
         if k >= s.iterations {
             break format!("the maximum of {} iterations was reached", s.iterations);
         }
-        if let Some(why) = next_motion(&ctx, &mut st, &mut frf, k, s, progress)? {
+        if let Some(why) = next_motion(&ctx, &mut st, &mut frf, k, y, s, progress)? {
             break why;
         }
         k += 1;
@@ -639,15 +638,29 @@ struct State {
     gain_scale: f64,
     /// Worse runs in a row.
     halvings: usize,
-    /// The last full-level run learnt from: its motion and measured response.
-    previous: Option<(Vec<f64>, Vec<f64>)>,
-    /// The measured response of the run just judged, at its level.
-    last_y: Option<Vec<f64>>,
-    /// The error the last correction was planned on and what it was expected to
-    /// remove from it, when it was played between two full-level runs.
-    expected: Option<(Vec<f64>, Vec<f64>)>,
+    /// The last full-level run a step was taken from.
+    last: Option<LastRun>,
     /// The PSD of the error's part that did not repeat, as last measured.
     repeat_noise: Option<Vec<f64>>,
+}
+
+/// A full-level run the next motion was made from.
+struct LastRun {
+    /// The motion it asked.
+    virt: Vec<f64>,
+    /// What it measured.
+    y: Vec<f64>,
+    /// After a correction played at full level: the error it was planned on and
+    /// what it was expected to remove from it.
+    expected: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+/// What [`judge`] decides.
+enum Verdict {
+    /// Go on, learning from the measured response (at the run's level).
+    Continue(Vec<f64>),
+    /// Stop, for this reason.
+    Stop(String),
 }
 
 /// A worse run than this many times the best ends the iteration (a safety stop).
@@ -662,7 +675,7 @@ fn judge(
     d_lvl: Vec<f64>,
     s: &IterateSettings,
     progress: &mut dyn FnMut(&str),
-) -> Option<String> {
+) -> Verdict {
     let (fs, n, level) = (ctx.fs, ctx.reference.len(), st.level);
     let summary = summarise(&record, fs, &ctx.lim);
     let lead = record.lead;
@@ -712,18 +725,17 @@ fn judge(
         record,
     });
     if !finite {
-        return Some(format!(
+        return Verdict::Stop(format!(
             "iteration {k} gave a non-finite response; the best drive so far is kept"
         ));
     }
-    st.last_y = Some(y);
     if !full {
-        return None;
+        return Verdict::Continue(y);
     }
     if let Some((_, b, _)) = &st.best
         && idx > DIVERGED * b
     {
-        return Some(format!(
+        return Verdict::Stop(format!(
             "iteration {k} diverged ({:.2} % against the best {:.2} %): reverted to the best drive",
             100.0 * idx,
             100.0 * b
@@ -739,17 +751,17 @@ fn judge(
     if let Some(t) = s.target
         && t.reached(&summary, idx)
     {
-        return Some(format!(
+        return Verdict::Stop(format!(
             "the target ({}) was reached at iteration {k}",
             t.describe()
         ));
     }
     if st.stale >= 2 {
-        return Some(format!(
+        return Verdict::Stop(format!(
             "no improvement for two iterations (at iteration {k})"
         ));
     }
-    None
+    Verdict::Continue(y)
 }
 
 /// The motion of the next iteration: a correction planned by the learning law
@@ -760,14 +772,11 @@ fn next_motion(
     st: &mut State,
     frf: &mut PooledFrf,
     k: usize,
+    y: Vec<f64>,
     s: &IterateSettings,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Option<String>, LabError> {
     let level = st.level;
-    let y = st
-        .last_y
-        .take()
-        .ok_or_else(|| LabError::Internal("no response to learn from".into()))?;
     let v_lvl: Vec<f64> = st.virt.iter().map(|v| v * level).collect();
     frf.add(&v_lvl, &y)?;
     let y_full: Vec<f64> = y.iter().map(|v| v / level).collect();
@@ -786,15 +795,18 @@ fn next_motion(
             )));
         }
         let (bi, b) = (*bi, *b);
-        st.virt = vb
+        let halfway = vb
             .iter()
             .zip(&st.virt)
             .map(|(b, v)| b + 0.5 * (v - b))
             .collect();
+        st.last = Some(LastRun {
+            virt: std::mem::replace(&mut st.virt, halfway),
+            y: y_full,
+            expected: None,
+        });
         st.gain_scale *= 0.5;
         st.how = Step::Halved;
-        st.expected = None;
-        st.previous = Some((v_lvl, y_full));
         st.level = next_level;
         progress(&format!(
             "iteration {k} was worse than the best ({:.2} % against {:.2} % at iteration {bi}): the next drive is half way back toward the best, and the learning gain is halved to {:.3}",
@@ -806,18 +818,16 @@ fn next_motion(
     }
     st.halvings = 0;
     let err: Vec<f64> = ctx.target.iter().zip(&y_full).map(|(t, y)| t - y).collect();
-    let last_step: Option<(Vec<f64>, Vec<f64>)> = match (&st.previous, full) {
-        (Some((pv, py)), true) => Some((
-            st.virt.iter().zip(pv).map(|(a, b)| a - b).collect(),
-            y_full.iter().zip(py).map(|(a, b)| a - b).collect(),
-        )),
-        _ => None,
-    };
+    let last = if full { st.last.take() } else { None };
+    let last_step: Option<(Vec<f64>, Vec<f64>)> = last.as_ref().map(|l| {
+        (
+            st.virt.iter().zip(&l.virt).map(|(a, b)| a - b).collect(),
+            y_full.iter().zip(&l.y).map(|(a, b)| a - b).collect(),
+        )
+    });
     // What did not repeat: this error against the last one less what the last
     // step was expected to remove; half its power is one run's share.
-    if let Some((e_prev, removal)) = st.expected.take()
-        && full
-    {
+    if let Some((e_prev, removal)) = last.and_then(|l| l.expected) {
         let rho: Vec<f64> = err
             .iter()
             .zip(e_prev.iter().zip(&removal))
@@ -881,11 +891,16 @@ fn next_motion(
         bands,
         predicted_rms_index_sensed: predicted,
     });
-    st.expected = (full && next_level >= 1.0)
-        .then(|| (step.expected_removal(&err, ctx.fs, scale), err))
-        .map(|(r, e)| (e, r));
-    st.previous = full.then(|| (st.virt.clone(), y_full));
-    st.virt = next;
+    if full {
+        let removal = step.expected_removal(&err, ctx.fs, scale);
+        st.last = Some(LastRun {
+            virt: std::mem::replace(&mut st.virt, next),
+            y: y_full,
+            expected: Some((err, removal)),
+        });
+    } else {
+        st.virt = next;
+    }
     st.how = Step::Correction;
     st.predicted = predicted;
     st.level = next_level;

@@ -48,7 +48,7 @@ use crate::controllers::ControllerKind;
 use crate::design::Design;
 use sismo_core::C64;
 use sismo_core::filter::{apply_response, band_weight};
-use sismo_core::spectral::{WelchConfig, WelchPlan};
+use sismo_core::spectral::{CrossSpectra, WelchConfig, WelchPlan};
 
 /// Why a band's correction was smaller than the gain asked for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -97,20 +97,19 @@ pub struct BandGain {
 /// Pooled cross-spectra of the iterations' motion/response pairs.
 pub struct PooledFrf {
     plan: WelchPlan,
-    guu: Vec<f64>,
-    gyy: Vec<f64>,
-    guy: Vec<C64>,
+    /// The pairs' cross-spectra summed (`segments` counts every pair's).
+    pooled: Option<CrossSpectra>,
     pairs: usize,
-    segments: usize,
 }
 
-/// The response and its uncertainty at one Welch bin.
-#[derive(Debug, Clone, Copy)]
-struct BinEstimate {
-    t: C64,
-    coh: f64,
-    /// Mean output power not coherent with the input, per pair.
-    noise_psd: f64,
+/// The pooled estimate at every Welch bin: H1, its coherence, and the output
+/// power per pair that is not coherent with the input.
+struct Estimate {
+    t: Vec<C64>,
+    coh: Vec<f64>,
+    noise_psd: Vec<f64>,
+    /// Averaged segments over every pair.
+    segments: f64,
 }
 
 impl PooledFrf {
@@ -123,14 +122,10 @@ impl PooledFrf {
         }
         let plan =
             WelchPlan::new(WelchConfig::new(fs, nper)).map_err(LabError::core("iteration FRF"))?;
-        let b = plan.bins();
         Ok(PooledFrf {
             plan,
-            guu: vec![0.0; b],
-            gyy: vec![0.0; b],
-            guy: vec![C64::new(0.0, 0.0); b],
+            pooled: None,
             pairs: 0,
-            segments: 0,
         })
     }
 
@@ -140,13 +135,16 @@ impl PooledFrf {
             .plan
             .cross_spectra(u, y)
             .map_err(LabError::core("iteration FRF"))?;
-        for k in 0..self.guu.len() {
-            self.guu[k] += cs.guu[k];
-            self.gyy[k] += cs.gyy[k];
-            self.guy[k] += cs.guy[k];
+        match &mut self.pooled {
+            None => self.pooled = Some(cs),
+            Some(p) => {
+                p.guu.iter_mut().zip(&cs.guu).for_each(|(a, b)| *a += b);
+                p.gyy.iter_mut().zip(&cs.gyy).for_each(|(a, b)| *a += b);
+                p.guy.iter_mut().zip(&cs.guy).for_each(|(a, b)| *a += b);
+                p.segments += cs.segments;
+            }
         }
         self.pairs += 1;
-        self.segments += cs.segments;
         Ok(())
     }
 
@@ -166,44 +164,34 @@ impl PooledFrf {
             .plan
             .cross_spectra(dv, dy)
             .map_err(LabError::core("iteration secant"))?;
-        Ok((0..cs.guu.len())
-            .map(|k| {
-                let d = cs.guu[k] * cs.gyy[k];
-                if cs.guu[k] > 0.0 && d > 0.0 {
-                    (
-                        cs.guy[k] / cs.guu[k],
-                        (cs.guy[k].norm_sqr() / d).clamp(0.0, 1.0),
-                    )
-                } else {
-                    (C64::new(0.0, 0.0), 0.0)
+        Ok(cs.h1().into_iter().zip(cs.coherence()).collect())
+    }
+
+    fn estimate(&self) -> Estimate {
+        let bins = self.plan.bins();
+        match &self.pooled {
+            None => Estimate {
+                t: vec![C64::new(0.0, 0.0); bins],
+                coh: vec![0.0; bins],
+                noise_psd: vec![0.0; bins],
+                segments: 1.0,
+            },
+            Some(p) => {
+                let coh = p.coherence();
+                let pairs = self.pairs.max(1) as f64;
+                let noise_psd = coh
+                    .iter()
+                    .zip(&p.gyy)
+                    .map(|(c, yy)| (1.0 - c) * yy / pairs)
+                    .collect();
+                Estimate {
+                    t: p.h1(),
+                    coh,
+                    noise_psd,
+                    segments: p.segments.max(1) as f64,
                 }
-            })
-            .collect())
-    }
-
-    fn bin(&self, k: usize) -> BinEstimate {
-        let pairs = self.pairs.max(1) as f64;
-        let t = if self.guu[k] > 0.0 {
-            self.guy[k] / self.guu[k]
-        } else {
-            C64::new(0.0, 0.0)
-        };
-        let d = self.guu[k] * self.gyy[k];
-        let coh = if d > 0.0 {
-            (self.guy[k].norm_sqr() / d).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        BinEstimate {
-            t,
-            coh,
-            noise_psd: (1.0 - coh) * self.gyy[k] / pairs,
+            }
         }
-    }
-
-    /// Averaged segments per bin, over every pair.
-    fn averages(&self) -> f64 {
-        self.segments.max(1) as f64
     }
 }
 
@@ -315,12 +303,13 @@ fn plan_bins(
     secant: Option<&[(C64, f64)]>,
 ) -> Vec<BinPlan> {
     let df = frf.df();
-    let nd = frf.averages();
+    let est = frf.estimate();
+    let nd = est.segments;
     let nb = err_psd.len();
     (0..nb)
         .map(|k| {
             let f = k as f64 * df;
-            let b = frf.bin(k);
+            let (bt, bcoh) = (est.t[k], est.coh[k]);
             let gee = err_psd[k];
             let w = band_weight(f, inp.band.0, inp.band.1);
             let none = BinPlan {
@@ -335,9 +324,9 @@ fn plan_bins(
             if w == 0.0 || k == 0 {
                 return none;
             }
-            let cm = ((b.coh - 0.6) / 0.2).clamp(0.0, 1.0);
-            let eps = if b.coh > 0.0 {
-                ((1.0 - b.coh) / (2.0 * nd * b.coh)).sqrt().min(1.0)
+            let cm = ((bcoh - 0.6) / 0.2).clamp(0.0, 1.0);
+            let eps = if bcoh > 0.0 {
+                ((1.0 - bcoh) / (2.0 * nd * bcoh)).sqrt().min(1.0)
             } else {
                 1.0
             };
@@ -345,13 +334,13 @@ fn plan_bins(
                 Some(m) if f >= m.band.0 && f <= m.band.1 => {
                     let mf = m.at(f);
                     let spread = if eps < 0.3 && mf.norm() > 0.0 {
-                        ((b.t - mf).norm() / mf.norm() + eps).min(1.0)
+                        ((bt - mf).norm() / mf.norm() + eps).min(1.0)
                     } else {
                         0.3
                     };
-                    (b.t * cm + mf * (1.0 - cm), 1.0, spread)
+                    (bt * cm + mf * (1.0 - cm), 1.0, spread)
                 }
-                _ => (b.t, cm, 1.0),
+                _ => (bt, cm, 1.0),
             };
             if t_used.norm() < 0.1 || wm == 0.0 {
                 return BinPlan {
@@ -368,7 +357,7 @@ fn plan_bins(
             }
             let sigma2 = match inp.repeat_noise_psd.and_then(|p| p.get(k)) {
                 Some(&p) => p,
-                None => b.noise_psd,
+                None => est.noise_psd[k],
             }
             .min(gee);
             let r = (gee - sigma2).max(0.0);
