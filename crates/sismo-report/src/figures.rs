@@ -3,6 +3,7 @@
 
 use crate::FigureError;
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::AsRangedCoord;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
@@ -422,6 +423,34 @@ where
     Ok(())
 }
 
+/// A drawing failure, as the figures report it.
+fn drawn(e: impl std::fmt::Debug) -> FigureError {
+    FigureError::Draw(format!("{e:?}"))
+}
+
+/// The report's plot frame: white, the title on top, the labels' room
+/// (`y_room` pixels for the y labels), on the axes `x` and `y`.
+fn captioned<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    y_room: u32,
+    x: X,
+    y: Y,
+) -> Result<ChartContext<'a, DB, Cartesian2d<X::CoordDescType, Y::CoordDescType>>>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(drawn)?;
+    ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .margin_right(30)
+        .x_label_area_size(35)
+        .y_label_area_size(y_room)
+        .build_cartesian_2d(x, y)
+        .map_err(drawn)
+}
+
 /// Line plots on linear axes, over measured `points` drawn as grey dots when given
 /// (the curves then drawn thicker, a fit over its data).
 fn draw_lines<DB: DrawingBackend>(
@@ -435,19 +464,10 @@ fn draw_lines<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)
-        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let all = || points.into_iter().chain(lines.iter());
     let (xlo, xhi) = range(all().flat_map(|l| l.x.iter().copied()));
     let (ylo, yhi) = range(all().flat_map(|l| l.y.iter().copied()));
-    let mut ch = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .margin_right(30)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(xlo..xhi, ylo..yhi)
-        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
+    let mut ch = captioned(&root, title, 60, xlo..xhi, ylo..yhi)?;
     // Counts (iterations) are labelled at whole numbers only.
     let whole = all().all(|l| l.x.iter().all(|x| x.fract() == 0.0)) && xhi - xlo <= 60.0;
     let mut mesh = ch.configure_mesh();
@@ -508,8 +528,6 @@ fn draw_spectra<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE)
-        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
     let pos = |v: &f64| v.is_finite() && *v > 0.0;
     // Log axes: the data's own extent (the linear plots' padding could reach zero).
     let extent = |it: &mut dyn Iterator<Item = f64>| {
@@ -527,14 +545,13 @@ where
     }
     // Spectra far below the peak say nothing: show four decades at most.
     let (ylo, yhi) = ((ylo * 0.8).max(yhi * 1e-4), yhi * 1.25);
-    let mut ch = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .margin_right(30)
-        .x_label_area_size(35)
-        .y_label_area_size(70)
-        .build_cartesian_2d((xlo..xhi).log_scale(), (ylo..yhi).log_scale())
-        .map_err(|e| FigureError::Draw(format!("{e:?}")))?;
+    let mut ch = captioned(
+        &root,
+        title,
+        70,
+        (xlo..xhi).log_scale(),
+        (ylo..yhi).log_scale(),
+    )?;
     ch.configure_mesh()
         .x_desc("frequency (Hz)")
         .y_desc(ylabel)
@@ -653,8 +670,7 @@ fn draw_markers<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let err = |e: &dyn std::fmt::Debug| FigureError::Draw(format!("{e:?}"));
-    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let err = |e: &dyn std::fmt::Debug| drawn(e);
     let (xlo, xhi) = range(
         series
             .iter()
@@ -663,14 +679,7 @@ where
     );
     let (ylo, yhi) = range(series.iter().flat_map(|l| l.y.iter().copied()).chain([0.0]));
     let (xlo, xhi) = (xlo - 0.5, xhi + 0.5);
-    let mut ch = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .margin_right(30)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(xlo..xhi, ylo..yhi)
-        .map_err(|e| err(&e))?;
+    let mut ch = captioned(&root, title, 60, xlo..xhi, ylo..yhi)?;
     // Variants are counted: labelled at whole numbers only.
     ch.configure_mesh()
         .x_desc(xlabel)
