@@ -1189,9 +1189,9 @@ California): for comparison, not targets.</p>
 }
 
 /// The report's opening sentences: per reference, the controller with the
-/// lowest measured index and what limits the run (the limit it went beyond, or
-/// the sensing path's floor), and where iterating the drive raised the measured
-/// index while the platform's own came down.
+/// lowest measured index and the first limit its motion went beyond (if any),
+/// and where iterating the drive raised the measured index while the platform's
+/// own came down.
 fn headline(runs: &[ExperimentRun]) -> String {
     let mut out = Vec::new();
     for rname in ["random", "earthquake"] {

@@ -197,23 +197,30 @@ fn rt_over_udp_without_a_design_never_plays_a_twin_s_design() {
     other_rig(d);
     let (mut server, addr) = twin(d, &["--rig", "my-rig.toml"]);
     let io = format!("udp://{addr}");
-    for cmd in ["rt", "iterate"] {
-        let o = sismo(
-            &[
-                cmd,
+    // A short random test on this rig over the link, with what a case adds.
+    let hil = |lead: &[&'static str], tail: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = lead.iter().map(|s| s.to_string()).collect();
+        v.extend(
+            [
                 "--io",
-                &io,
+                io.as_str(),
                 "--rig",
                 "my-rig.toml",
                 "--reference",
                 "random",
                 "--duration",
                 "2",
-                "--out",
-                "hil",
-            ],
-            d,
+            ]
+            .map(String::from),
         );
+        v.extend(tail.iter().map(|s| s.to_string()));
+        v.extend(["--out".to_string(), "hil".to_string()]);
+        v
+    };
+    for cmd in ["rt", "iterate"] {
+        let args = hil(&[cmd], &[]);
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = sismo(&args, d);
         assert_eq!(o.status.code(), Some(2), "{cmd}: {}", stderr(&o));
         let err = stderr(&o);
         assert!(
@@ -226,26 +233,9 @@ fn rt_over_udp_without_a_design_never_plays_a_twin_s_design() {
     // Given a design made on a twin, rt plays and says it was not measured on
     // this rig; that rig says it is a twin, so its overruns are recorded.
     design_on_twin(d, "20", "d.json");
-    let o = sismo(
-        &[
-            "rt",
-            "--design",
-            "d.json",
-            "--io",
-            &io,
-            "--rig",
-            "my-rig.toml",
-            "--reference",
-            "random",
-            "--duration",
-            "2",
-            "--timeout-ms",
-            "100",
-            "--out",
-            "hil",
-        ],
-        d,
-    );
+    let args = hil(&["rt", "--design", "d.json"], &["--timeout-ms", "100"]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = sismo(&args, d);
     ok(&o, "rt over UDP with a twin's design");
     let s = json(&d.join("hil/summary.json"));
     let w = s["warnings"].as_array().unwrap();

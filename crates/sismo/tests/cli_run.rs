@@ -267,36 +267,20 @@ fn bad_input_is_refused_before_anything_runs() {
         ],
         "scale it by",
     );
-    refused(
-        d,
-        &[
-            "run",
-            "--controller",
-            "tvc",
-            "--reference",
-            "random",
-            "--peak",
-            "3",
-            "--out",
-            "x",
-        ],
-        "velocity limit",
-    );
+    let too_fast = [
+        "run",
+        "--controller",
+        "tvc",
+        "--reference",
+        "random",
+        "--peak",
+        "3",
+        "--out",
+        "x",
+    ];
+    refused(d, &too_fast, "velocity limit");
     // Every limit it goes beyond is named, with its factor.
-    let o = sismo(
-        &[
-            "run",
-            "--controller",
-            "tvc",
-            "--reference",
-            "random",
-            "--peak",
-            "3",
-            "--out",
-            "x",
-        ],
-        d,
-    );
+    let o = sismo(&too_fast, d);
     assert!(
         err(&o).contains("beyond the limits: velocity"),
         "{}",
