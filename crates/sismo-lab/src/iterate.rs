@@ -39,7 +39,8 @@
 //! 1/16 until it does; when none fits, the drive is not played, the iteration stops
 //! with the best drive so far and says which limit and the scale that would fit.
 //! After a run worse than the best, the next motion is half way back toward the
-//! best one and the gain is halved (three such runs in a row end the iteration); a
+//! best one and the gain is halved (two full-level runs in a row no better than
+//! the best end the iteration, by the stop rule below); a
 //! run worse than [`DIVERGED`] × the best ends it at once with the best drive kept.
 //! Optional level scheduling starts at a fraction of the level (`start_level`) and
 //! doubles it each iteration up to 1; only full-level runs compete for the best
@@ -560,7 +561,6 @@ pub fn iterate_from(
         how: Step::First,
         predicted: None,
         gain_scale: 1.0,
-        halvings: 0,
         last: None,
         repeat_noise: None,
     };
@@ -636,8 +636,6 @@ struct State {
     predicted: Option<f64>,
     /// Halved after every worse run.
     gain_scale: f64,
-    /// Worse runs in a row.
-    halvings: usize,
     /// The last full-level run a step was taken from.
     last: Option<LastRun>,
     /// The PSD of the error's part that did not repeat, as last measured.
@@ -788,12 +786,6 @@ fn next_motion(
         && let Some((bi, b, (vb, _))) = &st.best
         && *bi != this
     {
-        st.halvings += 1;
-        if st.halvings > 3 {
-            return Ok(Some(format!(
-                "iteration {k} was worse than the best after three smaller steps: the best drive (iteration {bi}) is kept"
-            )));
-        }
         let (bi, b) = (*bi, *b);
         let halfway = vb
             .iter()
@@ -816,7 +808,6 @@ fn next_motion(
         ));
         return Ok(None);
     }
-    st.halvings = 0;
     let err: Vec<f64> = ctx.target.iter().zip(&y_full).map(|(t, y)| t - y).collect();
     let last = if full { st.last.take() } else { None };
     let last_step: Option<(Vec<f64>, Vec<f64>)> = last.as_ref().map(|l| {

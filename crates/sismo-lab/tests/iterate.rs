@@ -7,7 +7,7 @@ use sismo_core::plant::LimitParams;
 use sismo_core::signal::{G, Level, random};
 use sismo_lab::LabError;
 use sismo_lab::controllers::{ControllerKind, initial_drive};
-use sismo_lab::iterate::{IterateSettings, Target, check_drive, iterate};
+use sismo_lab::iterate::{IterateSettings, Limiter, Step, Target, check_drive, iterate};
 use sismo_lab::table::{Table, TwinTable};
 use sismo_rt::controller::Controller;
 use sismo_rt::offline::RunRecord;
@@ -16,11 +16,13 @@ fn random_reference(seconds: f64) -> Vec<f64> {
     random(1000.0, seconds, 2.0, 45.0, Level::Peak(0.5 * G), 0.5, 1).unwrap()
 }
 
-/// The twin, with what it reports changed from the `after`-th play on.
+/// The twin, with what it reports changed from the `after`-th play on (up to,
+/// not including, the `until`-th).
 struct Altered {
     twin: TwinTable,
     plays: usize,
     after: usize,
+    until: usize,
     accel_gain: f64,
     limits_scale: f64,
 }
@@ -31,6 +33,7 @@ impl Altered {
             twin,
             plays: 0,
             after: usize::MAX,
+            until: usize::MAX,
             accel_gain: 1.0,
             limits_scale: 1.0,
         }
@@ -71,7 +74,7 @@ impl Table for Altered {
         what: &str,
     ) -> Result<RunRecord, LabError> {
         let mut r = self.twin.play(ctrl, noise_seed, what)?;
-        if self.plays >= self.after {
+        if (self.after..self.until).contains(&self.plays) {
             r.accel.iter_mut().for_each(|a| *a *= self.accel_gain);
         }
         self.plays += 1;
@@ -369,4 +372,131 @@ fn the_learning_band_stays_where_the_sensor_tells_the_platform() {
     let ((_, hi), said) = band_of(&platform);
     assert_eq!(hi, 400.0);
     assert!(!said.contains("kept below"), "{said}");
+}
+
+/// A correction whose drive would go beyond the rig is scaled until it fits:
+/// on a rig whose limits leave the first drive 0.2 % of room, some step is
+/// played at a share below 1, its octaves say `limits`, and every drive played
+/// fits.
+#[test]
+fn a_correction_that_does_not_fit_is_scaled_until_it_does() {
+    let (params, d) = common::quick_design();
+    let r = random_reference(6.0);
+    let twin = || TwinTable {
+        params: params.clone(),
+        ..common::default_table()
+    };
+    let lim = twin().limits();
+    let d0 = initial_drive(&d, ControllerKind::Precision, &r).unwrap();
+    let g = sismo_lab::controllers::commanded_generator(
+        d.tvc.gsig,
+        d.generator_inverse,
+        ControllerKind::Precision,
+    );
+    let room = sismo_core::control::preview_limits(
+        &d0,
+        d.fs,
+        g,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )
+    .unwrap()
+    .scale_to_fit;
+    let mut table = Altered::new(twin());
+    table.limits_scale = 1.002 / room;
+    let out = iterate(
+        &mut table,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &IterateSettings::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let scaled: Vec<&sismo_lab::iterate::Correction> = out
+        .iterations
+        .iter()
+        .filter_map(|i| i.correction.as_ref())
+        .filter(|c| c.scale < 1.0)
+        .collect();
+    assert!(!scaled.is_empty(), "{}", out.stop);
+    for c in &scaled {
+        assert!(
+            c.bands
+                .iter()
+                .any(|b| b.limited_by == Some(Limiter::Limits)),
+            "{c:?}"
+        );
+        assert!(c.scale >= 1.0 / 16.0);
+    }
+    let lim = table.limits();
+    assert!(check_drive(&d, ControllerKind::Precision, &out.drive, &lim).is_ok());
+}
+
+/// After a run worse than the best the next motion is half way back toward the
+/// best with the gain halved; two runs in a row no better than the best end the
+/// iteration with the best drive kept.
+#[test]
+fn a_worse_run_is_answered_by_a_smaller_step_and_two_end_the_iteration() {
+    let (params, d) = common::quick_design();
+    let r = random_reference(6.0);
+    let twin = || TwinTable {
+        params: params.clone(),
+        ..common::default_table()
+    };
+    let settings = IterateSettings {
+        iterations: 8,
+        ..IterateSettings::default()
+    };
+    // Iteration 1 (the third play: the still test and iteration 0 come first)
+    // reads 10 % high: worse than iteration 0, not a divergence.
+    let mut once = Altered::new(twin());
+    once.after = 2;
+    once.until = 3;
+    once.accel_gain = 1.10;
+    let out = iterate(
+        &mut once,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &settings,
+        &mut |_| {},
+    )
+    .unwrap();
+    let it = &out.iterations;
+    assert!(
+        it[1].rms_index_sensed > it[0].rms_index_sensed,
+        "{}",
+        out.stop
+    );
+    assert!(it[1].correction.is_none(), "no correction learnt from it");
+    assert_eq!(it[2].step, Step::Halved);
+    let g1 = it[0].correction.as_ref().unwrap().gain;
+    let g2 = it[2].correction.as_ref().map(|c| c.gain).unwrap_or(0.0);
+    assert!(
+        (g2 - 0.5 * g1).abs() < 1e-12 || g2 < 0.5 * g1,
+        "{g1} then {g2}"
+    );
+    assert!(it[2].rms_index_sensed < it[1].rms_index_sensed);
+    // Every run from iteration 1 on reads 10 % high: no run beats iteration 0.
+    let mut always = Altered::new(twin());
+    always.after = 2;
+    always.accel_gain = 1.10;
+    let out = iterate(
+        &mut always,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &settings,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(out.stop.contains("no improvement for two"), "{}", out.stop);
+    assert_eq!(out.best, 0);
+    assert_eq!(out.iterations.len(), 3, "{}", out.stop);
+    assert_eq!(out.iterations[1].step, Step::Correction);
+    assert_eq!(out.iterations[2].step, Step::Halved);
+    let d0 = initial_drive(&d, ControllerKind::Precision, &r).unwrap();
+    assert_eq!(out.drive, d0, "the best drive is the first one");
 }
