@@ -36,6 +36,49 @@ fn iterate_on_the_twin_writes_its_files_and_the_drive_replays_exactly() {
     }
     let sensed = |k: usize| rows[k]["rms_index_sensed"].as_f64().unwrap();
     assert!(sensed(2) < sensed(0), "{rows:?}");
+    // How each run was made and what the law said of it: the step, the octave
+    // budget (its squares add up to the sensed index), and, after every run
+    // learnt from, the correction's gain per octave with why it was held back and
+    // the next run's prediction, which that run then carries.
+    assert_eq!(rows[0]["step"], "first");
+    for (k, r) in rows.iter().enumerate() {
+        let oct = r["rms_index_sensed_by_octave"].as_array().unwrap();
+        let whole: f64 = oct
+            .iter()
+            .map(|o| o["sensed"].as_f64().unwrap().powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            (whole - sensed(k)).abs() < 1e-9,
+            "{k}: {whole} vs {}",
+            sensed(k)
+        );
+        if k < 2 {
+            let c = &r["correction"];
+            let bands = c["bands"].as_array().unwrap();
+            assert!(!bands.is_empty());
+            for b in bands {
+                let g = b["gain"].as_f64().unwrap();
+                assert!((0.0..=1.0).contains(&g), "{b}");
+                let why = &b["limited_by"];
+                assert!(
+                    why.is_null()
+                        || ["coherence", "model_error", "limits", "noise", "band"]
+                            .contains(&why.as_str().unwrap()),
+                    "{b}"
+                );
+            }
+            let p = c["predicted_rms_index_sensed"].as_f64().unwrap();
+            assert_eq!(rows[k + 1]["predicted_rms_index_sensed"].as_f64(), Some(p));
+            assert_eq!(rows[k + 1]["step"], "correction");
+        }
+    }
+    assert!(
+        rows[2]["correction"].is_null(),
+        "nothing is learnt from the last run"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("correction after iteration 0: gain"), "{err}");
     let s = json(&it.join("summary.json"));
     let best = s["best_iteration"].as_u64().unwrap() as usize;
     assert_eq!(s["rms_index"], rows[best]["rms_index"]);
