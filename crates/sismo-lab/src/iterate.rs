@@ -62,7 +62,7 @@
 use crate::LabError;
 use crate::controllers::{ControllerKind, build_driven, commanded_generator, initial_drive};
 use crate::design::{Design, Track};
-pub use crate::learning::{BandGain, Limiter, ModelTracking, PooledFrf, octave_edges};
+pub use crate::learning::{BandGain, Limiter, ModelTracking, PooledFrf, hz_band, octave_edges};
 use crate::learning::{LawInputs, plan_step};
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
@@ -413,6 +413,97 @@ fn noise_floor(
         },
         still,
     ))
+}
+
+/// Why full-level runs got worse than the one before, a sentence each: the
+/// octave whose sensed error rose most, what the correction that made the run did
+/// there (its gain and what held it), and what followed (a step half way back, or
+/// the best drive kept). Empty when no run got worse.
+pub fn why_worse(o: &IterateOutcome) -> Vec<String> {
+    let its = &o.iterations;
+    let mut out = Vec::new();
+    for k in 1..its.len() {
+        let (prev, it) = (&its[k - 1], &its[k]);
+        if prev.level < 1.0 || it.level < 1.0 || it.rms_index_sensed <= prev.rms_index_sensed {
+            continue;
+        }
+        let (Some(rp), Some(ri)) = (&prev.residual, &it.residual) else {
+            continue;
+        };
+        // The octave whose share of the index rose most (in squares, which add up).
+        let Some((i, _)) = rp
+            .octaves
+            .iter()
+            .zip(&ri.octaves)
+            .map(|(a, b)| b.sensed * b.sensed - a.sensed * a.sensed)
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+        else {
+            continue;
+        };
+        let (a, b) = (&rp.octaves[i], &ri.octaves[i]);
+        let band = hz_band(a.lo_hz, a.hi_hz);
+        let what = match (it.step, prev.correction.as_ref()) {
+            (Step::Correction, Some(c)) => {
+                let g = c
+                    .bands
+                    .iter()
+                    .find(|g| g.lo_hz == a.lo_hz && g.hi_hz == a.hi_hz);
+                match g {
+                    Some(g) => format!(
+                        "where the correction after iteration {} used a gain of {:.2}: {}",
+                        prev.iteration,
+                        g.gain,
+                        match g.limited_by {
+                            None => "the full gain, and the table answered there other than its measured response predicted (a nonlinearity, or an error that did not repeat)".to_string(),
+                            Some(l) => format!("held back ({}) because {}", l.name(), reason(l)),
+                        }
+                    ),
+                    None => "which the correction did not reach".to_string(),
+                }
+            }
+            (Step::Halved, _) => {
+                "after a step half way back toward the best drive, which did not recover it"
+                    .to_string()
+            }
+            _ => String::new(),
+        };
+        let next = match its.get(k + 1) {
+            Some(n) if n.step == Step::Halved => {
+                "the next run stepped half way back toward the best drive, with half the gain"
+                    .to_string()
+            }
+            Some(_) => "the next correction started from it".to_string(),
+            None => format!(
+                "the best drive (iteration {}) is the one kept",
+                its[o.best].iteration
+            ),
+        };
+        out.push(format!(
+            "Iteration {} was worse than iteration {} ({:.2} % against {:.2} %{}): most of the rise was in {band} ({:.2} → {:.2} %), {what}; {next}.",
+            it.iteration,
+            prev.iteration,
+            100.0 * it.rms_index_sensed,
+            100.0 * prev.rms_index_sensed,
+            it.predicted_rms_index_sensed
+                .map(|p| format!(", {:.2} % predicted", 100.0 * p))
+                .unwrap_or_default(),
+            100.0 * a.sensed,
+            100.0 * b.sensed,
+        ));
+    }
+    out
+}
+
+/// What a limiter means, for a sentence.
+fn reason(l: Limiter) -> &'static str {
+    match l {
+        Limiter::Band => "it lies outside the learning band",
+        Limiter::Coherence => "the error there did not repeat from run to run",
+        Limiter::ModelError => "the table's response there was too uncertain",
+        Limiter::Limits => "the step was scaled to keep the drive inside the rig's limits",
+        Limiter::Noise => "the error there is the sensor's own noise",
+    }
 }
 
 /// Checks a drive against the rig's limits through the generator `kind` makes the
@@ -906,19 +997,7 @@ fn correction_line(
     bands: &[BandGain],
     predicted: Option<f64>,
 ) -> String {
-    let held: Vec<String> = bands
-        .iter()
-        .filter_map(|b| match b.limited_by {
-            Some(l) if l != Limiter::Band && b.hi_hz > 1.0 => Some(format!(
-                "{}–{} Hz at {:.2} ({})",
-                whole(b.lo_hz),
-                whole(b.hi_hz),
-                b.gain,
-                l.name()
-            )),
-            _ => None,
-        })
-        .collect();
+    let held: Vec<String> = bands.iter().filter_map(BandGain::held_back).collect();
     format!(
         "correction after iteration {k}: gain {gain:.3}{}{}{}",
         if scale < 1.0 {
@@ -935,12 +1014,4 @@ fn correction_line(
             .map(|p| format!("; the next run is predicted at {:.2} %", 100.0 * p))
             .unwrap_or_default()
     )
-}
-
-fn whole(x: f64) -> String {
-    if (x - x.round()).abs() < 1e-9 {
-        format!("{}", x.round())
-    } else {
-        format!("{x:.1}")
-    }
 }

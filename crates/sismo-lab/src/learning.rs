@@ -94,6 +94,34 @@ pub struct BandGain {
     pub limited_by: Option<Limiter>,
 }
 
+impl BandGain {
+    /// `8–16 Hz at 0.10 (coherence)` when something other than the learning
+    /// band's edge held the band's gain back; `None` otherwise.
+    pub fn held_back(&self) -> Option<String> {
+        match self.limited_by {
+            Some(l) if l != Limiter::Band && self.hi_hz > 1.0 => Some(format!(
+                "{} at {:.2} ({})",
+                hz_band(self.lo_hz, self.hi_hz),
+                self.gain,
+                l.name()
+            )),
+            _ => None,
+        }
+    }
+}
+
+/// `8–16 Hz`, `0.7–1.4 Hz`: a band's edges, whole numbers without decimals.
+pub fn hz_band(lo: f64, hi: f64) -> String {
+    let e = |x: f64| {
+        if (x - x.round()).abs() < 1e-9 {
+            format!("{}", x.round())
+        } else {
+            format!("{x:.1}")
+        }
+    };
+    format!("{}–{} Hz", e(lo), e(hi))
+}
+
 /// Pooled cross-spectra of the iterations' motion/response pairs.
 pub struct PooledFrf {
     plan: WelchPlan,

@@ -479,6 +479,19 @@ fn a_worse_run_is_answered_by_a_smaller_step_and_two_end_the_iteration() {
         "{g1} then {g2}"
     );
     assert!(it[2].rms_index_sensed < it[1].rms_index_sensed);
+    // Said in a sentence: which run, where the rise was, what followed.
+    let why = sismo_lab::iterate::why_worse(&out);
+    assert!(
+        why.iter()
+            .any(|w| w.starts_with("Iteration 1 was worse than iteration 0")
+                && w.contains("most of the rise was in")
+                && w.contains("half way back")),
+        "{why:?}"
+    );
+    assert!(
+        !why.iter().any(|w| w.starts_with("Iteration 2 was worse")),
+        "{why:?}"
+    );
     // Every run from iteration 1 on reads 10 % high: no run beats iteration 0.
     let mut always = Altered::new(twin());
     always.after = 2;

@@ -6,7 +6,9 @@ use crate::ReportError;
 use crate::figures::{self as plots, Line};
 use crate::html::{self as html, Figure, esc, peak_window};
 use sismo_lab::documents::write_text;
-use sismo_lab::iterate::{BandShare, IterateOutcome, Iteration, Residual};
+use sismo_lab::iterate::{
+    BandGain, BandShare, IterateOutcome, Iteration, Residual, Step, why_worse,
+};
 use std::path::Path;
 
 type Result<T> = std::result::Result<T, ReportError>;
@@ -259,7 +261,12 @@ fn write_html(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<()>
                 pct(it.summary.metrics.peak_error),
                 pct(it.summary.metrics.srs_within_10pct),
                 pct(it.summary.metrics.psd_within_3db),
-                format!("{:.3}", it.gain),
+                step_name(it.step).to_string(),
+                pct(it.predicted_rms_index_sensed),
+                it.correction
+                    .as_ref()
+                    .map(|c| format!("{:.3}", c.gain))
+                    .unwrap_or_else(|| "–".into()),
             ]
         })
         .collect();
@@ -273,6 +280,8 @@ fn write_html(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<()>
             "peak (%)",
             "SRS ±10 % (%)",
             "PSD ±3 dB (%)",
+            "step",
+            "predicted (%)",
             "gain after",
         ],
         &rows,
@@ -305,18 +314,73 @@ fn write_html(out: &Path, o: &IterateOutcome, h: &Header, fs: f64) -> Result<()>
 <p class="small"><em>sensed</em>: against the reference seen through the sensing path (what the learning can see);
 <em>measured</em>: against the reference itself; <em>true</em>: on the platform, where the rig reports it. The best
 iteration (bold) is the one drive.csv holds. Noise floor {floor:.2} %: the measured index of a perfect table with
-this sensor noise.</p>
+this sensor noise. <em>step</em>: how the run's drive was made (the last run's plus a correction, or half way back
+from a worse run toward the best); <em>predicted</em>: its sensed index as the learning law predicted it before it was
+played.</p>
+{law}
 {figures}
 {budget}"#,
         controller = esc(h.controller),
         floor = 100.0 * o.floor.noise_floor,
         budget = budget.map(|(_, t)| t).unwrap_or_default(),
+        law = law_section(o),
         figures = html::figures(&figs, 1),
     );
     Ok(write_text(
         &out.join("report.html"),
         &html::page("Sismo drive iteration", &body, out),
     )?)
+}
+
+fn step_name(s: Step) -> &'static str {
+    match s {
+        Step::First => "first",
+        Step::Correction => "correction",
+        Step::Halved => "half way back",
+    }
+}
+
+/// What the learning law did after each run: the octaves it held back and why,
+/// and a sentence for every run that got worse.
+fn law_section(o: &IterateOutcome) -> String {
+    let mut items: Vec<String> = o
+        .iterations
+        .iter()
+        .filter_map(|it| {
+            let c = it.correction.as_ref()?;
+            let held: Vec<String> = c.bands.iter().filter_map(BandGain::held_back).collect();
+            Some(format!(
+                "After iteration {}: gain {:.3}{}; {}.",
+                it.iteration,
+                c.gain,
+                if c.scale < 1.0 {
+                    format!(", the step scaled by {} to fit the rig's limits", c.scale)
+                } else {
+                    String::new()
+                },
+                if held.is_empty() {
+                    "every octave of the learning band at full gain".to_string()
+                } else {
+                    format!("held back in {}", held.join(", "))
+                }
+            ))
+        })
+        .collect();
+    items.extend(why_worse(o));
+    if items.is_empty() {
+        return String::new();
+    }
+    format!(
+        "<h3>What the learning law did</h3><p class=\"small\">Each octave is corrected by the share of its \
+         error that repeats from run to run and that the measured response is certain enough to remove \
+         (docs/drive-iteration.md); held back: <em>coherence</em> the error there does not repeat, \
+         <em>model_error</em> the response is too uncertain, <em>noise</em> the sensor's own, <em>limits</em> the \
+         step scaled to fit the rig.</p><ul>{}</ul>",
+        items
+            .iter()
+            .map(|i| format!("<li>{}</li>", esc(i)))
+            .collect::<String>()
+    )
 }
 
 /// The report's error budget: a figure of the sensed RMS index octave by octave for

@@ -245,6 +245,9 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(r) = &best.residual {
         println!("{}", residual_line(r, outcome.learning_band_hz));
     }
+    for w in sismo_lab::iterate::why_worse(&outcome) {
+        println!("{w}");
+    }
     write_report(
         &a.out,
         &outcome,
