@@ -264,3 +264,52 @@ fn iterate_over_udp_plays_in_real_time_and_the_second_run_beats_the_first() {
     // The twin over UDP reports the platform: the true index is there too.
     assert!(rows[1]["rms_index_true"].as_f64().is_some());
 }
+
+/// Over UDP against `sismo twin --listen`, in real time: two iterations on
+/// Northridge (×0.5, 0.5 g), each better than the one before (the record whose
+/// first correction used to make it worse).
+#[test]
+fn iterate_over_udp_on_northridge_improves_twice() {
+    let _machine = one_at_a_time();
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    design_on_twin(d, "40", "d.json");
+    let (mut server, addr) = twin(d, &[]);
+    let io = format!("udp://{addr}");
+    let o = sismo(
+        &[
+            "iterate",
+            "--design",
+            "d.json",
+            "--io",
+            &io,
+            "--timeout-ms",
+            "20",
+            "--overruns",
+            "record",
+            "--iterations",
+            "2",
+            "--reference",
+            "northridge",
+            "--time-scale",
+            "0.5",
+            "--peak",
+            "0.5",
+            "--out",
+            "nor",
+        ],
+        d,
+    );
+    ok(&o, "iterate over udp on Northridge");
+    server.kill().unwrap();
+    let _ = server.wait();
+    let rows = json(&d.join("nor").join("iterations.json"))["iterations"].clone();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 3, "{rows:?}");
+    let sensed: Vec<f64> = rows
+        .iter()
+        .map(|r| r["rms_index_sensed"].as_f64().unwrap())
+        .collect();
+    eprintln!("Northridge over UDP, sensed: {sensed:?}");
+    assert!(sensed[1] < sensed[0] && sensed[2] < sensed[1], "{sensed:?}");
+}
