@@ -35,9 +35,12 @@
 //!
 //! Each new drive is checked before it is played: its motion through the generator
 //! the controller makes the TVC track, against the rig's stroke, velocity and
-//! acceleration limits. A correction whose drive does not fit is scaled by ½, ¼ …
-//! 1/16 until it does; when none fits, the drive is not played, the iteration stops
-//! with the best drive so far and says which limit and the scale that would fit.
+//! acceleration limits. A corrected drive is fitted into [`LEARNT_LIMIT_SHARE`]
+//! (95 %) of each limit, or the first drive's own peak where that is higher (near
+//! its end of stroke a cylinder's oil column stiffens and the table no longer
+//! answers as measured): a correction that does not fit is scaled by ½, ¼ … 1/16
+//! until it does; when none fits, the drive is not played, the iteration stops
+//! with the best drive so far and says which limit.
 //! After a run worse than the best, the next motion is half way back toward the
 //! best one and the gain is halved (two full-level runs in a row no better than
 //! the best end the iteration, by the stop rule below); a
@@ -63,10 +66,10 @@ use crate::LabError;
 use crate::controllers::{ControllerKind, build_driven, commanded_generator, initial_drive};
 use crate::design::{Design, Track};
 pub use crate::learning::{BandGain, Limiter, ModelTracking, PooledFrf, hz_band, octave_edges};
-use crate::learning::{LawInputs, plan_step};
+use crate::learning::{Fit, LawInputs, plan_step};
 use crate::summary::{RunSummary, summarise};
 use crate::table::Table;
-use sismo_core::control::preview_limits;
+use sismo_core::control::{Limit, preview_limits};
 use sismo_core::metrics::{reference_band, rms_index, rms_index_by_band};
 use sismo_rt::offline::RunRecord;
 
@@ -206,10 +209,22 @@ pub struct Correction {
     pub gain: f64,
     /// Share of the planned step played (below 1 to fit the rig's limits).
     pub scale: f64,
+    /// Below this the step was left out to fit the rig's stroke, Hz (0: nothing).
+    pub low_cut_hz: f64,
     /// Gain per octave and why it was held back.
     pub bands: Vec<BandGain>,
     /// The next run's sensed index, predicted before it was played.
     pub predicted_rms_index_sensed: Option<f64>,
+}
+
+impl Correction {
+    /// How much of the planned step was played.
+    pub fn fit(&self) -> Fit {
+        Fit {
+            scale: self.scale,
+            low_cut_hz: self.low_cut_hz,
+        }
+    }
 }
 
 /// One band of an error budget: the RMS index restricted to `[lo_hz, hi_hz)`,
@@ -506,6 +521,26 @@ fn reason(l: Limiter) -> &'static str {
     }
 }
 
+/// The peaks a drive asks of the table through the generator `kind` makes the
+/// TVC track, against `lim`.
+fn preview(
+    design: &Design,
+    kind: ControllerKind,
+    drive: &[f64],
+    lim: &sismo_core::plant::LimitParams,
+) -> Result<sismo_core::control::LimitsPreview, LabError> {
+    let g = commanded_generator(design.tvc.gsig, design.generator_inverse, kind);
+    preview_limits(
+        drive,
+        design.fs,
+        g,
+        lim.stroke_m,
+        lim.velocity_m_per_s,
+        lim.accel_m_s2,
+    )
+    .map_err(|e| LabError::Refused(format!("drive: {e}")))
+}
+
 /// Checks a drive against the rig's limits through the generator `kind` makes the
 /// TVC track; `Err` with the limit and the scale that would fit.
 pub fn check_drive(
@@ -514,16 +549,7 @@ pub fn check_drive(
     drive: &[f64],
     lim: &sismo_core::plant::LimitParams,
 ) -> Result<(), LabError> {
-    let g = commanded_generator(design.tvc.gsig, design.generator_inverse, kind);
-    let pv = preview_limits(
-        drive,
-        design.fs,
-        g,
-        lim.stroke_m,
-        lim.velocity_m_per_s,
-        lim.accel_m_s2,
-    )
-    .map_err(|e| LabError::Refused(format!("drive: {e}")))?;
+    let pv = preview(design, kind, drive, lim)?;
     if pv.fits() {
         Ok(())
     } else {
@@ -536,6 +562,29 @@ pub fn check_drive(
             pv.scale_to_fit
         )))
     }
+}
+
+/// The share of each of the rig's limits a learnt drive may use, unless the
+/// reference's own drive already needs more (then as much as it needs): near its
+/// end of stroke a cylinder's oil column stiffens and the table no longer
+/// answers as the iterations measured it (docs/drive-iteration.md, the fling).
+pub const LEARNT_LIMIT_SHARE: f64 = 0.95;
+
+/// The limits every corrected drive is fitted into: [`LEARNT_LIMIT_SHARE`] of the
+/// rig's, or the first drive's own peaks where those are higher.
+pub fn learning_limits(
+    design: &Design,
+    kind: ControllerKind,
+    first_drive: &[f64],
+    lim: &sismo_core::plant::LimitParams,
+) -> Result<sismo_core::plant::LimitParams, LabError> {
+    let pv = preview(design, kind, first_drive, lim)?;
+    let share = |limit: f64, need: f64| (LEARNT_LIMIT_SHARE * limit).max(need).min(limit);
+    Ok(sismo_core::plant::LimitParams {
+        stroke_m: share(lim.stroke_m, pv.peak_disp_m),
+        velocity_m_per_s: share(lim.velocity_m_per_s, pv.peak_vel_m_s),
+        accel_m_s2: share(lim.accel_m_s2, pv.peak_accel_m_s2),
+    })
 }
 
 /// Iterates `kind` of `design` on `reference` (m/s² per tick) on `table`: see the
@@ -636,6 +685,7 @@ pub fn iterate_from(
         band,
         model: model.as_ref(),
         sensor_noise_psd,
+        learn_lim: learning_limits(design, kind, &initial_drive(design, kind, reference)?, &lim)?,
         lim,
         fs,
     };
@@ -710,6 +760,8 @@ struct Context<'a> {
     model: Option<&'a ModelTracking>,
     sensor_noise_psd: Option<Vec<f64>>,
     lim: sismo_core::plant::LimitParams,
+    /// What a corrected drive is fitted into ([`learning_limits`]).
+    learn_lim: sismo_core::plant::LimitParams,
     fs: f64,
 }
 
@@ -936,45 +988,36 @@ fn next_motion(
             gain,
         },
     )?;
-    // The largest share of the step (1, ½, ¼ … 1/16) whose drive fits the rig;
-    // when none does, the whole step is kept for the check that refuses it.
-    let mut scale = 1.0;
-    let candidate = |scale: f64| -> Vec<f64> {
-        st.virt
-            .iter()
-            .zip(&step.correction)
-            .map(|(v, c)| v + scale * c)
-            .collect()
-    };
-    let next = loop {
-        let cand = candidate(scale);
-        let v_next: Vec<f64> = cand.iter().map(|v| v * next_level).collect();
-        let d = initial_drive(ctx.design, ctx.kind, &v_next)?;
-        if check_drive(ctx.design, ctx.kind, &d, &ctx.lim).is_ok() {
-            break cand;
-        }
-        if scale <= 1.0 / 16.0 {
-            scale = 1.0;
-            break candidate(1.0);
-        }
-        scale *= 0.5;
+    let Some((fit, next)) = fit_step(ctx, st, &step, next_level)? else {
+        return Ok(Some(format!(
+            "iteration {} was not played: the correction after iteration {k} takes the drive beyond {:.0} % of the rig's limits (or the first drive's own peaks) even without its lowest three octaves and at 1/16 of the rest; the best drive is kept",
+            k + 1,
+            100.0 * LEARNT_LIMIT_SHARE
+        )));
     };
     let predicted = (full && next_level >= 1.0)
-        .then(|| step.predicted_power_ratio(scale))
+        .then(|| step.predicted_power_ratio(fit))
         .flatten()
         .map(|r| idx * r.sqrt());
-    let bands = step.scaled_bands(scale);
-    progress(&correction_line(k, gain * scale, scale, &bands, predicted));
+    let bands = step.fitted_bands(fit);
+    progress(&correction_line(
+        k,
+        gain * fit.scale,
+        fit,
+        &bands,
+        predicted,
+    ));
     let row = &mut st.iterations[this];
-    row.gain = gain * scale;
+    row.gain = gain * fit.scale;
     row.correction = Some(Correction {
-        gain: gain * scale,
-        scale,
+        gain: gain * fit.scale,
+        scale: fit.scale,
+        low_cut_hz: fit.low_cut_hz,
         bands,
         predicted_rms_index_sensed: predicted,
     });
     if full {
-        let removal = step.expected_removal(&err, ctx.fs, scale);
+        let removal = step.expected_removal(&err, ctx.fs, fit);
         st.last = Some(LastRun {
             virt: std::mem::replace(&mut st.virt, next),
             y: y_full,
@@ -989,22 +1032,68 @@ fn next_motion(
     Ok(None)
 }
 
+/// The most of `step` whose drive fits the learning limits, and the motion it
+/// makes: the whole step; while the stroke binds, without its lowest octaves
+/// (the cut raised an octave at a time from the learning band's lower edge, three
+/// at most: the long-period part takes the stroke); then ½, ¼ … 1/16 of it.
+/// `None` when nothing fits.
+fn fit_step(
+    ctx: &Context,
+    st: &State,
+    step: &crate::learning::Step,
+    next_level: f64,
+) -> Result<Option<(Fit, Vec<f64>)>, LabError> {
+    let mut fit = Fit::WHOLE;
+    let mut cuts = 0;
+    loop {
+        let c = step.fitted_correction(fit, ctx.fs);
+        let cand: Vec<f64> = st.virt.iter().zip(&c).map(|(v, c)| v + c).collect();
+        let v_next: Vec<f64> = cand.iter().map(|v| v * next_level).collect();
+        let d = initial_drive(ctx.design, ctx.kind, &v_next)?;
+        let pv = preview(ctx.design, ctx.kind, &d, &ctx.learn_lim)?;
+        if pv.fits() {
+            return Ok(Some((fit, cand)));
+        }
+        if pv.binding == Limit::Stroke && cuts < 3 {
+            cuts += 1;
+            fit.low_cut_hz = ctx.band.0.max(0.1) * f64::from(1u32 << cuts);
+        } else if fit.scale > 1.0 / 16.0 {
+            fit.scale *= 0.5;
+        } else {
+            return Ok(None);
+        }
+    }
+}
+
+/// `(without what lies below 0.7 Hz, the step scaled by 0.5, to fit the rig's
+/// limits)`, or nothing for the whole step.
+pub fn fit_words(fit: Fit) -> String {
+    let mut parts = Vec::new();
+    if fit.low_cut_hz > 0.0 {
+        parts.push(format!("without what lies below {:.2} Hz", fit.low_cut_hz));
+    }
+    if fit.scale < 1.0 {
+        parts.push(format!("the step scaled by {}", fit.scale));
+    }
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(" ({}, to fit the rig's limits)", parts.join(", "))
+    }
+}
+
 /// The console line of a planned correction: its gain and the bands it held back.
 fn correction_line(
     k: usize,
     gain: f64,
-    scale: f64,
+    fit: Fit,
     bands: &[BandGain],
     predicted: Option<f64>,
 ) -> String {
     let held: Vec<String> = bands.iter().filter_map(BandGain::held_back).collect();
     format!(
         "correction after iteration {k}: gain {gain:.3}{}{}{}",
-        if scale < 1.0 {
-            format!(" (the step scaled by {scale} to fit the rig's limits)")
-        } else {
-            String::new()
-        },
+        fit_words(fit),
         if held.is_empty() {
             String::new()
         } else {

@@ -536,27 +536,39 @@ impl Step {
         self.bins[k].gain * (1.0 - a) + self.bins[k + 1].gain * a
     }
 
+    /// The correction as played with `fit`: its octaves below the cut removed,
+    /// the rest scaled.
+    pub fn fitted_correction(&self, fit: Fit, fs: f64) -> Vec<f64> {
+        if fit == Fit::WHOLE {
+            return self.correction.clone();
+        }
+        apply_response(&self.correction, fs, |f| C64::new(fit.share(f), 0.0))
+    }
+
     /// What the step is expected to remove from the error `err` it was planned
-    /// on when played at `scale`: `IFFT(s·g·E)` (the nominal model's prediction).
-    pub fn expected_removal(&self, err: &[f64], fs: f64, scale: f64) -> Vec<f64> {
+    /// on when played with `fit`: `IFFT(share·g·E)` (the nominal model's
+    /// prediction).
+    pub fn expected_removal(&self, err: &[f64], fs: f64, fit: Fit) -> Vec<f64> {
         let df = match self.bins.get(1) {
             Some(b) => b.f,
             None => return vec![0.0; err.len()],
         };
-        apply_response(err, fs, |f| C64::new(scale * self.gain_at(f, df), 0.0))
+        apply_response(err, fs, |f| {
+            C64::new(fit.share(f) * self.gain_at(f, df), 0.0)
+        })
     }
 
-    /// The next run's error power over this run's when the step is played at
-    /// `scale` (1: as planned), for the nominal model: per bin
-    /// `(1 − s·g)²·R + (1 + s²·g²)·σ²` where it learns, the error as it is elsewhere.
-    pub fn predicted_power_ratio(&self, scale: f64) -> Option<f64> {
+    /// The next run's error power over this run's when the step is played with
+    /// `fit`, for the nominal model: per bin `(1 − s·g)²·R + (1 + s²·g²)·σ²`
+    /// where it learns (`s` the fit's share there), the error as it is elsewhere.
+    pub fn predicted_power_ratio(&self, fit: Fit) -> Option<f64> {
         let before: f64 = self.bins.iter().map(|b| b.err_psd).sum();
         let after: f64 = self
             .bins
             .iter()
             .map(|b| {
-                if b.gain > 0.0 {
-                    let g = scale * b.gain;
+                let g = fit.share(b.f) * b.gain;
+                if g > 0.0 {
                     (1.0 - g).powi(2) * b.r + (1.0 + g * g) * b.sigma2
                 } else {
                     b.err_psd
@@ -566,21 +578,52 @@ impl Step {
         (before > 0.0 && after.is_finite()).then(|| after / before)
     }
 
-    /// The bands' gains when the step is played at `s` (below 1: scaled to fit
-    /// the rig's limits, which then limit every band that learnt).
-    pub fn scaled_bands(&self, s: f64) -> Vec<BandGain> {
+    /// The bands' gains when the step is played with `fit` (a band whose gain
+    /// it cut by a tenth or more is then limited by the limits).
+    pub fn fitted_bands(&self, fit: Fit) -> Vec<BandGain> {
         self.bands
             .iter()
-            .map(|b| BandGain {
-                gain: b.gain * s,
-                limited_by: if s < 1.0 && b.gain > 0.0 {
-                    Some(Limiter::Limits)
-                } else {
-                    b.limited_by
-                },
-                ..*b
+            .map(|b| {
+                let share = fit.share(0.5 * (b.lo_hz + b.hi_hz).max(b.lo_hz * 1.5));
+                BandGain {
+                    gain: b.gain * share,
+                    limited_by: if share < 0.9 && b.gain > 0.0 {
+                        Some(Limiter::Limits)
+                    } else {
+                        b.limited_by
+                    },
+                    ..*b
+                }
             })
             .collect()
+    }
+}
+
+/// How much of a planned step is played, to keep its drive inside the limits:
+/// nothing below `low_cut_hz` (raised-cosine edge a quarter of it wide: the
+/// long-period part that takes stroke), `scale` of the rest.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Fit {
+    /// Share of the step played, (0, 1].
+    pub scale: f64,
+    /// Below this the step is left out, Hz (0: nothing left out).
+    pub low_cut_hz: f64,
+}
+
+impl Fit {
+    /// The whole step.
+    pub const WHOLE: Fit = Fit {
+        scale: 1.0,
+        low_cut_hz: 0.0,
+    };
+
+    /// The share of the step played at `f` Hz.
+    pub fn share(&self, f: f64) -> f64 {
+        if self.low_cut_hz > 0.0 {
+            self.scale * band_weight(f, self.low_cut_hz, f64::MAX)
+        } else {
+            self.scale
+        }
     }
 }
 
@@ -633,7 +676,7 @@ mod tests {
             rms(&miss),
             rms(&want)
         );
-        let r = step.predicted_power_ratio(1.0).unwrap();
+        let r = step.predicted_power_ratio(Fit::WHOLE).unwrap();
         assert!(r < 0.3, "predicted {r}");
         // An error that is only the noise, known not to repeat: nothing learnt
         // (a full step would double its power), and the prediction says so.
@@ -645,10 +688,14 @@ mod tests {
             rms(&step.correction),
             rms(&noise)
         );
-        let r = step.predicted_power_ratio(1.0).unwrap();
+        let r = step.predicted_power_ratio(Fit::WHOLE).unwrap();
         assert!((0.9..1.2).contains(&r), "predicted {r}");
-        // The same with a full step forced: what the law avoids.
-        assert!(step.predicted_power_ratio(0.0).unwrap() <= r + 1e-12);
+        // Playing none of it cannot be predicted worse.
+        let none = Fit {
+            scale: 1e-9,
+            low_cut_hz: 0.0,
+        };
+        assert!(step.predicted_power_ratio(none).unwrap() <= r + 1e-6);
         for b in step
             .bands
             .iter()

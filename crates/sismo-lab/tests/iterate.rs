@@ -374,10 +374,10 @@ fn the_learning_band_stays_where_the_sensor_tells_the_platform() {
     assert!(!said.contains("kept below"), "{said}");
 }
 
-/// A correction whose drive would go beyond the rig is scaled until it fits:
-/// on a rig whose limits leave the first drive 0.2 % of room, some step is
-/// played at a share below 1, its octaves say `limits`, and every drive played
-/// fits.
+/// A correction whose drive would go beyond the learning limits (95 % of the
+/// rig's) is scaled until it fits: on a rig whose limits leave the first drive
+/// 0.3 % of room below that share, some step is played at a share below 1, its
+/// octaves say `limits`, and the drive kept fits the learning limits.
 #[test]
 fn a_correction_that_does_not_fit_is_scaled_until_it_does() {
     let (params, d) = common::quick_design();
@@ -404,7 +404,7 @@ fn a_correction_that_does_not_fit_is_scaled_until_it_does() {
     .unwrap()
     .scale_to_fit;
     let mut table = Altered::new(twin());
-    table.limits_scale = 1.002 / room;
+    table.limits_scale = 1.0 / (0.947 * room);
     let out = iterate(
         &mut table,
         &d,
@@ -431,7 +431,10 @@ fn a_correction_that_does_not_fit_is_scaled_until_it_does() {
         assert!(c.scale >= 1.0 / 16.0);
     }
     let lim = table.limits();
-    assert!(check_drive(&d, ControllerKind::Precision, &out.drive, &lim).is_ok());
+    let learn =
+        sismo_lab::iterate::learning_limits(&d, ControllerKind::Precision, &d0, &lim).unwrap();
+    assert!((learn.stroke_m / lim.stroke_m - 0.95).abs() < 1e-12);
+    assert!(check_drive(&d, ControllerKind::Precision, &out.drive, &learn).is_ok());
 }
 
 /// After a run worse than the best the next motion is half way back toward the

@@ -1,6 +1,7 @@
 //! Drive iteration on records of many shapes: the embedded earthquakes, random,
 //! and ground motions made here (filtered noise at 0.005 and 0.02 s steps, a
-//! short strong and a long weak record, a near-fault pulse). On each, three iterations of the default design on the
+//! short strong and a long weak record, a near-fault pulse, a fling with a large
+//! residual displacement). On each, three iterations of the default design on the
 //! default twin: no iteration more than 0.5 point worse than the one before
 //! (sensed index), none reverted, and the record of why each correction was held
 //! back where it was.
@@ -24,16 +25,24 @@ fn default_design() -> Design {
 }
 
 /// A made record, time-scaled by ½ as the paper does, at `peak_g` or the largest
-/// level below it whose drive fits the rig.
+/// level below it whose drive uses at most 90 % of the rig's limits (the margin a
+/// lab leaves).
 fn made(d: &Design, shape: MotionShape, dt: f64, seconds: f64, seed: u64, peak_g: f64) -> Vec<f64> {
     let g = ground_motion(shape, dt, seconds, seed).unwrap();
     let mut r = record_to_reference(&g, dt, 0.5, d.fs).unwrap();
-    fit(d, &mut r, peak_g);
+    fit(d, &mut r, peak_g, 0.9);
     r
 }
 
-fn fit(d: &Design, r: &mut [f64], peak_g: f64) {
-    let lim = common::default_table().limits();
+/// Scales `r` to `peak_g`, or below it (by 15 % at a time) until its drive uses
+/// at most `share` of the rig's limits.
+fn fit(d: &Design, r: &mut [f64], peak_g: f64, share: f64) {
+    let l = common::default_table().limits();
+    let lim = sismo_core::plant::LimitParams {
+        stroke_m: share * l.stroke_m,
+        velocity_m_per_s: share * l.velocity_m_per_s,
+        accel_m_s2: share * l.accel_m_s2,
+    };
     let mut peak = peak_g;
     loop {
         scale_to(r, Level::Peak(peak * G)).unwrap();
@@ -51,7 +60,7 @@ fn embedded(d: &Design, shape: Shape, time_scale: f64) -> Vec<f64> {
     spec.time_scale = time_scale;
     spec.level = Some(Level::Peak(0.5 * G));
     let mut r = build(&spec, d.fs).unwrap().values;
-    fit(d, &mut r, 0.5);
+    fit(d, &mut r, 0.5, 0.9);
     r
 }
 
@@ -185,12 +194,67 @@ fn made_records_of_other_shapes_converge_without_a_worse_iteration() {
             4,
             0.4,
         ),
+        (
+            "fling 3 s (residual displacement)",
+            MotionShape::Fling { period_s: 3.0 },
+            0.005,
+            20.0,
+            5,
+            0.4,
+        ),
     ];
-    // A fling (residual displacement) is not here: its third correction still
-    // makes it worse (docs/drive-iteration.md).
+    // A soft-soil record rich below 1 Hz (Kanai–Tajimi at 0.8 Hz) is not here:
+    // its third correction still makes it worse (docs/drive-iteration.md).
     for (name, shape, dt, seconds, seed, peak) in cases {
         let r = made(&d, shape, dt, seconds, seed, peak);
         let i = three_iterations(&d, name, &r);
         assert!(i[3] <= i[0], "{name}: {i:?}");
     }
+}
+
+/// A record played at the very edge of the stroke (a fling scaled until its
+/// drive just fits): near its end of stroke the cylinder's oil column stiffens and
+/// the table answers differently, so a corrected drive is kept within 95 % of the
+/// limits, or the first drive's own peak: no learnt run takes the platform
+/// further along the stroke than that, and none diverges (with corrections let to
+/// the full stroke the third took the platform to 95.9 mm of 100 and its index
+/// rose from 35.9 to 50.6 %). This record still has a worse second run (37.5 → 39.3 %,
+/// docs/drive-iteration.md): not asserted here.
+#[test]
+fn a_record_at_the_edge_of_the_stroke_does_not_run_into_it() {
+    let d = default_design();
+    let g = ground_motion(MotionShape::Fling { period_s: 3.0 }, 0.005, 20.0, 5).unwrap();
+    let mut r = record_to_reference(&g, 0.005, 0.5, d.fs).unwrap();
+    fit(&d, &mut r, 0.4, 1.0);
+    let mut table = common::default_table();
+    let stroke = table.limits().stroke_m;
+    let out = iterate(
+        &mut table,
+        &d,
+        ControllerKind::Precision,
+        &r,
+        &IterateSettings::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let idx: Vec<f64> = out.iterations.iter().map(|i| i.rms_index_sensed).collect();
+    eprintln!("fling at the stroke's edge: {idx:?} ({})", out.stop);
+    assert!(!out.stop.contains("diverged"), "{}", out.stop);
+    let peak = |k: usize| {
+        out.iterations[k]
+            .record
+            .table_disp
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.abs()))
+    };
+    let allowed = (0.95 * stroke).max(peak(0)) + 0.5e-3;
+    for k in 1..out.iterations.len() {
+        assert!(
+            peak(k) <= allowed,
+            "iteration {k}: {:.2} mm, allowed {:.2} mm",
+            1e3 * peak(k),
+            1e3 * allowed
+        );
+    }
+    assert!(idx[out.best] < idx[0], "{idx:?}");
 }

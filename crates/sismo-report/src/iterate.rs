@@ -7,7 +7,7 @@ use crate::figures::{self as plots, Line};
 use crate::html::{self as html, Figure, esc, peak_window};
 use sismo_lab::documents::write_text;
 use sismo_lab::iterate::{
-    BandGain, BandShare, IterateOutcome, Iteration, Residual, Step, why_worse,
+    BandGain, BandShare, IterateOutcome, Iteration, Residual, Step, fit_words, why_worse,
 };
 use std::path::Path;
 
@@ -353,11 +353,7 @@ fn law_section(o: &IterateOutcome) -> String {
                 "After iteration {}: gain {:.3}{}; {}.",
                 it.iteration,
                 c.gain,
-                if c.scale < 1.0 {
-                    format!(", the step scaled by {} to fit the rig's limits", c.scale)
-                } else {
-                    String::new()
-                },
+                fit_words(c.fit()),
                 if held.is_empty() {
                     "every octave of the learning band at full gain".to_string()
                 } else {
