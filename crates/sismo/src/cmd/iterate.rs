@@ -29,11 +29,13 @@ use std::path::PathBuf;
 /// the platform, the drive is corrected toward the reference seen through the
 /// sensing path, so the platform converges.
 ///
-/// Every drive is checked against the rig's limits before it is played; a correction
-/// that does not fit is scaled down (½ … 1/16) until it does, else refused with the
-/// scale that would fit. A run worse than the best is followed by a step half way
+/// Every drive is checked against the rig's limits before it is played; a corrected
+/// drive is kept within 95 % of each limit (or the first drive's own peak): while
+/// the stroke binds its lowest octaves are left out, then it is scaled down (½ …
+/// 1/16); when nothing fits the iteration ends with the best drive. A run worse than the best is followed by a step half way
 /// back toward the best drive with the gain halved; one worse than 1.5 × the best
-/// ends the iteration with the best drive kept. --start-level starts at a fraction of
+/// ends the iteration with the best drive kept. When a run gets worse, a sentence
+/// says where and why (on the terminal and in the report). --start-level starts at a fraction of
 /// the level (labs start fragile specimens at 25 %) and doubles it each iteration.
 ///
 /// Writes DIR/iterations.json (each iteration's indices and metrics), DIR/drive.csv
