@@ -428,6 +428,13 @@ fn drawn(e: impl std::fmt::Debug) -> FigureError {
     FigureError::Draw(format!("{e:?}"))
 }
 
+/// A chart on the axes `X` and `Y`.
+type Chart<'a, DB, X, Y> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<<X as AsRangedCoord>::CoordDescType, <Y as AsRangedCoord>::CoordDescType>,
+>;
+
 /// The report's plot frame: white, the title on top, the labels' room
 /// (`y_room` pixels for the y labels), on the axes `x` and `y`.
 fn captioned<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
@@ -436,7 +443,7 @@ fn captioned<'a, DB: DrawingBackend, X: AsRangedCoord, Y: AsRangedCoord>(
     y_room: u32,
     x: X,
     y: Y,
-) -> Result<ChartContext<'a, DB, Cartesian2d<X::CoordDescType, Y::CoordDescType>>>
+) -> Result<Chart<'a, DB, X, Y>>
 where
     DB::ErrorType: 'static,
 {
